@@ -1,0 +1,11 @@
+//! # thermobed
+//!
+//! Scenario files → ECS world → phases → results. The physics model (components, systems,
+//! kernels) is the crate `thermobed-systems`, re-exported here as [`systems`].
+
+pub mod packing;
+pub mod run;
+pub mod scenario;
+pub mod sim;
+
+pub use thermobed_systems as systems;

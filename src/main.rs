@@ -1,0 +1,159 @@
+//! The `thermobed` command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+use thermobed::run::{peak_rss_bytes, prepare_out_dir, rss_bytes, run_scenario, write_results, RunOptions};
+use thermobed::scenario::{self, Phase};
+
+#[derive(Parser)]
+#[command(name = "thermobed", version, about = "DEM simulation of packed beds of spheres and ellipsoids with heat transfer")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario; writes results.json (and what its phases export) into the output folder.
+    Run {
+        /// Scenario file (RON).
+        scenario: PathBuf,
+        /// Output folder [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print per-stage timings at the end.
+        #[arg(long)]
+        timings: bool,
+    },
+    /// Build the scenario's bed (pack and settle, or import), then time steps of the settled bed.
+    /// Last line: `particle_steps_per_s=X particles=N threads=T peak_rss_bytes=M`.
+    Bench {
+        scenario: PathBuf,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Steps to time.
+        #[arg(long, default_value_t = 10_000)]
+        steps: u64,
+        /// Print per-stage timings of the timed steps.
+        #[arg(long)]
+        timings: bool,
+    },
+    /// Parse and validate a scenario and print its phases; runs nothing.
+    Check { scenario: PathBuf },
+}
+
+/// Run `f` on a worker of a pool of `n` threads: the step loop itself then runs inside the pool,
+/// so each parallel loop starts without a hand-off from an outside thread.
+fn in_pool<T: Send>(n: Option<usize>, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = n {
+        anyhow::ensure!(n >= 1, "--threads must be at least 1");
+        b = b.num_threads(n);
+    }
+    b.build().context("cannot start the thread pool")?.install(f)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match real_main(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn real_main(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Check { scenario } => {
+            let ls = scenario::load(&scenario)?;
+            let s = &ls.scenario;
+            println!("scenario {} ({}): valid", s.name, scenario.display());
+            let n: usize = s.particles.iter().map(|p| p.count).sum();
+            println!("particle sets: {} ({} particles)", s.particles.len(), n);
+            for (k, p) in s.phases.iter().enumerate() {
+                let d = match p {
+                    Phase::Pack { settle, .. } => format!("Pack: insert {n} particles, settle (at most {} steps)", settle.max_steps),
+                    Phase::Import { file, .. } => format!("Import {}", ls.resolve(file).display()),
+                    Phase::Run { steps } => format!("Run {steps} steps"),
+                    Phase::Export { file } => format!("Export {}", file.display()),
+                };
+                println!("phase {k}: {d}");
+            }
+            println!(
+                "step systems: snapshot_bodies, broadphase, narrowphase, contact_force, gather_forces, integrate_motion, advance_clock, observe_bed{}",
+                if s.contact.van_der_waals.is_some() { " (contact_force with van der Waals)" } else { "" }
+            );
+            Ok(())
+        }
+        Command::Run { scenario, out, threads: t, timings } => {
+            let ls = scenario::load(&scenario)?;
+            let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
+            prepare_out_dir(&out_dir)?;
+            let o = in_pool(t, || run_scenario(&ls, &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false }))?;
+            let path = write_results(&out_dir, &o.results)?;
+            println!(
+                "{}: {} particles, packing fraction {:.4}, coordination number {:.3}, {} steps in {:.1} s",
+                ls.scenario.name,
+                o.sim.particle_count(),
+                o.stats.packing_fraction,
+                o.stats.coordination_number,
+                o.sim.steps,
+                o.results["wall_time_s"].as_f64().unwrap_or(0.0)
+            );
+            println!("wrote {}", path.display());
+            if timings {
+                print!("{}", o.sim.world.resource::<thermobed::systems::timings::StageTimings>().report());
+            }
+            Ok(())
+        }
+        Command::Bench { scenario, threads: t, steps, timings } => {
+            let ls = scenario::load(&scenario)?;
+            in_pool(t, || bench(&ls, steps, timings))
+        }
+    }
+}
+
+fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()> {
+    {
+        {
+            let rss0 = rss_bytes().unwrap_or(0);
+            let mut o = run_scenario(ls, &RunOptions { out_dir: PathBuf::new(), timings, bed_only: true })?;
+            let n = o.sim.particle_count();
+            eprintln!(
+                "bed: {n} particles, packing fraction {:.4}, coordination {:.3}, dt {:.3e} s; timing {steps} steps",
+                o.stats.packing_fraction, o.stats.coordination_number, o.sim.time_step.time_step_s
+            );
+            *o.sim.world.resource_mut::<thermobed::systems::timings::StageTimings>() = Default::default();
+            let start = Instant::now();
+            o.sim.run("bench", steps, 100, |_| false)?;
+            let secs = start.elapsed().as_secs_f64();
+            if timings {
+                eprint!("{}", o.sim.world.resource::<thermobed::systems::timings::StageTimings>().report());
+            }
+            let peak = peak_rss_bytes().unwrap_or(0);
+            eprintln!(
+                "seconds={secs:.3} steps={steps} bytes_per_particle_above_start={:.0}",
+                (peak.saturating_sub(rss0)) as f64 / n.max(1) as f64
+            );
+            println!(
+                "particle_steps_per_s={:.4e} particles={n} threads={} peak_rss_bytes={peak}",
+                n as f64 * steps as f64 / secs,
+                rayon::current_num_threads()
+            );
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,181 @@
+//! Running a scenario's phases and collecting the results.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use bevy_ecs::prelude::{IntoScheduleConfigs, Schedule, World};
+use bevy_ecs::schedule::SingleThreadedExecutor;
+use serde_json::{json, Map, Value};
+
+use thermobed_systems::bodies::snapshot_bodies;
+use thermobed_systems::broadphase::{broadphase, NeighborList};
+use thermobed_systems::narrowphase::narrowphase;
+use thermobed_systems::prelude::DVec3;
+use thermobed_systems::timings::StageTimings;
+
+use crate::packing::{export_packing, import_packing, insert_random, packing_stats, read_packing, PackingStats};
+use crate::scenario::{LoadedScenario, Phase, Region};
+use crate::sim::Simulation;
+
+/// Options of a run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Output folder (created if missing).
+    pub out_dir: PathBuf,
+    /// Collect per-stage timings.
+    pub timings: bool,
+    /// Stop after the first bed-building phase (Pack or Import, with its settling): for `bench`.
+    pub bed_only: bool,
+}
+
+/// What a run produced.
+pub struct RunOutcome {
+    pub sim: Simulation,
+    pub results: Map<String, Value>,
+    pub stats: PackingStats,
+}
+
+/// Refresh the contact list for the current positions without moving anything.
+pub fn refresh_contacts(world: &mut World) {
+    let mut s = Schedule::default();
+    s.set_executor(SingleThreadedExecutor::new());
+    s.add_systems((snapshot_bodies, broadphase, narrowphase).chain());
+    world.resource_mut::<NeighborList>().dirty = true;
+    s.run(world);
+}
+
+/// Run every phase of the scenario.
+pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome> {
+    let s = &ls.scenario;
+    let start = Instant::now();
+    let mut sim = Simulation::new(s, opts.timings);
+    let mut results = Map::new();
+    let mut phases_out: Vec<Value> = Vec::new();
+    for (k, phase) in s.phases.iter().enumerate() {
+        match phase {
+            Phase::Pack { region, velocity, settle } => {
+                let region = region.clone().unwrap_or(Region { min: [0.0; 3], max: s.domain.size });
+                let v0 = DVec3::from_array(*velocity);
+                let n = insert_random(&mut sim.world, s, &s.particles, &region, v0, s.seed)?;
+                let g = DVec3::from_array(s.gravity).length();
+                let v_ref = v0.length() + (2.0 * g * region.max[2]).sqrt();
+                sim.set_time_step(s, v_ref)?;
+                // Settled when the mean kinetic energy per particle is below ratio · m̄ |g| d̄.
+                let (mut m_sum, mut d_sum) = (0.0, 0.0);
+                {
+                    let mut q = sim.world.query::<(&thermobed_systems::components::MassProps, &thermobed_systems::components::Shape)>();
+                    for (m, sh) in q.iter(&sim.world) {
+                        m_sum += m.mass;
+                        d_sum += 2.0 * sh.equivalent_radius();
+                    }
+                }
+                let g_ref = if g > 0.0 { g } else { 9.81 };
+                let threshold = settle.kinetic_energy_ratio * (m_sum / n as f64) * g_ref * (d_sum / n as f64);
+                let mut settled = false;
+                let mut last_ke = f64::NAN;
+                let min_steps = settle.min_steps;
+                let steps_before = sim.steps;
+                let done = sim.run("pack", settle.max_steps, settle.check_every, |sim| {
+                    let ke = sim.mean_kinetic_energy();
+                    last_ke = ke;
+                    if sim.steps - steps_before >= min_steps && ke < threshold {
+                        settled = true;
+                        return true;
+                    }
+                    false
+                })?;
+                if !settled {
+                    eprintln!(
+                        "warning: phases[{k}] Pack: not settled after {done} steps (mean kinetic energy {last_ke:.3e} J per particle, threshold {threshold:.3e} J); results describe the bed as it is"
+                    );
+                }
+                phases_out.push(json!({"phase": "Pack", "inserted": n, "steps": done, "settled": settled,
+                    "mean_kinetic_energy_j": last_ke, "kinetic_energy_threshold_j": threshold}));
+            }
+            Phase::Import { file, material, temperature } => {
+                let path = ls.resolve(file);
+                let rows = read_packing(&path).with_context(|| format!("phases[{k}].Import.file"))?;
+                let mat = s.materials.iter().position(|m| &m.name == material).unwrap_or(0);
+                import_packing(&mut sim.world, &rows, mat as u16, s.materials[mat].density, *temperature, &path)?;
+                sim.set_time_step(s, 0.0)?;
+                phases_out.push(json!({"phase": "Import", "file": path.display().to_string(), "particles": rows.len()}));
+            }
+            Phase::Run { steps } => {
+                let done = sim.run("run", *steps, 100, |_| false)?;
+                phases_out.push(json!({"phase": "Run", "steps": done}));
+            }
+            Phase::Export { file } => {
+                let path = if file.is_absolute() { file.clone() } else { opts.out_dir.join(file) };
+                export_packing(&mut sim.world, &path)?;
+                phases_out.push(json!({"phase": "Export", "file": path.display().to_string()}));
+            }
+        }
+        if opts.bed_only && matches!(phase, Phase::Pack { .. } | Phase::Import { .. }) {
+            break;
+        }
+    }
+    refresh_contacts(&mut sim.world);
+    let stats = packing_stats(&mut sim.world);
+    let wall = start.elapsed().as_secs_f64();
+    results.insert("scenario".into(), json!(s.name));
+    results.insert("scenario_file".into(), json!(ls.path.display().to_string()));
+    results.insert("seed".into(), json!(s.seed));
+    results.insert("threads".into(), json!(rayon::current_num_threads()));
+    results.insert("particles".into(), json!(sim.particle_count()));
+    results.insert("packing_fraction".into(), json!(stats.packing_fraction));
+    results.insert("coordination_number".into(), json!(stats.coordination_number));
+    results.insert("packing".into(), serde_json::to_value(&stats)?);
+    results.insert("steps".into(), json!(sim.steps));
+    results.insert("simulated_time_s".into(), json!(sim.steps as f64 * sim.time_step.time_step_s));
+    results.insert("time_step".into(), serde_json::to_value(sim.time_step)?);
+    results.insert("neighbor_rebuilds".into(), json!(sim.world.resource::<NeighborList>().builds));
+    results.insert("phases".into(), Value::Array(phases_out));
+    results.insert("wall_time_s".into(), json!(wall));
+    if opts.timings {
+        results.insert("stage_timings".into(), stage_timings_json(sim.world.resource::<StageTimings>()));
+    }
+    Ok(RunOutcome { sim, results, stats })
+}
+
+fn stage_timings_json(t: &StageTimings) -> Value {
+    let mut m = Map::new();
+    for st in thermobed_systems::timings::Stage::ALL {
+        m.insert(st.name().into(), json!(t.total[st as usize].as_secs_f64()));
+    }
+    Value::Object(m)
+}
+
+/// Create the output folder and check that it is writable, before anything runs.
+pub fn prepare_out_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+    let probe = dir.join(".thermobed-write-test");
+    std::fs::write(&probe, b"").with_context(|| format!("output folder {} is not writable", dir.display()))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// Write `results.json` atomically (a temporary file renamed into place).
+pub fn write_results(dir: &Path, results: &Map<String, Value>) -> Result<PathBuf> {
+    let path = dir.join("results.json");
+    let tmp = dir.join("results.json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(results)? + "\n").with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(path)
+}
+
+/// Peak resident set size of this process [bytes] (Linux: VmHWM), if known.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Current resident set size [bytes] (Linux: VmRSS), if known.
+pub fn rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}

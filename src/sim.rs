@@ -1,0 +1,313 @@
+//! A simulation: the ECS world with its resources, the step schedule, and the loop that runs it
+//! with progress reporting and a health check (non-finite state, runaway overlaps, tunnelling).
+
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Result};
+use bevy_ecs::prelude::*;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use thermobed_systems::bodies::{Bodies, ParticleCount};
+use thermobed_systems::broadphase::NeighborList;
+use thermobed_systems::components::*;
+use thermobed_systems::contacts::{ContactList, WallContactList};
+use thermobed_systems::material::{ContactLaw, Material, MaterialTable};
+use thermobed_systems::observe::BedStats;
+use thermobed_systems::prelude::DVec3;
+use thermobed_systems::schedule::{build_step_schedule, StepOptions};
+use thermobed_systems::timestep::{rayleigh_time, stable_step, SimClock};
+use thermobed_systems::timings::StageTimings;
+use thermobed_systems::walls::Domain;
+
+use crate::scenario::{Scenario, TimeStepSpec};
+
+/// How the time step was chosen.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct TimeStepInfo {
+    /// The step used [s].
+    pub time_step_s: f64,
+    /// Rayleigh time of the smallest particle [s].
+    pub rayleigh_time_s: f64,
+    /// Stability bound of the explicit step [s] (see `timestep::stable_step`).
+    pub stable_step_s: f64,
+    /// Impact speed the bound was evaluated at [m/s].
+    pub reference_speed_m_per_s: f64,
+}
+
+/// Floor of the reference impact speed for the stability bound [m/s]: beds at rest still get a
+/// bound for gentle rearrangements.
+pub const MIN_REFERENCE_SPEED: f64 = 0.1;
+
+/// The world, its step schedule and what the run has seen.
+pub struct Simulation {
+    pub world: World,
+    pub schedule: Schedule,
+    pub time_step: TimeStepInfo,
+    /// Steps run, over all phases.
+    pub steps: u64,
+}
+
+impl Simulation {
+    /// A world with the scenario's resources and no particles yet.
+    pub fn new(s: &Scenario, timings: bool) -> Self {
+        let mut world = World::new();
+        let materials: Vec<Material> = s
+            .materials
+            .iter()
+            .map(|m| Material {
+                name: m.name.clone(),
+                density: m.density,
+                youngs_modulus: m.youngs_modulus,
+                poisson_ratio: m.poisson_ratio,
+            })
+            .collect();
+        let wall_material = s
+            .wall_material
+            .as_ref()
+            .and_then(|w| s.materials.iter().position(|m| &m.name == w))
+            .unwrap_or(0) as u16;
+        let law = ContactLaw {
+            damping: s.contact.damping,
+            tangential_damping_ratio: s.contact.tangential_damping_ratio,
+            friction: s.contact.friction,
+            rolling_friction: s.contact.rolling_friction,
+            van_der_waals: s.contact.van_der_waals,
+        };
+        let table = MaterialTable::new(materials, wall_material, law);
+        let size = DVec3::from_array(s.domain.size);
+        world.insert_resource(Domain::new(size, [s.domain.periodic.0, s.domain.periodic.1], s.domain.lid, DVec3::from_array(s.gravity)));
+        let near_gap = s.neighbor.record_gap.max(table.force_range());
+        world.insert_resource(table);
+        world.insert_resource(NeighborList::new(0.0, near_gap));
+        world.insert_resource(Bodies::default());
+        world.insert_resource(ContactList::default());
+        world.insert_resource(WallContactList::default());
+        world.insert_resource(SimClock::new(0.0));
+        world.insert_resource(BedStats::new(s.output.observe_every));
+        world.insert_resource(StageTimings::default());
+        world.insert_resource(ParticleCount::default());
+        let schedule = build_step_schedule(StepOptions { mechanics: true, timings });
+        Simulation { world, schedule, time_step: TimeStepInfo::default(), steps: 0 }
+    }
+
+    pub fn particle_count(&self) -> usize {
+        self.world.resource::<ParticleCount>().0 as usize
+    }
+
+    /// Choose (or check) the time step and the neighbour skin once the particles exist.
+    /// `v_ref` is the largest expected impact speed [m/s].
+    pub fn set_time_step(&mut self, s: &Scenario, v_ref: f64) -> Result<()> {
+        let v_ref = v_ref.max(MIN_REFERENCE_SPEED);
+        let table = self.world.resource::<MaterialTable>().clone();
+        // Smallest particle of each material (radius of curvature, mass, rotational factor).
+        let nmat = table.materials.len();
+        let mut smallest: Vec<Option<(f64, MassProps)>> = vec![None; nmat];
+        let mut q = self.world.query::<(&Shape, &MassProps, &MaterialId)>();
+        let mut dmin = f64::INFINITY;
+        for (shape, mass, mat) in q.iter(&self.world) {
+            let r = shape.min_curvature_radius();
+            dmin = dmin.min(2.0 * shape.equivalent_radius());
+            let e = &mut smallest[mat.0 as usize];
+            if e.map(|(r0, _)| r < r0).unwrap_or(true) {
+                *e = Some((r, *mass));
+            }
+        }
+        if !dmin.is_finite() {
+            bail!("the bed has no particles");
+        }
+        let mut rayleigh = f64::INFINITY;
+        let mut stable = f64::INFINITY;
+        let c_t = table.c_n * table.law.tangential_damping_ratio;
+        let rot = |m: &MassProps, r: f64| 1.0 + m.mass * r * r * m.inv_inertia.max_element();
+        for a in 0..nmat {
+            let Some((ra, ma)) = smallest[a] else { continue };
+            let mat = &table.materials[a];
+            rayleigh = rayleigh.min(rayleigh_time(ra, mat.density, mat.youngs_modulus, mat.poisson_ratio));
+            // Against the wall (infinite mass, flat).
+            let pw = table.wall(a as u16);
+            let nu = 0.5 * (mat.poisson_ratio + table.materials[table.wall_material as usize].poisson_ratio);
+            stable = stable.min(stable_step(ma.mass, ra, pw.e_star, nu, table.c_n, c_t, rot(&ma, ra), v_ref));
+            for b in 0..nmat {
+                let Some((rb, mb)) = smallest[b] else { continue };
+                let p = table.pair(a as u16, b as u16);
+                let m_eff = ma.mass * mb.mass / (ma.mass + mb.mass);
+                let r_eff = ra * rb / (ra + rb);
+                let nu = 0.5 * (mat.poisson_ratio + table.materials[b].poisson_ratio);
+                stable = stable.min(stable_step(m_eff, r_eff, p.e_star, nu, table.c_n, c_t, rot(&ma, ra).max(rot(&mb, rb)), v_ref));
+            }
+        }
+        let dt = match s.time_step {
+            TimeStepSpec::Auto { fraction } => (fraction * rayleigh).min(0.5 * stable),
+            TimeStepSpec::Fixed(dt) => {
+                if dt > stable {
+                    bail!(
+                        "time_step.Fixed: {dt:e} s is above the stability bound {stable:.3e} s of the explicit step \
+                         (stiffest contact at an impact speed of {v_ref:.3} m/s; the Rayleigh time is {rayleigh:.3e} s). \
+                         Use a step of at most {stable:.3e} s, or time_step: Auto(fraction: 0.2)"
+                    );
+                }
+                dt
+            }
+        };
+        self.time_step = TimeStepInfo { time_step_s: dt, rayleigh_time_s: rayleigh, stable_step_s: stable, reference_speed_m_per_s: v_ref };
+        self.world.resource_mut::<SimClock>().dt = dt;
+        let mut list = self.world.resource_mut::<NeighborList>();
+        list.skin = s.neighbor.skin * dmin;
+        list.dirty = true;
+        // Minimum image needs every interaction range below half the periodic length.
+        let rmax = self.world.resource::<Bodies>().max_radius().max(
+            self.world.query::<&Shape>().iter(&self.world).map(|s| s.bounding_radius()).fold(0.0, f64::max),
+        );
+        let list = self.world.resource::<NeighborList>();
+        let range = 2.0 * rmax + list.near_gap + list.skin;
+        let domain = self.world.resource::<Domain>();
+        for (a, name) in [(0usize, "x"), (1, "y")] {
+            if domain.periodic[a] && domain.size[a] < 2.0 * range {
+                bail!(
+                    "domain.size[{a}]: the periodic length along {name} ({:.4e} m) must be at least twice the pair range \
+                     ({range:.4e} m = largest diameter + record gap + neighbour skin)",
+                    domain.size[a]
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Set the time step [s] and the neighbour skin [m] directly (for tests and hand-built worlds;
+    /// scenarios go through [`Simulation::set_time_step`]).
+    pub fn set_fixed_step(&mut self, dt: f64, skin: f64) {
+        self.time_step.time_step_s = dt;
+        self.world.resource_mut::<SimClock>().dt = dt;
+        let mut list = self.world.resource_mut::<NeighborList>();
+        list.skin = skin;
+        list.dirty = true;
+    }
+
+    /// Run one step.
+    pub fn step(&mut self) -> Result<()> {
+        self.schedule.run(&mut self.world);
+        self.steps += 1;
+        let stats = self.world.resource::<BedStats>();
+        let clock = self.world.resource::<SimClock>();
+        if stats.step == clock.step {
+            self.health()?;
+        }
+        Ok(())
+    }
+
+    fn health(&self) -> Result<()> {
+        let stats = self.world.resource::<BedStats>();
+        let clock = self.world.resource::<SimClock>();
+        if let Some(i) = stats.nonfinite {
+            bail!(
+                "numerical instability at step {}: particle {i} has a non-finite position or velocity; \
+                 reduce the time step (now {:.3e} s)",
+                stats.step,
+                clock.dt
+            );
+        }
+        if stats.max_overlap_ratio > 0.5 {
+            bail!(
+                "numerical instability at step {}: an overlap reached {:.0}% of a particle radius; \
+                 the contacts are too soft for the impact speeds or the time step ({:.3e} s) is too large",
+                stats.step,
+                100.0 * stats.max_overlap_ratio,
+                clock.dt
+            );
+        }
+        let bodies = self.world.resource::<Bodies>();
+        let domain = self.world.resource::<Domain>();
+        for (i, p) in bodies.position.iter().enumerate() {
+            for w in &domain.walls {
+                if w.distance(*p) < 0.0 {
+                    bail!("particle {i} passed through a wall at step {} (position {p:?}); reduce the time step", stats.step);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Run `steps` steps, showing progress as `label`; `stop` may end the run early (checked every
+    /// `check_every` steps, returning true to stop).
+    pub fn run(&mut self, label: &str, steps: u64, check_every: u64, mut stop: impl FnMut(&mut Simulation) -> bool) -> Result<u64> {
+        let progress = Progress::new(label, steps);
+        let check_every = check_every.max(1);
+        let mut done = 0;
+        while done < steps {
+            self.step()?;
+            done += 1;
+            if done % check_every == 0 {
+                progress.set(done);
+                if stop(self) {
+                    break;
+                }
+            }
+        }
+        progress.finish(done);
+        Ok(done)
+    }
+
+    /// Mean kinetic energy per particle [J] (sequential sum in spawn order: deterministic).
+    pub fn mean_kinetic_energy(&mut self) -> f64 {
+        let mut q = self.world.query::<(&Velocity, &MassProps, &Pose)>();
+        let mut ke = 0.0;
+        let mut n = 0usize;
+        for (v, m, p) in q.iter(&self.world) {
+            ke += 0.5 * m.mass * v.linear.length_squared()
+                + thermobed_systems::kernels::rotation::rotational_energy(p.orientation, m.inertia, v.angular);
+            n += 1;
+        }
+        if n == 0 {
+            0.0
+        } else {
+            ke / n as f64
+        }
+    }
+}
+
+/// A progress bar on a terminal; plain lines every 10 s otherwise (logs, CI).
+pub struct Progress {
+    bar: Option<ProgressBar>,
+    label: String,
+    total: u64,
+    start: Instant,
+    last: std::cell::Cell<Instant>,
+}
+
+impl Progress {
+    pub fn new(label: &str, total: u64) -> Self {
+        use std::io::IsTerminal;
+        let bar = if std::io::stderr().is_terminal() {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template("{prefix:>8} [{bar:40}] {pos}/{len} steps {per_sec} eta {eta} {msg}")
+                    .unwrap()
+                    .progress_chars("=> "),
+            );
+            b.set_prefix(label.to_string());
+            Some(b)
+        } else {
+            None
+        };
+        let now = Instant::now();
+        Progress { bar, label: label.to_string(), total, start: now, last: std::cell::Cell::new(now) }
+    }
+
+    pub fn set(&self, done: u64) {
+        if let Some(b) = &self.bar {
+            b.set_position(done);
+        } else if self.last.get().elapsed() > Duration::from_secs(10) {
+            self.last.set(Instant::now());
+            eprintln!("{}: step {done}/{} ({:.0} s)", self.label, self.total, self.start.elapsed().as_secs_f64());
+        }
+    }
+
+    pub fn finish(&self, done: u64) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+        if self.start.elapsed() > Duration::from_secs(3) {
+            eprintln!("{}: {done} steps in {:.1} s", self.label, self.start.elapsed().as_secs_f64());
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! Dense per-step snapshot of the particles' state, addressed by [`ParticleIndex`].
+//!
+//! The ECS components are the source of truth. At the start of each step `snapshot_bodies` copies
+//! what the pair loops need into plain arrays so that rayon can work on slices and pair kernels can
+//! address both partners by index. Static data (shape, mass, material) is copied only when it has
+//! changed.
+
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3};
+
+use crate::components::*;
+
+/// Snapshot of all particles, indexed by [`ParticleIndex`] (resource).
+#[derive(Resource, Default, Clone, Debug)]
+pub struct Bodies {
+    pub position: Vec<DVec3>,
+    pub orientation: Vec<DQuat>,
+    pub linear: Vec<DVec3>,
+    pub angular: Vec<DVec3>,
+    pub shape: Vec<Shape>,
+    /// Bounding radius of the shape [m].
+    pub radius: Vec<f64>,
+    pub mass: Vec<MassProps>,
+    pub material: Vec<u16>,
+    pub fixed: Vec<bool>,
+    pub temperature: Vec<f64>,
+    pub entity: Vec<Entity>,
+}
+
+impl Bodies {
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Largest bounding radius [m] (0 when empty).
+    pub fn max_radius(&self) -> f64 {
+        self.radius.iter().copied().fold(0.0, f64::max)
+    }
+
+    fn resize(&mut self, n: usize) {
+        self.position.resize(n, DVec3::ZERO);
+        self.orientation.resize(n, DQuat::IDENTITY);
+        self.linear.resize(n, DVec3::ZERO);
+        self.angular.resize(n, DVec3::ZERO);
+        self.shape.resize(n, Shape::Sphere { radius: 0.0 });
+        self.radius.resize(n, 0.0);
+        self.mass.resize(n, MassProps::new(1.0, DVec3::ONE));
+        self.material.resize(n, 0);
+        self.fixed.resize(n, false);
+        self.temperature.resize(n, 0.0);
+        self.entity.resize(n, Entity::PLACEHOLDER);
+    }
+}
+
+/// Number of particles spawned so far; the next particle gets this as its [`ParticleIndex`].
+#[derive(Resource, Default, Clone, Copy, Debug)]
+pub struct ParticleCount(pub u32);
+
+/// Everything a particle entity carries.
+#[derive(Bundle, Clone)]
+pub struct ParticleBundle {
+    pub shape: Shape,
+    pub pose: Pose,
+    pub velocity: Velocity,
+    pub temperature: Temperature,
+    pub material: MaterialId,
+    pub mass: MassProps,
+    pub accumulators: Accumulators,
+    pub index: ParticleIndex,
+}
+
+/// Spawn one particle of `shape` made of material `material` with `density` [kg/m³]; returns its
+/// entity. Particles are never despawned: indices stay dense.
+pub fn spawn_particle(
+    world: &mut World,
+    shape: Shape,
+    pose: Pose,
+    velocity: Velocity,
+    material: u16,
+    density: f64,
+    temperature: f64,
+) -> Entity {
+    let mut count = world.get_resource_or_insert_with(ParticleCount::default);
+    let index = ParticleIndex(count.0);
+    count.0 += 1;
+    world
+        .spawn(ParticleBundle {
+            shape,
+            pose,
+            velocity,
+            temperature: Temperature(temperature),
+            material: MaterialId(material),
+            mass: MassProps::of(&shape, density),
+            accumulators: Accumulators::default(),
+            index,
+        })
+        .id()
+}
+
+/// Copy the particles' state into [`Bodies`].
+#[allow(clippy::type_complexity)]
+pub fn snapshot_bodies(
+    mut bodies: ResMut<Bodies>,
+    q: Query<(
+        Entity,
+        &ParticleIndex,
+        &Pose,
+        &Velocity,
+        &Temperature,
+        Ref<Shape>,
+        Ref<MassProps>,
+        Ref<MaterialId>,
+        Has<Fixed>,
+    )>,
+) {
+    let bodies = bodies.bypass_change_detection();
+    let n = q.iter().count();
+    let grew = bodies.len() != n;
+    if grew {
+        bodies.resize(n);
+    }
+    for (e, idx, pose, vel, temp, shape, mass, mat, fixed) in q.iter() {
+        let i = idx.0 as usize;
+        bodies.position[i] = pose.position;
+        bodies.orientation[i] = pose.orientation;
+        bodies.linear[i] = vel.linear;
+        bodies.angular[i] = vel.angular;
+        bodies.temperature[i] = temp.0;
+        if grew || shape.is_changed() || mass.is_changed() || mat.is_changed() {
+            bodies.shape[i] = *shape;
+            bodies.radius[i] = shape.bounding_radius();
+            bodies.mass[i] = *mass;
+            bodies.material[i] = mat.0;
+            bodies.entity[i] = e;
+        }
+        bodies.fixed[i] = fixed;
+    }
+}

@@ -1,0 +1,207 @@
+//! Broadphase: a uniform cell grid builds a Verlet neighbour list of candidate pairs (bounding
+//! spheres closer than the recorded range plus a skin), periodic in x and y by minimum image.
+//!
+//! The list is rebuilt only when some particle has moved more than half the skin since the last
+//! build (or particles were added), so the per-step cost is one O(N) displacement check; a rebuild
+//! is O(N) too (counting sort into cells, 27-cell search). Pair order is fixed (by i, then j), which
+//! keeps the force sums deterministic whatever the number of threads. Tangential history rides on
+//! the pair slot and is carried over by a merge of the old and new sorted lists.
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::bodies::Bodies;
+use crate::walls::Domain;
+
+/// A candidate pair, i < j, and the state it carries between steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairSlot {
+    pub i: u32,
+    pub j: u32,
+    /// Tangential displacement δ_t [m] (zero when the pair is not touching).
+    pub history: DVec3,
+}
+
+/// Verlet neighbour list (resource).
+#[derive(Resource, Clone, Debug, Default)]
+pub struct NeighborList {
+    pub slots: Vec<PairSlot>,
+    /// Per particle, the slots it belongs to: `adjacency[adjacency_start[i]..adjacency_start[i+1]]`.
+    pub adjacency_start: Vec<u32>,
+    pub adjacency: Vec<u32>,
+    /// Positions at the last build.
+    reference: Vec<DVec3>,
+    /// Skin [m]: extra range so the list stays valid while particles move less than skin/2.
+    pub skin: f64,
+    /// Surface separation out to which pairs are recorded as contacts [m] (≥ force range).
+    pub near_gap: f64,
+    /// Number of rebuilds so far.
+    pub builds: u64,
+    /// Force a rebuild at the next step.
+    pub dirty: bool,
+}
+
+impl NeighborList {
+    pub fn new(skin: f64, near_gap: f64) -> Self {
+        NeighborList { skin, near_gap, dirty: true, ..Default::default() }
+    }
+
+    /// The slots of particle `i`.
+    #[inline]
+    pub fn slots_of(&self, i: usize) -> &[u32] {
+        &self.adjacency[self.adjacency_start[i] as usize..self.adjacency_start[i + 1] as usize]
+    }
+}
+
+const CHUNK: usize = 512;
+
+/// Rebuild the neighbour list if needed.
+pub fn broadphase(bodies: Res<Bodies>, domain: Res<Domain>, mut list: ResMut<NeighborList>) {
+    let list = list.bypass_change_detection();
+    let n = bodies.len();
+    let half_skin2 = (0.5 * list.skin).powi(2);
+    let rebuild = list.dirty
+        || list.reference.len() != n
+        || bodies
+            .position
+            .par_iter()
+            .zip(list.reference.par_iter())
+            .with_min_len(CHUNK)
+            .any(|(p, r)| domain.min_image(*p - *r).length_squared() > half_skin2);
+    if rebuild {
+        build(&bodies, &domain, list);
+    }
+}
+
+/// Build the neighbour list from scratch (keeping the history of pairs that persist).
+pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
+    let n = bodies.len();
+    list.dirty = false;
+    list.builds += 1;
+    list.reference.clear();
+    list.reference.extend_from_slice(&bodies.position);
+    if n == 0 {
+        list.slots.clear();
+        list.adjacency_start = vec![0];
+        list.adjacency.clear();
+        return;
+    }
+    let rmax = bodies.max_radius();
+    let extra = list.near_gap + list.skin;
+    let cell = (2.0 * rmax + extra).max(1e-300);
+    let pos = &bodies.position;
+    let (zmin, zmax) = pos.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.z), b.max(p.z)));
+    let size = domain.size;
+    let dims = [
+        ((size.x / cell).floor() as usize).clamp(1, 1 << 20),
+        ((size.y / cell).floor() as usize).clamp(1, 1 << 20),
+        (((zmax - zmin) / cell).floor() as usize + 1).clamp(1, 1 << 20),
+    ];
+    let csize = DVec3::new(size.x / dims[0] as f64, size.y / dims[1] as f64, cell);
+    let cell_of = |p: DVec3| -> [usize; 3] {
+        let cx = ((p.x / csize.x).floor() as i64).clamp(0, dims[0] as i64 - 1) as usize;
+        let cy = ((p.y / csize.y).floor() as i64).clamp(0, dims[1] as i64 - 1) as usize;
+        let cz = (((p.z - zmin) / csize.z).floor() as i64).clamp(0, dims[2] as i64 - 1) as usize;
+        [cx, cy, cz]
+    };
+    let flat = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
+    let ncell = dims[0] * dims[1] * dims[2];
+    // Counting sort of particles into cells.
+    let cells: Vec<usize> = pos.iter().map(|p| flat(cell_of(*p))).collect();
+    let mut start = vec![0u32; ncell + 1];
+    for &c in &cells {
+        start[c + 1] += 1;
+    }
+    for k in 0..ncell {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut sorted = vec![0u32; n];
+    for (i, &c) in cells.iter().enumerate() {
+        sorted[fill[c] as usize] = i as u32;
+        fill[c] += 1;
+    }
+    // Neighbour cell offsets along each axis (wrapped on periodic axes, deduplicated when the grid
+    // has fewer than three cells).
+    let axis_neighbours = |axis: usize, c: usize| -> Vec<usize> {
+        let d = dims[axis] as i64;
+        let periodic = axis < 2 && domain.periodic[axis];
+        let mut v: Vec<usize> = Vec::with_capacity(3);
+        for o in -1i64..=1 {
+            let k = c as i64 + o;
+            let k = if periodic { k.rem_euclid(d) } else if k < 0 || k >= d { continue } else { k };
+            if !v.contains(&(k as usize)) {
+                v.push(k as usize);
+            }
+        }
+        v
+    };
+    let radius = &bodies.radius;
+    let chunks: Vec<Vec<PairSlot>> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|chunk| {
+            let mut out = Vec::new();
+            let mut mine: Vec<u32> = Vec::new();
+            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
+                let pi = pos[i];
+                let c = cell_of(pi);
+                mine.clear();
+                for &cz in &axis_neighbours(2, c[2]) {
+                    for &cy in &axis_neighbours(1, c[1]) {
+                        for &cx in &axis_neighbours(0, c[0]) {
+                            let f = flat([cx, cy, cz]);
+                            for &j in &sorted[start[f] as usize..start[f + 1] as usize] {
+                                if (j as usize) <= i {
+                                    continue;
+                                }
+                                let range = radius[i] + radius[j as usize] + extra;
+                                if domain.min_image(pos[j as usize] - pi).length_squared() < range * range {
+                                    mine.push(j);
+                                }
+                            }
+                        }
+                    }
+                }
+                mine.sort_unstable();
+                out.extend(mine.iter().map(|&j| PairSlot { i: i as u32, j, history: DVec3::ZERO }));
+            }
+            out
+        })
+        .collect();
+    let mut slots: Vec<PairSlot> = Vec::with_capacity(chunks.iter().map(|c| c.len()).sum());
+    for c in chunks {
+        slots.extend(c);
+    }
+    // Carry the history of persisting pairs (both lists sorted by (i, j)).
+    let old = std::mem::take(&mut list.slots);
+    let mut k = 0;
+    for s in slots.iter_mut() {
+        while k < old.len() && (old[k].i, old[k].j) < (s.i, s.j) {
+            k += 1;
+        }
+        if k < old.len() && (old[k].i, old[k].j) == (s.i, s.j) {
+            s.history = old[k].history;
+        }
+    }
+    // Per-particle adjacency (slot indices in increasing order).
+    let mut astart = vec![0u32; n + 1];
+    for s in &slots {
+        astart[s.i as usize + 1] += 1;
+        astart[s.j as usize + 1] += 1;
+    }
+    for k in 0..n {
+        astart[k + 1] += astart[k];
+    }
+    let mut afill = astart.clone();
+    let mut adj = vec![0u32; astart[n] as usize];
+    for (k, s) in slots.iter().enumerate() {
+        adj[afill[s.i as usize] as usize] = k as u32;
+        afill[s.i as usize] += 1;
+        adj[afill[s.j as usize] as usize] = k as u32;
+        afill[s.j as usize] += 1;
+    }
+    list.slots = slots;
+    list.adjacency_start = astart;
+    list.adjacency = adj;
+}

@@ -1,0 +1,85 @@
+//! Per-particle ECS components. A particle is an entity with (at least) [`Shape`], [`Pose`],
+//! [`Velocity`], [`Temperature`], [`MaterialId`], [`MassProps`], [`Accumulators`] and a dense
+//! [`ParticleIndex`]; see `spawn_particle` in [`crate::bodies`].
+
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3};
+
+pub use crate::shape::Shape;
+
+/// Position of the centre [m] and orientation (body frame to world frame) of a particle.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Centre of mass, world frame [m]. Wrapped into the box along periodic axes.
+    pub position: DVec3,
+    /// Rotation from the body frame (principal axes) to the world frame; unit quaternion.
+    pub orientation: DQuat,
+}
+
+/// Linear velocity of the centre [m/s] and angular velocity [rad/s], both in the world frame.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct Velocity {
+    pub linear: DVec3,
+    pub angular: DVec3,
+}
+
+/// Particle temperature [K] (uniform inside the particle: Biot number ≪ 1).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Temperature(pub f64);
+
+impl Default for Temperature {
+    fn default() -> Self {
+        Temperature(300.0)
+    }
+}
+
+/// Index of the particle's material in [`crate::material::MaterialTable`].
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct MaterialId(pub u16);
+
+/// Dense index of the particle, 0..N, fixed at spawn. Resource arrays ([`crate::bodies::Bodies`],
+/// the contact list) are addressed by it, which keeps per-pair work in plain slices.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ParticleIndex(pub u32);
+
+/// Mass [kg] and principal moments of inertia [kg m²] (body frame), with their inverses.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct MassProps {
+    pub mass: f64,
+    pub inv_mass: f64,
+    /// Principal moments of inertia about the body axes [kg m²].
+    pub inertia: DVec3,
+    pub inv_inertia: DVec3,
+}
+
+impl MassProps {
+    pub fn new(mass: f64, inertia: DVec3) -> Self {
+        MassProps {
+            mass,
+            inv_mass: 1.0 / mass,
+            inertia,
+            inv_inertia: DVec3::ONE / inertia,
+        }
+    }
+
+    /// Mass properties of a homogeneous body of `shape` and `density` [kg/m³].
+    pub fn of(shape: &Shape, density: f64) -> Self {
+        let mass = density * shape.volume();
+        MassProps::new(mass, shape.inertia_per_mass() * mass)
+    }
+}
+
+/// What acts on the particle this step, summed over all contacts, fields and plug-ins: force [N]
+/// and torque [N m] in the world frame, heat rate [W]. Zeroed and refilled every step.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct Accumulators {
+    pub force: DVec3,
+    pub torque: DVec3,
+    /// Net heat flowing into the particle [W].
+    pub heat_rate: f64,
+}
+
+/// Marker for particles held fixed: not moved by the integrator (walls made of particles, frozen
+/// layers).
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Fixed;

@@ -1,0 +1,103 @@
+//! The contact list: the one table of pair geometry that mechanics and every heat path read.
+//!
+//! The narrowphase writes one [`Contact`] for every candidate pair whose surfaces are closer than
+//! the recorded range (touching pairs, and near pairs within the gap cut-off that gas-gap
+//! conduction, radiation and van der Waals need). The contact force system fills in the force
+//! fields. Heat models never recompute geometry; they read these records.
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+
+/// Geometry (and, after the contact force stage, forces) of one near or touching pair.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Contact {
+    /// Dense indices of the two bodies, `i < j`.
+    pub i: u32,
+    pub j: u32,
+    /// Index of the pair's slot in the neighbour list (where its history lives between steps).
+    pub slot: u32,
+    /// Centre-to-centre vector x_j − x_i, minimum image [m].
+    pub branch: DVec3,
+    /// Unit contact normal, from i to j.
+    pub normal: DVec3,
+    /// Surface separation [m]: positive gap, negative overlap (δ_n = −gap).
+    pub gap: f64,
+    /// Contact point relative to the centre of i [m] (midway through the overlap or gap).
+    pub lever_i: DVec3,
+    /// Effective radius of curvature R* for Hertz and the heat paths [m].
+    pub r_eff: f64,
+    /// Principal curvatures [1/m] of the two surfaces at the contact point (κ′, κ″), and the angle
+    /// between their principal planes [rad]. Spheres: (1/R, 1/R), angle 0.
+    pub curvature_i: [f64; 2],
+    pub curvature_j: [f64; 2],
+    pub curvature_angle: f64,
+    /// Tangential displacement δ_t [m], carried between steps through the neighbour slot.
+    pub history: DVec3,
+    /// Contact force on i [N] (j gets the opposite), filled by the contact force stage.
+    pub force: DVec3,
+    /// Rolling-friction torque on i [N m] (j gets the opposite).
+    pub rolling_torque: DVec3,
+    /// Elastic normal force |f_cn| [N].
+    pub normal_force: f64,
+}
+
+impl Contact {
+    /// Overlap δ_n [m] (0 when apart).
+    #[inline]
+    pub fn overlap(&self) -> f64 {
+        (-self.gap).max(0.0)
+    }
+
+    #[inline]
+    pub fn touching(&self) -> bool {
+        self.gap < 0.0
+    }
+
+    /// Contact point relative to the centre of j [m].
+    #[inline]
+    pub fn lever_j(&self) -> DVec3 {
+        self.lever_i - self.branch
+    }
+}
+
+/// All near and touching pairs of this step, in neighbour-slot order (resource).
+#[derive(Resource, Default, Clone, Debug)]
+pub struct ContactList {
+    pub contacts: Vec<Contact>,
+    /// For each neighbour slot, the index of its contact in `contacts`, or `u32::MAX`.
+    pub slot_contact: Vec<u32>,
+}
+
+impl ContactList {
+    /// Number of touching pairs.
+    pub fn touching(&self) -> usize {
+        self.contacts.iter().filter(|c| c.touching()).count()
+    }
+}
+
+/// A particle near or touching a plane wall.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WallContact {
+    pub particle: u32,
+    /// Index into [`crate::walls::Domain::walls`].
+    pub wall: u16,
+    /// Unit normal from the particle into the wall.
+    pub normal: DVec3,
+    /// Surface separation [m], negative when overlapping.
+    pub gap: f64,
+    /// Contact point relative to the particle centre [m].
+    pub lever: DVec3,
+    /// Effective radius [m] (the particle's radius of curvature there; the wall is flat).
+    pub r_eff: f64,
+    pub history: DVec3,
+    /// Force on the particle [N].
+    pub force: DVec3,
+    pub rolling_torque: DVec3,
+    pub normal_force: f64,
+}
+
+/// Particle–wall contacts of this step, sorted by (particle, wall) (resource).
+#[derive(Resource, Default, Clone, Debug)]
+pub struct WallContactList {
+    pub contacts: Vec<WallContact>,
+}

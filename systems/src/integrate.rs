@@ -1,0 +1,45 @@
+//! Integration of motion: leapfrog in translation (v ← v + F/m Δt, x ← x + v Δt: second order,
+//! symplectic), and for rotation a torque kick on the world angular momentum followed by the exact-
+//! invariant free rotation of [`crate::kernels::rotation`] with the body-frame inertia (Euler's
+//! equations). Spheres take the isotropic shortcut of the same scheme.
+
+use bevy_ecs::prelude::*;
+use rayon::prelude::*;
+
+use crate::components::*;
+use crate::kernels::rotation::{angular_momentum, cayley_quat, rotate_free};
+use crate::timestep::SimClock;
+use crate::walls::Domain;
+
+/// Advance one particle by `dt` under force and torque `acc`.
+#[inline]
+pub fn step_particle(pose: &mut Pose, vel: &mut Velocity, mass: &MassProps, acc: &Accumulators, dt: f64) {
+    vel.linear += acc.force * (mass.inv_mass * dt);
+    pose.position += vel.linear * dt;
+    let ii = mass.inv_inertia;
+    if ii.x == ii.y && ii.y == ii.z {
+        vel.angular += acc.torque * (ii.x * dt);
+        pose.orientation = (cayley_quat(vel.angular * dt) * pose.orientation).normalize();
+    } else {
+        let l = angular_momentum(pose.orientation, mass.inertia, vel.angular) + acc.torque * dt;
+        let r = rotate_free(pose.orientation, l, ii, dt);
+        pose.orientation = r.orientation;
+        vel.angular = r.angular_velocity;
+    }
+}
+
+/// Move every particle that is not [`Fixed`] and wrap positions into the periodic box.
+#[allow(clippy::type_complexity)]
+pub fn integrate_motion(
+    clock: Res<SimClock>,
+    domain: Res<Domain>,
+    mut q: Query<(&mut Pose, &mut Velocity, &MassProps, &Accumulators), Without<Fixed>>,
+) {
+    let dt = clock.dt;
+    let mut items: Vec<_> = q.iter_mut().collect();
+    items.par_iter_mut().with_min_len(512).for_each(|(pose, vel, mass, acc)| {
+        let (pose, vel) = (&mut **pose, &mut **vel);
+        step_particle(pose, vel, mass, acc, dt);
+        pose.position = domain.wrap(pose.position);
+    });
+}

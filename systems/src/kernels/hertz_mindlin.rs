@@ -1,0 +1,157 @@
+//! Hertz–Mindlin–Deresiewicz contact force with damping, Coulomb sliding, rolling friction and van
+//! der Waals attraction (PHYSICS.md §1, the seed paper's Table 1).
+//!
+//! Conventions: `normal` is the unit vector from body i to body j; `v_rel` is the velocity of j's
+//! surface relative to i's at the contact point; the force returned acts on i (j gets the opposite).
+
+use glam::DVec3;
+
+/// Contact parameters of one pair of materials (or a material and a wall).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairParams {
+    /// Effective Young's modulus E* [Pa]: 1/E* = (1−ν_i²)/E_i + (1−ν_j²)/E_j.
+    pub e_star: f64,
+    /// Normal damping coefficient c_n (the damping ratio of the linearised contact).
+    pub c_n: f64,
+    /// Tangential damping coefficient c_t.
+    pub c_t: f64,
+    /// Sliding friction coefficient μ_s.
+    pub friction: f64,
+    /// Rolling friction coefficient μ_r (dimensionless: torque μ_r R* |f_n|).
+    pub rolling_friction: f64,
+    /// (2−ν)/(2(1−ν)): the tangential displacement at full sliding is δ_t,max = μ_s · this · δ_n.
+    pub slip_factor: f64,
+    /// Van der Waals attraction, if enabled.
+    pub vdw: Option<VdwParams>,
+}
+
+/// Van der Waals attraction between near surfaces, Hamaker form F = A R*/(6 h²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VdwParams {
+    /// Hamaker constant A [J].
+    pub hamaker: f64,
+    /// Separation at and below which the force is held constant (contact) [m].
+    pub min_gap: f64,
+    /// Separation beyond which the force is zero [m].
+    pub cutoff: f64,
+}
+
+/// Kinematics of one contact for [`hertz_mindlin`].
+#[derive(Clone, Copy, Debug)]
+pub struct ContactKinematics {
+    /// Unit normal from i to j.
+    pub normal: DVec3,
+    /// Overlap δ_n [m] (> 0).
+    pub overlap: f64,
+    /// Effective radius R* [m].
+    pub r_eff: f64,
+    /// Effective mass m* [kg].
+    pub m_eff: f64,
+    /// Velocity of j's surface relative to i's at the contact point [m/s].
+    pub v_rel: DVec3,
+    /// Relative angular velocity ω_i − ω_j [rad/s].
+    pub omega_rel: DVec3,
+    /// Effective moment of inertia for rolling, 1/I* = 1/I_i + 1/I_j [kg m²].
+    pub i_eff: f64,
+    /// Time step [s].
+    pub dt: f64,
+}
+
+/// Result of [`hertz_mindlin`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactForce {
+    /// Total contact force on i [N] (normal + tangential), world frame.
+    pub force: DVec3,
+    /// Rolling-friction torque on i [N m] (j gets the opposite).
+    pub rolling_torque: DVec3,
+    /// Magnitude of the elastic normal force |f_cn| [N].
+    pub normal_elastic: f64,
+    /// Whether the contact slides (Coulomb limit reached).
+    pub sliding: bool,
+}
+
+/// Hertz normal stiffness prefactor K = (4/3) E* √R*, so that f_cn = K δ^{3/2}.
+#[inline]
+pub fn hertz_k(e_star: f64, r_eff: f64) -> f64 {
+    4.0 / 3.0 * e_star * r_eff.sqrt()
+}
+
+/// Contact force for an overlapping pair. `history` is the pair's tangential displacement δ_t [m],
+/// kept across steps; it is rotated into the current tangent plane and updated here.
+pub fn hertz_mindlin(p: &PairParams, k: &ContactKinematics, history: &mut DVec3) -> ContactForce {
+    let n = k.normal;
+    let delta = k.overlap;
+    let sqrt_rd = (k.r_eff * delta).sqrt();
+    // Normal: Hertz elastic + damping, clamped so the pair never pulls (f_n ≥ 0).
+    let f_el = 4.0 / 3.0 * p.e_star * sqrt_rd * delta;
+    let vn = k.v_rel.dot(n); // < 0 when approaching
+    let eta_n = p.c_n * (8.0 * k.m_eff * p.e_star * sqrt_rd).sqrt();
+    let f_n = (f_el - eta_n * vn).max(0.0);
+    let mut force = -f_n * n;
+
+    // Tangential: rotate the stored displacement into the current tangent plane, keeping its length.
+    let old_len = history.length();
+    let mut xi = *history - history.dot(n) * n;
+    let new_len = xi.length();
+    if new_len > 0.0 {
+        xi *= old_len / new_len;
+    }
+    let v_t = k.v_rel - vn * n;
+    xi += v_t * k.dt;
+    let xi_len = xi.length();
+    let xi_max = p.friction * p.slip_factor * delta;
+    let coulomb = p.friction * f_el;
+    let mut sliding = false;
+    if xi_len > 0.0 && xi_max > 0.0 {
+        let dir = xi / xi_len;
+        let f_t;
+        if xi_len >= xi_max {
+            // Coulomb sliding: the displacement is held at the slip limit.
+            sliding = true;
+            xi = dir * xi_max;
+            f_t = coulomb * dir;
+        } else {
+            let s = 1.0 - xi_len / xi_max;
+            let elastic = coulomb * (1.0 - s * s.sqrt());
+            // Tangential stiffness dF/dξ = 1.5 μ f_cn √s / ξ_max; damping c_t·2√(m* k_t).
+            let k_t = 1.5 * coulomb * s.sqrt() / xi_max;
+            let eta_t = p.c_t * 2.0 * (k.m_eff * k_t).sqrt();
+            let mut ft = elastic * dir + eta_t * v_t;
+            let mag = ft.length();
+            if mag > coulomb {
+                ft *= coulomb / mag;
+                sliding = true;
+            }
+            f_t = ft;
+        }
+        force += f_t;
+    } else if xi_max <= 0.0 {
+        xi = DVec3::ZERO;
+    }
+    *history = xi;
+
+    // Rolling friction: constant torque against the relative rolling, limited so that it can at most
+    // stop the relative rotation within one step (otherwise it chatters at rest).
+    let mut rolling_torque = DVec3::ZERO;
+    if p.rolling_friction > 0.0 {
+        let w = k.omega_rel - k.omega_rel.dot(n) * n;
+        let wl = w.length();
+        if wl > 0.0 {
+            let m = (p.rolling_friction * k.r_eff * f_n).min(wl * k.i_eff / k.dt);
+            rolling_torque = -m * (w / wl);
+        }
+    }
+
+    ContactForce { force, rolling_torque, normal_elastic: f_el, sliding }
+}
+
+/// Magnitude of the van der Waals attraction [N] at surface gap `gap` (negative when overlapping)
+/// with effective radius `r_eff`; zero beyond the cut-off.
+#[inline]
+pub fn van_der_waals(v: &VdwParams, gap: f64, r_eff: f64) -> f64 {
+    if gap >= v.cutoff {
+        return 0.0;
+    }
+    let h = gap.max(v.min_gap);
+    v.hamaker * r_eff / (6.0 * h * h)
+}

@@ -1,0 +1,68 @@
+//! Rigid-body rotation with a body-frame inertia tensor.
+//!
+//! The free rotation over one step is the implicit midpoint rule applied to Euler's equations in the
+//! body frame, dL_b/dt = L_b × I⁻¹L_b, paired with the orientation update R ← R·cay(Ω dt) (the Cayley
+//! transform, i.e. the unit quaternion (1, Ω dt/2)/|·|). The midpoint rule conserves every quadratic
+//! invariant, so |L_b| and the kinetic energy ½ L_b·I⁻¹L_b are exact to the solver tolerance, and
+//! since cay(W)ᵀ = cay(−W) the world angular momentum R L_b is carried over exactly too. Torques are
+//! applied as kicks to the world angular momentum before the free rotation (leapfrog, second order).
+
+use glam::{DQuat, DVec3};
+
+/// Quaternion of the Cayley rotation with rotation vector-like argument `w` (Gibbs vector w/2).
+#[inline]
+pub fn cayley_quat(w: DVec3) -> DQuat {
+    let h = 0.5 * w;
+    DQuat::from_xyzw(h.x, h.y, h.z, 1.0).normalize()
+}
+
+/// Result of one free-rotation step.
+#[derive(Clone, Copy, Debug)]
+pub struct RotationStep {
+    /// New orientation (body to world).
+    pub orientation: DQuat,
+    /// New angular velocity, world frame [rad/s].
+    pub angular_velocity: DVec3,
+    /// Fixed-point iterations used (1 for isotropic inertia).
+    pub iterations: u32,
+}
+
+/// Free rotation over `dt` of a body with orientation `q`, world angular momentum `l_world`
+/// [kg m²/s] and inverse principal inertia `inv_inertia` [1/(kg m²)].
+pub fn rotate_free(q: DQuat, l_world: DVec3, inv_inertia: DVec3, dt: f64) -> RotationStep {
+    let lb = q.inverse() * l_world;
+    let isotropic = inv_inertia.x == inv_inertia.y && inv_inertia.y == inv_inertia.z;
+    let mut w = dt * inv_inertia * lb;
+    let mut iterations = 1;
+    if !isotropic {
+        for it in 0..100 {
+            let lb_new = cayley_quat(w).inverse() * lb;
+            let w_new = dt * inv_inertia * (0.5 * (lb + lb_new));
+            let change = (w_new - w).length();
+            w = w_new;
+            iterations = it + 1;
+            if change <= 1e-15 * w.length().max(1e-300) {
+                break;
+            }
+        }
+    }
+    let qc = cayley_quat(w);
+    let orientation = (q * qc).normalize();
+    let lb_new = qc.inverse() * lb;
+    let angular_velocity = orientation * (inv_inertia * lb_new);
+    RotationStep { orientation, angular_velocity, iterations }
+}
+
+/// World angular momentum [kg m²/s] of a body with orientation `q`, principal inertia `inertia`
+/// and world angular velocity `omega`.
+#[inline]
+pub fn angular_momentum(q: DQuat, inertia: DVec3, omega: DVec3) -> DVec3 {
+    q * (inertia * (q.inverse() * omega))
+}
+
+/// Rotational kinetic energy [J].
+#[inline]
+pub fn rotational_energy(q: DQuat, inertia: DVec3, omega: DVec3) -> f64 {
+    let wb = q.inverse() * omega;
+    0.5 * (inertia * wb).dot(wb)
+}

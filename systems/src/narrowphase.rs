@@ -1,0 +1,161 @@
+//! Narrowphase: exact geometry of every candidate pair within the recorded range, and of every
+//! particle near a wall. Writes [`ContactList`] and [`WallContactList`].
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::bodies::Bodies;
+use crate::broadphase::NeighborList;
+use crate::contacts::{Contact, ContactList, WallContact, WallContactList};
+use crate::shape::Shape;
+use crate::walls::{Domain, Wall};
+
+/// Geometry of a pair of surfaces.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairGeometry {
+    pub normal: DVec3,
+    pub gap: f64,
+    pub lever_i: DVec3,
+    pub r_eff: f64,
+    pub curvature_i: [f64; 2],
+    pub curvature_j: [f64; 2],
+    pub curvature_angle: f64,
+}
+
+/// Sphere–sphere geometry for radii `ri`, `rj` and branch vector `branch` = x_j − x_i.
+#[inline]
+pub fn sphere_sphere(ri: f64, rj: f64, branch: DVec3) -> PairGeometry {
+    let dist = branch.length();
+    let normal = if dist > 0.0 { branch / dist } else { DVec3::Z };
+    let gap = dist - ri - rj;
+    PairGeometry {
+        normal,
+        gap,
+        lever_i: (ri + 0.5 * gap) * normal,
+        r_eff: ri * rj / (ri + rj),
+        curvature_i: [1.0 / ri, 1.0 / ri],
+        curvature_j: [1.0 / rj, 1.0 / rj],
+        curvature_angle: 0.0,
+    }
+}
+
+/// Sphere–plane geometry for a sphere of radius `r` at `x`.
+#[inline]
+pub fn sphere_wall(r: f64, x: DVec3, wall: &Wall) -> PairGeometry {
+    let dist = wall.distance(x);
+    let normal = -wall.normal;
+    let gap = dist - r;
+    PairGeometry {
+        normal,
+        gap,
+        lever_i: (r + 0.5 * gap) * normal,
+        r_eff: r,
+        curvature_i: [1.0 / r, 1.0 / r],
+        curvature_j: [0.0, 0.0],
+        curvature_angle: 0.0,
+    }
+}
+
+/// Geometry of bodies i and j; `None` if the pair's shapes have no contact model yet.
+#[inline]
+pub fn pair_geometry(si: &Shape, sj: &Shape, branch: DVec3) -> Option<PairGeometry> {
+    match (si, sj) {
+        (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) => Some(sphere_sphere(*ri, *rj, branch)),
+        _ => None,
+    }
+}
+
+fn unsupported(si: &Shape, sj: &Shape) -> ! {
+    panic!("no contact model for the pair {si:?} / {sj:?} (ellipsoid contacts are not implemented yet; scenarios are checked for this before they run)")
+}
+
+/// Compute the contact list from the neighbour list.
+pub fn narrowphase(
+    bodies: Res<Bodies>,
+    domain: Res<Domain>,
+    list: Res<NeighborList>,
+    mut contacts: ResMut<ContactList>,
+    mut wall_contacts: ResMut<WallContactList>,
+) {
+    let contacts = contacts.bypass_change_detection();
+    let near = list.near_gap;
+    let pos = &bodies.position;
+    let shape = &bodies.shape;
+    contacts.contacts.clear();
+    contacts.contacts.par_extend(list.slots.par_iter().enumerate().with_min_len(1024).filter_map(|(k, s)| {
+        let (i, j) = (s.i as usize, s.j as usize);
+        let branch = domain.min_image(pos[j] - pos[i]);
+        // Cheap bounding-sphere reject before the exact geometry.
+        let reach = bodies.radius[i] + bodies.radius[j] + near;
+        if branch.length_squared() >= reach * reach {
+            return None;
+        }
+        let g = pair_geometry(&shape[i], &shape[j], branch).unwrap_or_else(|| unsupported(&shape[i], &shape[j]));
+        if g.gap >= near && g.gap >= 0.0 {
+            return None;
+        }
+        Some(Contact {
+            i: s.i,
+            j: s.j,
+            slot: k as u32,
+            branch,
+            normal: g.normal,
+            gap: g.gap,
+            lever_i: g.lever_i,
+            r_eff: g.r_eff,
+            curvature_i: g.curvature_i,
+            curvature_j: g.curvature_j,
+            curvature_angle: g.curvature_angle,
+            history: s.history,
+            ..Default::default()
+        })
+    }));
+    let map = &mut contacts.slot_contact;
+    map.clear();
+    map.resize(list.slots.len(), u32::MAX);
+    for (k, c) in contacts.contacts.iter().enumerate() {
+        map[c.slot as usize] = k as u32;
+    }
+
+    // Walls: scan all particles (O(N)), keep history by merging with last step's sorted list.
+    let wall_contacts = wall_contacts.bypass_change_detection();
+    let old = std::mem::take(&mut wall_contacts.contacts);
+    let mut new: Vec<WallContact> = Vec::with_capacity(old.len() + 16);
+    for i in 0..bodies.len() {
+        let x = pos[i];
+        let r = bodies.radius[i];
+        for (w, wall) in domain.walls.iter().enumerate() {
+            // Bounding-sphere reject.
+            if wall.distance(x) - r >= near.max(0.0) {
+                continue;
+            }
+            let g = match shape[i] {
+                Shape::Sphere { radius } => sphere_wall(radius, x, wall),
+                _ => unsupported(&shape[i], &shape[i]),
+            };
+            if g.gap >= near && g.gap >= 0.0 {
+                continue;
+            }
+            new.push(WallContact {
+                particle: i as u32,
+                wall: w as u16,
+                normal: g.normal,
+                gap: g.gap,
+                lever: g.lever_i,
+                r_eff: g.r_eff,
+                ..Default::default()
+            });
+        }
+    }
+    let mut k = 0;
+    for c in new.iter_mut() {
+        while k < old.len() && (old[k].particle, old[k].wall) < (c.particle, c.wall) {
+            k += 1;
+        }
+        if k < old.len() && (old[k].particle, old[k].wall) == (c.particle, c.wall) {
+            c.history = old[k].history;
+        }
+    }
+    wall_contacts.contacts = new;
+}
