@@ -76,6 +76,7 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
     };
     let any_seam = seam(0) || seam(1);
     let mut placed = 0;
+    let mut placements = Vec::with_capacity(todo.len());
     for (k, shape) in todo {
         let r = shape.bounding_radius();
         // Inside the region, except along a periodic axis it spans: particles may straddle the seam.
@@ -117,6 +118,13 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
         };
         let c = cell_of(p);
         grid[(c[2] * ny + c[1]) * nx + c[0]].push((p, r));
+        placements.push((c, k, shape, p));
+        placed += 1;
+    }
+    // Spawn in cell order (z, then y, then x) so that particles close in space are close in
+    // memory: the pair loops then touch fewer cache lines.
+    placements.sort_by_key(|(c, ..)| (c[2], c[1], c[0]));
+    for (_, k, shape, p) in placements {
         let set = &sets[k];
         let mat = material_index(s, &set.material);
         let density = s.materials[mat as usize].density;
@@ -130,7 +138,6 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
             density,
             set.temperature,
         );
-        placed += 1;
     }
     Ok(placed)
 }

@@ -81,6 +81,7 @@ impl Simulation {
         world.insert_resource(NeighborList::new(0.0, near_gap));
         world.insert_resource(Bodies::default());
         world.insert_resource(ContactList::default());
+        world.insert_resource(thermobed_systems::contact_force::ForceBuffers::default());
         world.insert_resource(WallContactList::default());
         world.insert_resource(SimClock::new(0.0));
         world.insert_resource(BedStats::new(s.output.observe_every));

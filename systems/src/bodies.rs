@@ -23,6 +23,10 @@ pub struct Bodies {
     pub mass: Vec<MassProps>,
     pub material: Vec<u16>,
     pub fixed: Vec<bool>,
+    /// 1/m [1/kg], 0 for fixed bodies.
+    pub inv_mass: Vec<f64>,
+    /// Mean of the inverse principal moments [1/(kg m²)] (rolling resistance), 0 for fixed bodies.
+    pub inv_inertia: Vec<f64>,
     pub temperature: Vec<f64>,
     pub entity: Vec<Entity>,
 }
@@ -51,6 +55,8 @@ impl Bodies {
         self.mass.resize(n, MassProps::new(1.0, DVec3::ONE));
         self.material.resize(n, 0);
         self.fixed.resize(n, false);
+        self.inv_mass.resize(n, 0.0);
+        self.inv_inertia.resize(n, 0.0);
         self.temperature.resize(n, 0.0);
         self.entity.resize(n, Entity::PLACEHOLDER);
     }
@@ -137,6 +143,10 @@ pub fn snapshot_bodies(
             bodies.material[i] = mat.0;
             bodies.entity[i] = e;
         }
-        bodies.fixed[i] = fixed;
+        if grew || shape.is_changed() || mass.is_changed() || bodies.fixed[i] != fixed {
+            bodies.fixed[i] = fixed;
+            bodies.inv_mass[i] = if fixed { 0.0 } else { mass.inv_mass };
+            bodies.inv_inertia[i] = if fixed { 0.0 } else { mass.inv_inertia.element_sum() / 3.0 };
+        }
     }
 }

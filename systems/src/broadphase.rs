@@ -19,17 +19,17 @@ use crate::walls::Domain;
 pub struct PairSlot {
     pub i: u32,
     pub j: u32,
-    /// Tangential displacement δ_t [m] (zero when the pair is not touching).
+    /// Tangential displacement δ_t [m] at the end of step `stamp`.
     pub history: DVec3,
+    /// Step at which `history` was written; history from any earlier step is stale (the pair has
+    /// separated since) and reads as zero.
+    pub stamp: u64,
 }
 
 /// Verlet neighbour list (resource).
 #[derive(Resource, Clone, Debug, Default)]
 pub struct NeighborList {
     pub slots: Vec<PairSlot>,
-    /// Per particle, the slots it belongs to: `adjacency[adjacency_start[i]..adjacency_start[i+1]]`.
-    pub adjacency_start: Vec<u32>,
-    pub adjacency: Vec<u32>,
     /// Positions at the last build.
     reference: Vec<DVec3>,
     /// Skin [m]: extra range so the list stays valid while particles move less than skin/2.
@@ -45,12 +45,6 @@ pub struct NeighborList {
 impl NeighborList {
     pub fn new(skin: f64, near_gap: f64) -> Self {
         NeighborList { skin, near_gap, dirty: true, ..Default::default() }
-    }
-
-    /// The slots of particle `i`.
-    #[inline]
-    pub fn slots_of(&self, i: usize) -> &[u32] {
-        &self.adjacency[self.adjacency_start[i] as usize..self.adjacency_start[i + 1] as usize]
     }
 }
 
@@ -83,8 +77,6 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
     list.reference.extend_from_slice(&bodies.position);
     if n == 0 {
         list.slots.clear();
-        list.adjacency_start = vec![0];
-        list.adjacency.clear();
         return;
     }
     let rmax = bodies.max_radius();
@@ -164,7 +156,7 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
                     }
                 }
                 mine.sort_unstable();
-                out.extend(mine.iter().map(|&j| PairSlot { i: i as u32, j, history: DVec3::ZERO }));
+                out.extend(mine.iter().map(|&j| PairSlot { i: i as u32, j, history: DVec3::ZERO, stamp: u64::MAX }));
             }
             out
         })
@@ -182,26 +174,8 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
         }
         if k < old.len() && (old[k].i, old[k].j) == (s.i, s.j) {
             s.history = old[k].history;
+            s.stamp = old[k].stamp;
         }
     }
-    // Per-particle adjacency (slot indices in increasing order).
-    let mut astart = vec![0u32; n + 1];
-    for s in &slots {
-        astart[s.i as usize + 1] += 1;
-        astart[s.j as usize + 1] += 1;
-    }
-    for k in 0..n {
-        astart[k + 1] += astart[k];
-    }
-    let mut afill = astart.clone();
-    let mut adj = vec![0u32; astart[n] as usize];
-    for (k, s) in slots.iter().enumerate() {
-        adj[afill[s.i as usize] as usize] = k as u32;
-        afill[s.i as usize] += 1;
-        adj[afill[s.j as usize] as usize] = k as u32;
-        afill[s.j as usize] += 1;
-    }
     list.slots = slots;
-    list.adjacency_start = astart;
-    list.adjacency = adj;
 }

@@ -1,13 +1,17 @@
 //! Contact force stage: Hertz–Mindlin forces for every touching pair and wall contact, van der
-//! Waals for near pairs if enabled, then a deterministic gather into each particle's
-//! [`Accumulators`] (per-pair results in pair order, summed per particle in a fixed adjacency order).
+//! Waals for near pairs if enabled, and a deterministic sum into each particle's [`Accumulators`].
+//!
+//! Determinism without atomics: the contact list (in fixed pair order) is cut into `PARTS` fixed
+//! chunks; each chunk computes its forces and adds them, in order, into its own per-particle
+//! buffer; the gather then adds the buffers in chunk order. Chunk boundaries depend on the contact
+//! count only, never on the thread count, so 1 and N threads give bit-identical sums.
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::bodies::Bodies;
-use crate::broadphase::NeighborList;
+use crate::broadphase::{NeighborList, PairSlot};
 use crate::components::{Accumulators, ParticleIndex};
 use crate::contacts::{ContactList, WallContactList};
 use crate::kernels::hertz_mindlin::{hertz_mindlin, van_der_waals, ContactKinematics, PairParams};
@@ -15,25 +19,16 @@ use crate::material::MaterialTable;
 use crate::timestep::SimClock;
 use crate::walls::Domain;
 
-#[inline]
-fn inv_mass(b: &Bodies, i: usize) -> f64 {
-    if b.fixed[i] {
-        0.0
-    } else {
-        b.mass[i].inv_mass
-    }
+/// Number of fixed chunks (and per-particle buffers) of the pair sum.
+pub const PARTS: usize = 2;
+
+/// Per-particle partial sums of force and torque, one buffer per chunk of the contact list.
+#[derive(Resource, Default, Clone, Debug)]
+pub struct ForceBuffers {
+    pub parts: Vec<Vec<[DVec3; 2]>>,
 }
 
-#[inline]
-fn inv_inertia(b: &Bodies, i: usize) -> f64 {
-    if b.fixed[i] {
-        0.0
-    } else {
-        b.mass[i].inv_inertia.element_sum() / 3.0
-    }
-}
-
-/// Force of one pair (or particle–wall contact: `inv_m_j = 0`, `v_j = 0`).
+/// Force of one pair (or particle–wall contact: `inv_m` and `inv_i` of the particle alone).
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn pair_force(
@@ -75,7 +70,17 @@ fn pair_force(
     (force, torque, fn_el)
 }
 
-/// Compute contact forces for the contact list and the wall contacts.
+/// Raw access to the neighbour slots from the parallel chunks.
+#[derive(Clone, Copy)]
+struct Slots(*mut PairSlot);
+// SAFETY: every contact refers to a distinct slot (the narrowphase records at most one contact per
+// slot), so the chunks write disjoint slots; the slot vector is not resized meanwhile.
+unsafe impl Send for Slots {}
+unsafe impl Sync for Slots {}
+
+/// Compute contact forces for the contact list and the wall contacts, and sum the pair forces into
+/// the per-chunk buffers.
+#[allow(clippy::too_many_arguments)]
 pub fn contact_force(
     bodies: Res<Bodies>,
     table: Res<MaterialTable>,
@@ -83,38 +88,75 @@ pub fn contact_force(
     mut contacts: ResMut<ContactList>,
     mut walls: ResMut<WallContactList>,
     mut list: ResMut<NeighborList>,
+    mut buffers: ResMut<ForceBuffers>,
 ) {
     let dt = clock.dt;
+    let step = clock.step;
     let b = &*bodies;
+    let n = b.len();
     let contacts = contacts.bypass_change_detection();
-    contacts.contacts.par_iter_mut().with_min_len(512).for_each(|c| {
-        let (i, j) = (c.i as usize, c.j as usize);
-        let p = table.pair(b.material[i], b.material[j]);
-        let inv_m = inv_mass(b, i) + inv_mass(b, j);
-        let inv_i = inv_inertia(b, i) + inv_inertia(b, j);
-        let lever_j = c.lever_j();
-        let vi = b.linear[i] + b.angular[i].cross(c.lever_i);
-        let vj = b.linear[j] + b.angular[j].cross(lever_j);
-        let (f, t, fnel) = pair_force(p, c.normal, c.gap, c.r_eff, inv_m, inv_i, vj - vi, b.angular[i] - b.angular[j], dt, &mut c.history);
-        c.force = f;
-        c.rolling_torque = t;
-        c.normal_force = fnel;
-    });
-    // History back to the neighbour slots (zero for pairs not in contact).
+    let buffers = buffers.bypass_change_detection();
+    buffers.parts.resize_with(PARTS, Vec::new);
+    let chunk = contacts.contacts.len().div_ceil(PARTS).max(1);
     let list = list.bypass_change_detection();
-    let cl = &contacts.contacts;
-    list.slots.par_iter_mut().zip(contacts.slot_contact.par_iter()).with_min_len(1024).for_each(|(s, &k)| {
-        s.history = if k == u32::MAX { DVec3::ZERO } else { cl[k as usize].history };
+    let nslots = list.slots.len();
+    let slots = Slots(list.slots.as_mut_ptr());
+    buffers.parts.par_iter_mut().for_each(|buf| {
+        buf.clear();
+        buf.resize(n, [DVec3::ZERO; 2]);
+    });
+    contacts.contacts.par_chunks_mut(chunk).zip(buffers.parts.par_iter_mut()).for_each(|(cs, buf)| {
+        let slots = slots;
+        for c in cs.iter_mut() {
+            let (i, j) = (c.i as usize, c.j as usize);
+            let inv_m = b.inv_mass[i] + b.inv_mass[j];
+            if inv_m == 0.0 {
+                // Two fixed bodies: nothing moves, no force.
+                c.force = DVec3::ZERO;
+                c.rolling_torque = DVec3::ZERO;
+                continue;
+            }
+            let inv_i = b.inv_inertia[i] + b.inv_inertia[j];
+            let p = table.pair(b.material[i], b.material[j]);
+            let lever_j = c.lever_j();
+            let vi = b.linear[i] + b.angular[i].cross(c.lever_i);
+            let vj = b.linear[j] + b.angular[j].cross(lever_j);
+            let (f, t, fnel) =
+                pair_force(p, c.normal, c.gap, c.r_eff, inv_m, inv_i, vj - vi, b.angular[i] - b.angular[j], dt, &mut c.history);
+            c.force = f;
+            c.rolling_torque = t;
+            c.normal_force = fnel;
+            assert!((c.slot as usize) < nslots);
+            // SAFETY: see `Slots`.
+            unsafe {
+                let s = &mut *slots.0.add(c.slot as usize);
+                s.history = c.history;
+                s.stamp = step;
+            }
+            let bi = &mut buf[i];
+            bi[0] += f;
+            bi[1] += c.lever_i.cross(f) + t;
+            let bj = &mut buf[j];
+            bj[0] -= f;
+            bj[1] -= lever_j.cross(f) + t;
+        }
     });
     let walls = walls.bypass_change_detection();
     for c in walls.contacts.iter_mut() {
         let i = c.particle as usize;
+        if b.inv_mass[i] == 0.0 {
+            continue;
+        }
         let p = table.wall(b.material[i]);
         let vi = b.linear[i] + b.angular[i].cross(c.lever);
-        let (f, t, fnel) = pair_force(p, c.normal, c.gap, c.r_eff, inv_mass(b, i), inv_inertia(b, i), -vi, b.angular[i], dt, &mut c.history);
+        let (f, t, fnel) = pair_force(p, c.normal, c.gap, c.r_eff, b.inv_mass[i], b.inv_inertia[i], -vi, b.angular[i], dt, &mut c.history);
         c.force = f;
         c.rolling_torque = t;
         c.normal_force = fnel;
+        // Walls are few: summed in their fixed (sorted) order into the first buffer.
+        let b0 = &mut buffers.parts[0][i];
+        b0[0] += f;
+        b0[1] += c.lever.cross(f) + t;
     }
 }
 
@@ -123,42 +165,20 @@ pub fn contact_force(
 pub fn gather_forces(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
-    contacts: Res<ContactList>,
-    walls: Res<WallContactList>,
-    list: Res<NeighborList>,
+    buffers: Res<ForceBuffers>,
     mut q: Query<(&ParticleIndex, &mut Accumulators)>,
 ) {
     let g = domain.gravity;
-    let cl = &contacts.contacts;
-    let map = &contacts.slot_contact;
+    let parts = &buffers.parts;
     let mut items: Vec<_> = q.iter_mut().collect();
     items.par_iter_mut().with_min_len(512).for_each(|(idx, acc)| {
         let i = idx.0 as usize;
         let mut f = g * bodies.mass[i].mass;
         let mut t = DVec3::ZERO;
-        if i + 1 < list.adjacency_start.len() {
-            for &s in list.slots_of(i) {
-                let k = map[s as usize];
-                if k == u32::MAX {
-                    continue;
-                }
-                let c = &cl[k as usize];
-                if c.i as usize == i {
-                    f += c.force;
-                    t += c.lever_i.cross(c.force) + c.rolling_torque;
-                } else {
-                    f -= c.force;
-                    t -= c.lever_j().cross(c.force) + c.rolling_torque;
-                }
-            }
-        }
-        // Wall contacts are few and sorted by particle: a binary search finds this particle's.
-        let wc = &walls.contacts;
-        if !wc.is_empty() {
-            let lo = wc.partition_point(|c| (c.particle as usize) < i);
-            for c in wc[lo..].iter().take_while(|c| c.particle as usize == i) {
-                f += c.force;
-                t += c.lever.cross(c.force) + c.rolling_torque;
+        for part in parts {
+            if let Some(ft) = part.get(i) {
+                f += ft[0];
+                t += ft[1];
             }
         }
         let acc = acc.bypass_change_detection();

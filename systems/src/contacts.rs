@@ -64,8 +64,6 @@ impl Contact {
 #[derive(Resource, Default, Clone, Debug)]
 pub struct ContactList {
     pub contacts: Vec<Contact>,
-    /// For each neighbour slot, the index of its contact in `contacts`, or `u32::MAX`.
-    pub slot_contact: Vec<u32>,
 }
 
 impl ContactList {

@@ -49,14 +49,25 @@ impl Domain {
         Domain { size, periodic, walls, gravity }
     }
 
-    /// Minimum-image form of the separation vector `d` along periodic axes.
+    /// Minimum-image form of the separation vector `d` along periodic axes, for `d` between two
+    /// wrapped positions (|d| < 1.5 L along each periodic axis).
     #[inline]
     pub fn min_image(&self, mut d: DVec3) -> DVec3 {
         if self.periodic[0] {
-            d.x -= self.size.x * (d.x / self.size.x).round();
+            let l = self.size.x;
+            if d.x > 0.5 * l {
+                d.x -= l;
+            } else if d.x < -0.5 * l {
+                d.x += l;
+            }
         }
         if self.periodic[1] {
-            d.y -= self.size.y * (d.y / self.size.y).round();
+            let l = self.size.y;
+            if d.y > 0.5 * l {
+                d.y -= l;
+            } else if d.y < -0.5 * l {
+                d.y += l;
+            }
         }
         d
     }
@@ -64,16 +75,18 @@ impl Domain {
     /// Position wrapped into [0, L) along periodic axes.
     #[inline]
     pub fn wrap(&self, mut p: DVec3) -> DVec3 {
-        if self.periodic[0] {
-            p.x = p.x.rem_euclid(self.size.x);
-            if p.x >= self.size.x {
-                p.x = 0.0;
-            }
-        }
-        if self.periodic[1] {
-            p.y = p.y.rem_euclid(self.size.y);
-            if p.y >= self.size.y {
-                p.y = 0.0;
+        for a in 0..2 {
+            if self.periodic[a] {
+                let l = self.size[a];
+                let mut x = p[a];
+                // Particles move far less than a box length per step: one shift is the usual case.
+                if !(0.0..l).contains(&x) {
+                    x -= l * (x / l).floor();
+                    if x >= l || x < 0.0 {
+                        x = 0.0;
+                    }
+                }
+                p[a] = x;
             }
         }
         p

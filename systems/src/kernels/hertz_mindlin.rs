@@ -83,48 +83,55 @@ pub fn hertz_mindlin(p: &PairParams, k: &ContactKinematics, history: &mut DVec3)
     let delta = k.overlap;
     let sqrt_rd = (k.r_eff * delta).sqrt();
     // Normal: Hertz elastic + damping, clamped so the pair never pulls (f_n ≥ 0).
+    // Damping η_n = c_n (8 m* E* √(R*δ))^{1/2} = 2 c_n √(m* k_n), k_n = 2 E* √(R*δ).
     let f_el = 4.0 / 3.0 * p.e_star * sqrt_rd * delta;
     let vn = k.v_rel.dot(n); // < 0 when approaching
-    let eta_n = p.c_n * (8.0 * k.m_eff * p.e_star * sqrt_rd).sqrt();
-    let f_n = (f_el - eta_n * vn).max(0.0);
+    let sqrt_m_kn = (2.0 * k.m_eff * p.e_star * sqrt_rd).sqrt();
+    let f_n = (f_el - 2.0 * p.c_n * sqrt_m_kn * vn).max(0.0);
     let mut force = -f_n * n;
 
     // Tangential: rotate the stored displacement into the current tangent plane, keeping its length.
-    let old_len = history.length();
-    let mut xi = *history - history.dot(n) * n;
-    let new_len = xi.length();
-    if new_len > 0.0 {
-        xi *= old_len / new_len;
+    // The normal turns little per step, so the length correction 1/√(1 − c²), c = ξ̂·n, is taken from
+    // its series when c² is small (error below 1e-12 relative).
+    let mut xi = *history;
+    let old2 = xi.length_squared();
+    if old2 > 0.0 {
+        let dn = xi.dot(n);
+        xi -= dn * n;
+        let c2 = dn * dn / old2;
+        xi *= if c2 < 1e-6 { 1.0 + 0.5 * c2 + 0.375 * c2 * c2 } else { (1.0 / (1.0 - c2).max(1e-300)).sqrt() };
     }
     let v_t = k.v_rel - vn * n;
     xi += v_t * k.dt;
-    let xi_len = xi.length();
+    let xi2 = xi.length_squared();
     let xi_max = p.friction * p.slip_factor * delta;
     let coulomb = p.friction * f_el;
     let mut sliding = false;
-    if xi_len > 0.0 && xi_max > 0.0 {
-        let dir = xi / xi_len;
-        let f_t;
-        if xi_len >= xi_max {
+    if xi2 > 0.0 && xi_max > 0.0 {
+        let len = xi2.sqrt();
+        let inv_len = 1.0 / len;
+        let ratio = len / xi_max; // |ξ| / ξ_max
+        if ratio >= 1.0 {
             // Coulomb sliding: the displacement is held at the slip limit.
             sliding = true;
+            let dir = xi * inv_len;
             xi = dir * xi_max;
-            f_t = coulomb * dir;
+            force += coulomb * dir;
         } else {
-            let s = 1.0 - xi_len / xi_max;
-            let elastic = coulomb * (1.0 - s * s.sqrt());
-            // Tangential stiffness dF/dξ = 1.5 μ f_cn √s / ξ_max; damping c_t·2√(m* k_t).
-            let k_t = 1.5 * coulomb * s.sqrt() / xi_max;
-            let eta_t = p.c_t * 2.0 * (k.m_eff * k_t).sqrt();
-            let mut ft = elastic * dir + eta_t * v_t;
-            let mag = ft.length();
-            if mag > coulomb {
-                ft *= coulomb / mag;
+            let s = 1.0 - ratio;
+            let sqrt_s = s.sqrt();
+            let elastic = coulomb * (1.0 - s * sqrt_s);
+            // Tangential stiffness dF/dξ = 1.5 μ f_cn √s / ξ_max = k_n √s / slip_factor; damping
+            // η_t = 2 c_t √(m* k_t) = 2 c_t √(m* k_n) s^{1/4} / √slip_factor.
+            let eta_t = 2.0 * p.c_t * sqrt_m_kn * sqrt_s.sqrt() / p.slip_factor.sqrt();
+            let mut ft = (elastic * inv_len) * xi + eta_t * v_t;
+            let mag2 = ft.length_squared();
+            if mag2 > coulomb * coulomb {
+                ft *= coulomb / mag2.sqrt();
                 sliding = true;
             }
-            f_t = ft;
+            force += ft;
         }
-        force += f_t;
     } else if xi_max <= 0.0 {
         xi = DVec3::ZERO;
     }
