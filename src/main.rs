@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{anyhow, Context, Result};
 use clap::{Parser, Subcommand};
 
 use thermobed::run::{peak_rss_bytes, prepare_out_dir, rss_bytes, run_scenario, write_results, RunOptions};
@@ -50,6 +50,14 @@ enum Command {
     Check { scenario: PathBuf },
 }
 
+/// `println!` that ignores a closed stdout (`thermobed check x.ron | head -1`) instead of panicking.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
 /// Run `f` on a worker of a pool of `n` threads: the step loop itself then runs inside the pool,
 /// so each parallel loop starts without a hand-off from an outside thread.
 fn in_pool<T: Send>(n: Option<usize>, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
@@ -66,10 +74,8 @@ fn main() -> ExitCode {
     match real_main(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
-            for cause in e.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
-            }
+            // One paragraph: the causes joined by ": ".
+            eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
     }
@@ -79,10 +85,11 @@ fn real_main(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { scenario } => {
             let ls = scenario::load(&scenario)?;
+            scenario::preflight(&ls)?;
             let s = &ls.scenario;
-            println!("scenario {} ({}): valid", s.name, scenario.display());
+            say!("scenario {} ({}): valid", s.name, scenario.display());
             let n: usize = s.particles.iter().map(|p| p.count).sum();
-            println!("particle sets: {} ({} particles)", s.particles.len(), n);
+            say!("particle sets: {} ({} particles)", s.particles.len(), n);
             for (k, p) in s.phases.iter().enumerate() {
                 let d = match p {
                     Phase::Pack { settle, .. } => format!("Pack: insert {n} particles, settle (at most {} steps)", settle.max_steps),
@@ -90,21 +97,32 @@ fn real_main(cli: Cli) -> Result<()> {
                     Phase::Run { steps } => format!("Run {steps} steps"),
                     Phase::Export { file } => format!("Export {}", file.display()),
                 };
-                println!("phase {k}: {d}");
+                say!("phase {k}: {d}");
             }
-            println!(
+            say!(
                 "step systems: snapshot_bodies, broadphase, narrowphase, contact_force, gather_forces, integrate_motion, advance_clock, observe_bed{}",
                 if s.contact.van_der_waals.is_some() { " (contact_force with van der Waals)" } else { "" }
             );
             Ok(())
         }
         Command::Run { scenario, out, threads: t, timings } => {
+            // Everything that can be checked is checked before the output folder is touched.
+            check_threads(t)?;
             let ls = scenario::load(&scenario)?;
+            scenario::preflight(&ls)?;
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
-            prepare_out_dir(&out_dir)?;
-            let o = in_pool(t, || run_scenario(&ls, &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false }))?;
+            let created = first_missing_ancestor(&out_dir);
+            prepare_out_dir(&out_dir).map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;
+            let o = check_export_folders(&ls, &out_dir)
+                .and_then(|()| {
+                    in_pool(t, || {
+                        run_scenario(&ls, &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false })
+                            .map_err(|e| ls.annotate(&format!("{e:#}")).into())
+                    })
+                })
+                .inspect_err(|_| remove_if_empty(&out_dir, created.as_deref()))?;
             let path = write_results(&out_dir, &o.results)?;
-            println!(
+            say!(
                 "{}: {} particles, packing fraction {:.4}, coordination number {:.3}, {} steps in {:.1} s",
                 ls.scenario.name,
                 o.sim.particle_count(),
@@ -113,17 +131,61 @@ fn real_main(cli: Cli) -> Result<()> {
                 o.sim.steps,
                 o.results["wall_time_s"].as_f64().unwrap_or(0.0)
             );
-            println!("wrote {}", path.display());
+            say!("wrote {}", path.display());
             if timings {
-                print!("{}", o.sim.world.resource::<thermobed::systems::timings::StageTimings>().report());
+                say!("{}", o.sim.world.resource::<thermobed::systems::timings::StageTimings>().report().trim_end());
             }
             Ok(())
         }
         Command::Bench { scenario, threads: t, steps, timings } => {
+            check_threads(t)?;
             let ls = scenario::load(&scenario)?;
-            in_pool(t, || bench(&ls, steps, timings))
+            scenario::preflight(&ls)?;
+            in_pool(t, || bench(&ls, steps, timings).map_err(|e| ls.annotate(&format!("{e:#}")).into()))
         }
     }
+}
+
+/// The outermost folder of `dir` that does not exist yet (what `create_dir_all` will create).
+fn first_missing_ancestor(dir: &std::path::Path) -> Option<PathBuf> {
+    dir.ancestors().take_while(|a| !a.as_os_str().is_empty() && !a.exists()).last().map(std::path::Path::to_path_buf)
+}
+
+/// After a failed run, remove the output folders this run created if they are still empty.
+fn remove_if_empty(dir: &std::path::Path, created: Option<&std::path::Path>) {
+    let Some(top) = created else { return };
+    for a in dir.ancestors() {
+        if std::fs::remove_dir(a).is_err() || a == top {
+            break;
+        }
+    }
+}
+
+fn check_threads(t: Option<usize>) -> Result<()> {
+    anyhow::ensure!(t != Some(0), "--threads must be at least 1");
+    Ok(())
+}
+
+/// Every `Export` goes into a folder that exists (they are written at the end of the run).
+fn check_export_folders(ls: &scenario::LoadedScenario, out_dir: &std::path::Path) -> Result<()> {
+    for (k, p) in ls.scenario.phases.iter().enumerate() {
+        if let Phase::Export { file } = p {
+            let path = if file.is_absolute() { file.clone() } else { out_dir.join(file) };
+            let dir = path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+            if !dir.as_os_str().is_empty() && !dir.is_dir() {
+                return Err(ls
+                    .error_at(
+                        &format!("phases[{k}].Export.file"),
+                        format_args!(
+                            "the folder {} to export into does not exist (a relative path is relative to the output folder)",
+                            dir.display()
+                        ),
+                    )
+                    .into());
+            }
+        }
+    }
+    Ok(())
 }
 
 fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()> {
@@ -148,7 +210,7 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
                 "seconds={secs:.3} steps={steps} bytes_per_particle_above_start={:.0}",
                 (peak.saturating_sub(rss0)) as f64 / n.max(1) as f64
             );
-            println!(
+            say!(
                 "particle_steps_per_s={:.4e} particles={n} threads={} peak_rss_bytes={peak}",
                 n as f64 * steps as f64 / secs,
                 rayon::current_num_threads()

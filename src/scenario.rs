@@ -98,6 +98,7 @@ fn one() -> f64 {
 
 /// The mechanical time step.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum TimeStepSpec {
     /// A fraction of the Rayleigh time of the smallest particle (default 0.2), and never more than
     /// half the stability bound.
@@ -247,7 +248,8 @@ impl Default for OutputSpec {
     }
 }
 
-/// A scenario error, with where it is.
+/// A scenario error: one paragraph, `file:line:column: field.path: what is wrong and what is
+/// allowed` (the position or the path is left out when unknown).
 #[derive(Debug)]
 pub struct ScenarioError(pub String);
 
@@ -276,55 +278,154 @@ impl LoadedScenario {
             self.base_dir.join(p)
         }
     }
+
+    /// The scenario file's text, for positions in messages.
+    fn text(&self) -> String {
+        let t = std::fs::read_to_string(&self.path).unwrap_or_default();
+        t.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(t)
+    }
+
+    /// An error about `field` (a path such as `phases[0].Import.file`), placed at the field's
+    /// line:column in the scenario file when it is written there.
+    pub fn error_at(&self, field: &str, msg: impl std::fmt::Display) -> ScenarioError {
+        let text = self.text();
+        ScenarioError(located(&self.path.display().to_string(), &text, field, &msg.to_string()))
+    }
+
+    /// Put a run-time error into the scenario's context: `file[:line:column]: message`. A message
+    /// that starts with a field path (`time_step.Fixed: ...`) gets the position of that field.
+    pub fn annotate(&self, msg: &str) -> ScenarioError {
+        let file = self.path.display().to_string();
+        if let Some((head, rest)) = msg.split_once(": ") {
+            let is_path = !head.is_empty()
+                && head.chars().all(|c| c.is_alphanumeric() || "_.[]".contains(c))
+                && head.chars().next().is_some_and(|c| c.is_alphabetic());
+            if is_path {
+                let text = self.text();
+                if let Some(p) = locate(&text, head) {
+                    return ScenarioError(format!("{file}:{}:{}: {head}: {rest}", p.line, p.col));
+                }
+            }
+        }
+        ScenarioError(format!("{file}: {msg}"))
+    }
 }
 
-/// Parse RON text; errors carry `file:line:column`.
+/// Parse RON text; errors read `file:line:column: field.path: what is wrong; what is allowed`.
 pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
-    ron::Options::default().from_str::<Scenario>(text).map_err(|e| {
-        ScenarioError(format!("{file}:{}:{}: {}", e.span.start.line, e.span.start.col, e.code))
-    })
+    ron::Options::default().from_str::<Scenario>(text).map_err(|e| ScenarioError(describe_ron_error(text, file, &e)))
 }
 
 /// Read, parse and validate a scenario file.
 pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ScenarioError(format!("{}: cannot read scenario file: {e}", path.display())))?;
     let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| ScenarioError(format!("{file}: cannot read the scenario file: {e}")))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let valid = std::str::from_utf8(&e.as_bytes()[..e.utf8_error().valid_up_to()]).unwrap_or("");
+        let p = Text::new(valid).end_pos();
+        ScenarioError(format!(
+            "{file}:{}:{}: the file is not UTF-8 text (byte 0x{:02x} here); save it as UTF-8",
+            p.line,
+            p.col,
+            e.as_bytes()[e.utf8_error().valid_up_to()]
+        ))
+    })?;
+    // A byte-order mark (some Windows editors write one) is not part of the text.
+    let text = match text.strip_prefix('\u{feff}') {
+        Some(t) => t.to_string(),
+        None => text,
+    };
     let scenario = parse(&text, &file)?;
-    validate(&scenario).map_err(|e| ScenarioError(format!("{file}: {e}")))?;
+    validate_fields(&scenario).map_err(|e| ScenarioError(located(&file, &text, &e.field, &e.msg)))?;
     let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     Ok(LoadedScenario { scenario, path: path.to_path_buf(), base_dir })
 }
 
-fn check(ok: bool, field: &str, msg: impl std::fmt::Display) -> Result<(), String> {
-    if ok {
-        Ok(())
-    } else {
-        Err(format!("{field}: {msg}"))
+/// Check what a run needs from outside the scenario file, before anything runs: every `Import`
+/// file can be opened.
+pub fn preflight(ls: &LoadedScenario) -> Result<(), ScenarioError> {
+    for (k, ph) in ls.scenario.phases.iter().enumerate() {
+        if let Phase::Import { file, .. } = ph {
+            let path = ls.resolve(file);
+            let problem = match std::fs::metadata(&path) {
+                Ok(m) if m.is_dir() => Some("it is a folder".to_string()),
+                Ok(_) => std::fs::File::open(&path).err().map(|e| e.to_string()),
+                Err(e) => Some(e.to_string()),
+            };
+            if let Some(p) = problem {
+                return Err(ls.error_at(
+                    &format!("phases[{k}].Import.file"),
+                    format_args!(
+                        "cannot read the packing file {}: {p}{}",
+                        path.display(),
+                        if file.is_relative() { "; a relative path is relative to the scenario file's folder" } else { "" }
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `file:line:column: field: msg`, the position of `field` (or of its nearest enclosing field that
+/// is written in the file) found in `text`.
+fn located(file: &str, text: &str, field: &str, msg: &str) -> String {
+    match locate(text, field) {
+        Some(p) => format!("{file}:{}:{}: {field}: {msg}", p.line, p.col),
+        None => format!("{file}: {field}: {msg}"),
     }
 }
 
-fn positive(v: f64, field: &str) -> Result<(), String> {
+// ---------------------------------------------------------------------------------------------
+// Validation.
+
+/// A failed check: the field path and what is wrong.
+struct Invalid {
+    field: String,
+    msg: String,
+}
+
+type Checked = Result<(), Invalid>;
+
+fn check(ok: bool, field: &str, msg: impl std::fmt::Display) -> Checked {
+    if ok {
+        Ok(())
+    } else {
+        Err(Invalid { field: field.to_string(), msg: msg.to_string() })
+    }
+}
+
+fn positive(v: f64, field: &str) -> Checked {
     check(v.is_finite() && v > 0.0, field, format_args!("must be a positive number, got {v}"))
 }
 
-fn non_negative(v: f64, field: &str) -> Result<(), String> {
+fn non_negative(v: f64, field: &str) -> Checked {
     check(v.is_finite() && v >= 0.0, field, format_args!("must be zero or positive, got {v}"))
 }
 
-/// Check values that the RON types cannot: ranges, names, consistency. Errors name the field path.
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// Densest packing of equal spheres, π/√18: no region holds spheres of a larger total volume.
+const DENSEST_PACKING: f64 = 0.740_48;
+
+/// Check values that the RON types cannot: ranges, names, consistency. Errors read
+/// `field.path: what is wrong`.
 pub fn validate(s: &Scenario) -> Result<(), String> {
-    check(!s.name.trim().is_empty(), "name", "must not be empty")?;
+    validate_fields(s).map_err(|e| format!("{}: {}", e.field, e.msg))
+}
+
+fn validate_fields(s: &Scenario) -> Checked {
+    check(!s.name.trim().is_empty(), "name", "must not be empty (it names the output folder)")?;
     check(
         !s.name.contains(['/', '\\']) && s.name != "." && s.name != "..",
         "name",
-        "must not contain path separators (it names the output folder)",
+        format_args!("{:?} cannot name the output folder: it must not contain path separators or be `.` or `..`", s.name),
     )?;
     for (k, v) in s.domain.size.iter().enumerate() {
         positive(*v, &format!("domain.size[{k}]"))?;
     }
     for (k, g) in s.gravity.iter().enumerate() {
-        check(g.is_finite(), &format!("gravity[{k}]"), "must be finite")?;
+        check(g.is_finite(), &format!("gravity[{k}]"), format_args!("must be a finite number, got {g}"))?;
     }
     check(!s.materials.is_empty(), "materials", "at least one material is needed")?;
     for (k, m) in s.materials.iter().enumerate() {
@@ -333,7 +434,7 @@ pub fn validate(s: &Scenario) -> Result<(), String> {
         check(
             !s.materials[..k].iter().any(|o| o.name == m.name),
             &format!("{f}.name"),
-            format_args!("material \"{}\" is defined twice", m.name),
+            format_args!("material {:?} is defined twice; material names must be unique", m.name),
         )?;
         positive(m.density, &format!("{f}.density"))?;
         positive(m.youngs_modulus, &format!("{f}.youngs_modulus"))?;
@@ -343,9 +444,14 @@ pub fn validate(s: &Scenario) -> Result<(), String> {
             format_args!("must be in [0, 0.5), got {}", m.poisson_ratio),
         )?;
     }
-    let known = |name: &str, field: &str| -> Result<(), String> {
-        let names: Vec<&str> = s.materials.iter().map(|m| m.name.as_str()).collect();
-        check(names.contains(&name), field, format_args!("unknown material \"{name}\" (defined: {})", names.join(", ")))
+    let names: Vec<&str> = s.materials.iter().map(|m| m.name.as_str()).collect();
+    let known = |name: &str, field: &str| -> Checked {
+        let defined = names.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", ");
+        check(
+            names.contains(&name),
+            field,
+            format_args!("unknown material {name:?}; the materials defined in `materials` are {defined}{}", did_you_mean(name, &names)),
+        )
     };
     if let Some(w) = &s.wall_material {
         known(w, "wall_material")?;
@@ -354,7 +460,7 @@ pub fn validate(s: &Scenario) -> Result<(), String> {
         Damping::Restitution(e) => check(
             e.is_finite() && e > 0.0 && e <= 1.0,
             "contact.damping.Restitution",
-            format_args!("must be in (0, 1], got {e}"),
+            format_args!("the coefficient of restitution must be in (0, 1] (1 is a perfectly elastic contact), got {e}"),
         )?,
         Damping::Coefficient(c) => non_negative(c, "contact.damping.Coefficient")?,
     }
@@ -374,7 +480,7 @@ pub fn validate(s: &Scenario) -> Result<(), String> {
         TimeStepSpec::Auto { fraction } => check(
             fraction.is_finite() && fraction > 0.0 && fraction <= 1.0,
             "time_step.Auto.fraction",
-            format_args!("must be in (0, 1], got {fraction}"),
+            format_args!("the fraction of the Rayleigh time must be in (0, 1], got {fraction}"),
         )?,
         TimeStepSpec::Fixed(dt) => positive(dt, "time_step.Fixed")?,
     }
@@ -388,7 +494,7 @@ pub fn validate(s: &Scenario) -> Result<(), String> {
         }
         positive(p.temperature, &format!("{f}.temperature"))?;
     }
-    check(!s.phases.is_empty(), "phases", "at least one phase is needed")?;
+    check(!s.phases.is_empty(), "phases", "at least one phase is needed, e.g. `[Pack(settle: (max_steps: 50000))]`")?;
     let mut has_bed = false;
     for (k, ph) in s.phases.iter().enumerate() {
         let f = format!("phases[{k}]");
@@ -396,40 +502,772 @@ pub fn validate(s: &Scenario) -> Result<(), String> {
             Phase::Pack { region, velocity, settle } => {
                 check(!has_bed, &f, "Pack: the bed already exists (only one Pack or Import per scenario)")?;
                 let total: usize = s.particles.iter().map(|p| p.count).sum();
-                check(total > 0, &format!("{f}.Pack"), "there are zero particles to insert (particles: [...] is empty or all counts are 0)")?;
+                check(
+                    total > 0,
+                    &format!("{f}.Pack"),
+                    format_args!(
+                        "there are no particles to insert: `particles` is empty or every count is 0; \
+                         add a particle set such as `(material: \"{}\", shape: Sphere(radius: 0.001), count: 100)`",
+                        names[0]
+                    ),
+                )?;
+                let whole = Region { min: [0.0; 3], max: s.domain.size };
                 if let Some(r) = region {
+                    let rf = format!("{f}.Pack.region");
                     for a in 0..3 {
                         check(
                             r.min[a].is_finite() && r.max[a].is_finite() && r.min[a] < r.max[a],
-                            &format!("{f}.Pack.region"),
-                            format_args!("min[{a}] must be below max[{a}]"),
-                        )?;
-                        check(
-                            r.min[a] >= 0.0 && (r.max[a] <= s.domain.size[a] || (a == 2 && !s.domain.lid)),
-                            &format!("{f}.Pack.region"),
-                            "must lie inside the box (above the lid is allowed only without a lid)",
+                            &format!("{rf}.min[{a}]"),
+                            format_args!("min[{a}] ({}) must be below max[{a}] ({})", r.min[a], r.max[a]),
                         )?;
                     }
+                    for a in 0..3 {
+                        let above_ok = a == 2 && !s.domain.lid;
+                        let inside = |v: f64| v >= 0.0 && (v <= s.domain.size[a] || above_ok);
+                        let span = if above_ok {
+                            "from 0 up (there is no lid)".to_string()
+                        } else {
+                            format!("from 0 to {} m (domain.size[{a}])", s.domain.size[a])
+                        };
+                        for (end, v) in [("min", r.min[a]), ("max", r.max[a])] {
+                            check(
+                                inside(v),
+                                &format!("{rf}.{end}[{a}]"),
+                                format_args!(
+                                    "{v} m is outside the box, which spans {span} along {}; the region must lie inside the box \
+                                     (along z it may reach above the box only when there is no lid)",
+                                    AXES[a]
+                                ),
+                            )?;
+                        }
+                    }
                 }
+                match region {
+                    Some(r) => check_region_fits(s, r, &format!("{f}.Pack.region"), "region")?,
+                    None => check_region_fits(s, &whole, "domain.size", "box")?,
+                }
+                check_periodic_range(s)?;
                 for (a, v) in velocity.iter().enumerate() {
-                    check(v.is_finite(), &format!("{f}.Pack.velocity[{a}]"), "must be finite")?;
+                    check(v.is_finite(), &format!("{f}.Pack.velocity[{a}]"), format_args!("must be a finite number, got {v}"))?;
                 }
                 check(settle.max_steps > 0, &format!("{f}.Pack.settle.max_steps"), "must be at least 1")?;
                 check(settle.check_every > 0, &format!("{f}.Pack.settle.check_every"), "must be at least 1")?;
                 positive(settle.kinetic_energy_ratio, &format!("{f}.Pack.settle.kinetic_energy_ratio"))?;
                 has_bed = true;
             }
-            Phase::Import { material, temperature, .. } => {
+            Phase::Import { file, material, temperature } => {
                 check(!has_bed, &f, "Import: the bed already exists (only one Pack or Import per scenario)")?;
+                check(!file.as_os_str().is_empty(), &format!("{f}.Import.file"), "must name a packing file")?;
                 known(material, &format!("{f}.Import.material"))?;
                 positive(*temperature, &format!("{f}.Import.temperature"))?;
                 has_bed = true;
             }
-            Phase::Run { .. } | Phase::Export { .. } => {
-                check(has_bed, &f, "needs a bed: put a Pack or Import phase before it")?;
+            Phase::Run { .. } => {
+                check(has_bed, &f, "Run needs a bed: put a Pack or Import phase before it")?;
+            }
+            Phase::Export { file } => {
+                check(has_bed, &f, "Export needs a bed: put a Pack or Import phase before it")?;
+                check(
+                    file.file_name().is_some() && !file.as_os_str().to_string_lossy().ends_with(['/', '\\']),
+                    &format!("{f}.Export.file"),
+                    format_args!("must name a file, got {:?}", file.display().to_string()),
+                )?;
             }
         }
     }
     check(s.output.observe_every > 0, "output.observe_every", "must be at least 1")?;
     Ok(())
+}
+
+/// The Pack region must hold every particle (`packing::insert_random` insets the region by the
+/// radius except along a periodic axis the region spans completely) and cannot hold more solid
+/// volume than the densest packing.
+fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Checked {
+    let full = |a: usize| {
+        let periodic = [s.domain.periodic.0, s.domain.periodic.1];
+        a < 2 && periodic[a] && r.max[a] - r.min[a] >= s.domain.size[a] * (1.0 - 1e-12)
+    };
+    let mut solid = 0.0;
+    for (k, p) in s.particles.iter().enumerate().filter(|(_, p)| p.count > 0) {
+        let ShapeSpec::Sphere { radius } = p.shape;
+        for a in 0..3 {
+            let inset = if full(a) { 0.0 } else { radius };
+            check(
+                !(r.min[a] + inset > r.max[a] - inset),
+                field,
+                format_args!(
+                    "the particles of particles[{k}] (diameter {} m) do not fit: the {noun} is {} m long along {}",
+                    num(2.0 * radius),
+                    num(r.max[a] - r.min[a]),
+                    AXES[a]
+                ),
+            )?;
+        }
+        solid += p.count as f64 * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    }
+    let volume = (r.max[0] - r.min[0]) * (r.max[1] - r.min[1]) * (r.max[2] - r.min[2]);
+    // Mixtures of sizes can pack denser than equal spheres; for them only the volume itself bounds.
+    let mut radii = s.particles.iter().filter(|p| p.count > 0).map(|p| match p.shape {
+        ShapeSpec::Sphere { radius } => radius,
+    });
+    let first = radii.next();
+    let equal = radii.all(|r| Some(r) == first);
+    let (bound, limit) =
+        if equal { (DENSEST_PACKING, "no packing of equal spheres fills more than 74%") } else { (1.0, "that is more than all of it") };
+    check(
+        solid <= bound * volume,
+        field,
+        format_args!(
+            "the particles cannot fit: their total volume {} m³ is {:.0}% of the {noun}'s {} m³, \
+             and {limit} (random insertion stops near 35%); enlarge the {noun} or reduce the counts",
+            num(solid),
+            100.0 * solid / volume,
+            num(volume)
+        ),
+    )
+}
+
+/// Along a periodic axis the box must be at least twice the pair range (minimum image); the same
+/// bound `Simulation::set_time_step` applies once the particles exist.
+fn check_periodic_range(s: &Scenario) -> Checked {
+    let sets = || {
+        s.particles.iter().filter(|p| p.count > 0).map(|p| match p.shape {
+            ShapeSpec::Sphere { radius } => radius,
+        })
+    };
+    let rmax = sets().fold(0.0, f64::max);
+    let dmin = sets().map(|r| 2.0 * r).fold(f64::INFINITY, f64::min);
+    if !dmin.is_finite() {
+        return Ok(());
+    }
+    let near_gap = s.neighbor.record_gap.max(s.contact.van_der_waals.map(|v| v.cutoff).unwrap_or(0.0));
+    let skin = s.neighbor.skin * dmin;
+    let range = 2.0 * rmax + near_gap + skin;
+    for (a, periodic) in [s.domain.periodic.0, s.domain.periodic.1].into_iter().enumerate() {
+        check(
+            !(periodic && s.domain.size[a] < 2.0 * range),
+            &format!("domain.size[{a}]"),
+            format_args!(
+                "the box is periodic along {x}, so its length must be at least twice the pair range: \
+                 2 × ({} m largest diameter + {} m near gap + {} m neighbour skin) = {} m, \
+                 got {} m; enlarge the box or make {x} non-periodic (`periodic` in `domain`)",
+                num(2.0 * rmax),
+                num(near_gap),
+                num(skin),
+                num(2.0 * range),
+                s.domain.size[a],
+                x = AXES[a],
+            ),
+        )?;
+    }
+    Ok(())
+}
+
+/// A computed number for a message: 4 significant digits, plain between 1e-3 and 1e6.
+fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let r: f64 = format!("{v:.3e}").parse().unwrap_or(v);
+    if (1e-3..1e6).contains(&r.abs()) {
+        format!("{r}")
+    } else {
+        format!("{r:e}")
+    }
+}
+
+/// ` (did you mean "x"?)` for the closest of `options` to `word`, if close.
+fn did_you_mean(word: &str, options: &[&str]) -> String {
+    if options.len() < 2 {
+        return String::new();
+    }
+    let best = options.iter().map(|o| (edit_distance(word, o), *o)).min();
+    match best {
+        Some((d, o)) if d > 0 && d <= (word.chars().count() / 3).max(1) => format!(" (did you mean {o:?}?)"),
+        _ => String::new(),
+    }
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for j in 0..b.len() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + (ca != b[j]) as usize).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+// ---------------------------------------------------------------------------------------------
+// Positions and field paths in RON text, for messages.
+
+/// A position in a scenario file: line and column from 1, columns in characters (as ron counts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TextPos {
+    pub line: usize,
+    pub col: usize,
+}
+
+struct Text {
+    c: Vec<char>,
+    line_starts: Vec<usize>,
+}
+
+impl Text {
+    fn new(s: &str) -> Self {
+        let c: Vec<char> = s.chars().collect();
+        let mut line_starts = vec![0];
+        line_starts.extend(c.iter().enumerate().filter(|(_, &ch)| ch == '\n').map(|(i, _)| i + 1));
+        Text { c, line_starts }
+    }
+
+    fn pos(&self, i: usize) -> TextPos {
+        let line = self.line_starts.partition_point(|&s| s <= i);
+        TextPos { line, col: i - self.line_starts[line - 1] + 1 }
+    }
+
+    fn index(&self, p: TextPos) -> usize {
+        let start = self.line_starts.get(p.line.max(1) - 1).copied().unwrap_or(self.c.len());
+        (start + p.col.max(1) - 1).min(self.c.len())
+    }
+
+    fn end_pos(&self) -> TextPos {
+        self.pos(self.c.len())
+    }
+
+    fn slice(&self, a: usize, b: usize) -> String {
+        self.c[a.min(self.c.len())..b.min(self.c.len())].iter().collect()
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum TokKind {
+    Ident(String),
+    Str { multiline: bool },
+    Num,
+    Open(char),
+    Close(char),
+    Comma,
+    Colon,
+    Other(char),
+}
+
+#[derive(Clone, Debug)]
+struct Tok {
+    kind: TokKind,
+    start: usize,
+    end: usize,
+}
+
+fn skip_trivia(c: &[char], mut i: usize) -> usize {
+    loop {
+        while i < c.len() && c[i].is_whitespace() {
+            i += 1;
+        }
+        if c.get(i) == Some(&'/') && c.get(i + 1) == Some(&'/') {
+            while i < c.len() && c[i] != '\n' {
+                i += 1;
+            }
+        } else if c.get(i) == Some(&'/') && c.get(i + 1) == Some(&'*') {
+            let mut depth = 1;
+            i += 2;
+            while i < c.len() && depth > 0 {
+                if c[i] == '/' && c.get(i + 1) == Some(&'*') {
+                    depth += 1;
+                    i += 2;
+                } else if c[i] == '*' && c.get(i + 1) == Some(&'/') {
+                    depth -= 1;
+                    i += 2;
+                } else {
+                    i += 1;
+                }
+            }
+        } else {
+            return i;
+        }
+    }
+}
+
+fn is_ident_start(ch: char) -> bool {
+    ch.is_alphabetic() || ch == '_'
+}
+
+fn is_ident_char(ch: char) -> bool {
+    ch.is_alphanumeric() || ch == '_'
+}
+
+/// The token at or after `from` (after whitespace and comments).
+fn lex(c: &[char], from: usize) -> Option<Tok> {
+    let i = skip_trivia(c, from);
+    let ch = *c.get(i)?;
+    let at = |k: usize| c.get(k).copied();
+    let tok = |kind, end| Some(Tok { kind, start: i, end });
+    // Strings: "..", b"..", r"..", r#".."#, br"..".
+    let mut p = i;
+    if ch == 'b' && (at(i + 1) == Some('"') || (at(i + 1) == Some('r') && matches!(at(i + 2), Some('"') | Some('#')))) {
+        p += 1;
+    }
+    if at(p) == Some('r') && matches!(at(p + 1), Some('"') | Some('#')) {
+        let mut q = p + 1;
+        while at(q) == Some('#') {
+            q += 1;
+        }
+        if at(q) == Some('"') {
+            let hashes = q - p - 1;
+            let mut k = q + 1;
+            while k < c.len() && !(c[k] == '"' && (1..=hashes).all(|h| at(k + h) == Some('#'))) {
+                k += 1;
+            }
+            let multiline = c[q..k.min(c.len())].contains(&'\n');
+            return tok(TokKind::Str { multiline }, (k + 1 + hashes).min(c.len()));
+        }
+        if hashes_then_ident(c, p) {
+            let mut k = p + 2;
+            while k < c.len() && is_ident_char(c[k]) {
+                k += 1;
+            }
+            return tok(TokKind::Ident(c[p + 2..k].iter().collect()), k);
+        }
+    }
+    if at(p) == Some('"') {
+        let mut k = p + 1;
+        while k < c.len() && c[k] != '"' {
+            k += if c[k] == '\\' { 2 } else { 1 };
+        }
+        let multiline = c[p..k.min(c.len())].contains(&'\n');
+        return tok(TokKind::Str { multiline }, (k + 1).min(c.len()));
+    }
+    if is_ident_start(ch) {
+        let mut k = i;
+        while k < c.len() && is_ident_char(c[k]) {
+            k += 1;
+        }
+        return tok(TokKind::Ident(c[i..k].iter().collect()), k);
+    }
+    let next = at(i + 1);
+    let signed = matches!(ch, '+' | '-') && next.is_some_and(|n| n.is_alphanumeric() || n == '.');
+    if ch.is_ascii_digit() || signed || (ch == '.' && next.is_some_and(|n| n.is_ascii_digit())) {
+        let mut k = i + 1;
+        while k < c.len()
+            && (c[k].is_alphanumeric() || c[k] == '_' || c[k] == '.' || (matches!(c[k], '+' | '-') && matches!(c[k - 1], 'e' | 'E')))
+        {
+            k += 1;
+        }
+        return tok(TokKind::Num, k);
+    }
+    let kind = match ch {
+        '(' | '[' | '{' => TokKind::Open(ch),
+        ')' | ']' | '}' => TokKind::Close(ch),
+        ',' => TokKind::Comma,
+        ':' => TokKind::Colon,
+        _ => TokKind::Other(ch),
+    };
+    tok(kind, i + 1)
+}
+
+fn hashes_then_ident(c: &[char], p: usize) -> bool {
+    c.get(p + 1) == Some(&'#') && c.get(p + 2).is_some_and(|&ch| is_ident_start(ch))
+}
+
+fn closer(open: char) -> char {
+    match open {
+        '(' => ')',
+        '[' => ']',
+        _ => '}',
+    }
+}
+
+/// An open bracket while walking the text.
+#[derive(Clone, Debug)]
+struct Frame {
+    open: char,
+    /// Where it starts: the struct or variant name if there is one, else the bracket.
+    at: usize,
+    name: Option<String>,
+    /// Field path of this value, e.g. `particles[0].shape.Sphere`.
+    path: String,
+    /// The field whose value comes next or is being read.
+    key: Option<String>,
+    /// Index of the current element (commas seen).
+    index: usize,
+    /// Whether a `name:` was seen: a struct, whose elements are fields, not indices.
+    keyed: bool,
+}
+
+impl Frame {
+    fn opener(&self) -> String {
+        format!("{}{}", self.name.as_deref().unwrap_or(""), self.open)
+    }
+}
+
+#[derive(Default)]
+struct Walk {
+    stack: Vec<Frame>,
+    /// Field path → where its value starts.
+    values: std::collections::HashMap<String, usize>,
+    /// The last token before the stop.
+    last: Option<Tok>,
+    /// Where the outermost value closed.
+    root_closed: Option<usize>,
+    /// Whether any token was seen.
+    any: bool,
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+impl Walk {
+    /// Path of the value that starts at the current point.
+    fn value_path(&self) -> String {
+        let Some(f) = self.stack.last() else { return String::new() };
+        if let Some(k) = &f.key {
+            return join(&f.path, k);
+        }
+        if f.keyed {
+            return f.path.clone();
+        }
+        if f.open == '(' && f.name.is_some() && f.index == 0 {
+            // Content of a newtype variant such as `Restitution(0.3)` or `Some(..)`.
+            return f.path.clone();
+        }
+        if self.stack.len() == 1 {
+            // Between the scenario's fields.
+            return String::new();
+        }
+        format!("{}[{}]", f.path, f.index)
+    }
+
+    /// Path of the innermost open value.
+    fn container(&self) -> String {
+        self.stack.last().map(|f| f.path.clone()).unwrap_or_default()
+    }
+
+    fn record(&mut self, path: String, at: usize) {
+        if !path.is_empty() {
+            self.values.insert(path, at);
+        }
+    }
+}
+
+/// Walk the tokens before `stop`, tracking the open brackets and the field path of each value.
+fn walk(c: &[char], stop: usize) -> Walk {
+    let mut w = Walk::default();
+    let mut i = 0;
+    let mut pending: Option<(String, String, usize)> = None;
+    while let Some(t) = lex(c, i) {
+        if t.start >= stop {
+            break;
+        }
+        w.any = true;
+        i = t.end;
+        match &t.kind {
+            TokKind::Other('#') if w.stack.is_empty() => {
+                // `#![enable(...)]`: skip to its `]`.
+                while i < c.len() && c[i] != ']' {
+                    i += 1;
+                }
+                i = (i + 1).min(c.len());
+            }
+            TokKind::Ident(name) => {
+                let j = skip_trivia(c, t.end);
+                if c.get(j) == Some(&':') && !w.stack.is_empty() {
+                    let f = w.stack.last_mut().unwrap();
+                    f.key = Some(name.clone());
+                    f.keyed = true;
+                } else {
+                    let vp = w.value_path();
+                    w.record(vp.clone(), t.start);
+                    if c.get(j) == Some(&'(') {
+                        pending = Some((vp, name.clone(), t.start));
+                    }
+                }
+            }
+            TokKind::Open(o) => {
+                let (vp, name, at) = match pending.take() {
+                    Some((vp, name, at)) => (vp, Some(name), at),
+                    None => {
+                        let vp = w.value_path();
+                        w.record(vp.clone(), t.start);
+                        (vp, None, t.start)
+                    }
+                };
+                let path = match &name {
+                    _ if w.stack.is_empty() => String::new(),
+                    Some(n) if n != "Some" => join(&vp, n),
+                    _ => vp,
+                };
+                w.record(path.clone(), at);
+                w.stack.push(Frame { open: *o, at, name, path, key: None, index: 0, keyed: false });
+            }
+            TokKind::Close(_) => {
+                if w.stack.pop().is_some() && w.stack.is_empty() {
+                    w.root_closed = Some(t.start);
+                }
+            }
+            TokKind::Comma => {
+                if let Some(f) = w.stack.last_mut() {
+                    f.index += 1;
+                    f.key = None;
+                }
+            }
+            TokKind::Str { .. } | TokKind::Num => {
+                let vp = w.value_path();
+                w.record(vp, t.start);
+            }
+            TokKind::Colon | TokKind::Other(_) => {}
+        }
+        w.last = Some(t);
+    }
+    w
+}
+
+/// Where the value of `field` (or of its nearest enclosing field written in the text) starts.
+pub fn locate(text: &str, field: &str) -> Option<TextPos> {
+    let t = Text::new(text);
+    let w = walk(&t.c, t.c.len());
+    let mut f = field.to_string();
+    loop {
+        if let Some(&i) = w.values.get(&f) {
+            return Some(t.pos(i));
+        }
+        let cut = f.rfind(['.', '['])?;
+        f.truncate(cut);
+    }
+}
+
+/// `a`, `a` or `b`, one of `a`, `b` or `c`.
+fn alternatives(alts: &[&str]) -> String {
+    let q: Vec<String> = alts.iter().map(|a| format!("`{a}`")).collect();
+    match q.len() {
+        0 => "nothing".into(),
+        1 => q[0].clone(),
+        2 => format!("{} or {}", q[0], q[1]),
+        n => format!("one of {} or {}", q[..n - 1].join(", "), q[n - 1]),
+    }
+}
+
+/// What the user calls a type of the schema.
+fn type_noun(rust_name: &str) -> &str {
+    match rust_name {
+        "Scenario" => "the scenario",
+        "DomainSpec" => "the domain",
+        "MaterialSpec" => "a material",
+        "ContactSpec" => "the contact law",
+        "NeighborSpec" => "the neighbour settings",
+        "ParticleSet" => "a particle set",
+        "Region" => "a region",
+        "Settle" => "the settle settings",
+        "OutputSpec" => "the output settings",
+        "VanDerWaals" => "the van der Waals settings",
+        "Phase" => "phase",
+        "ShapeSpec" => "shape",
+        "Damping" => "damping law",
+        "TimeStepSpec" => "time step rule",
+        _ => rust_name,
+    }
+}
+
+/// The message of a ron error: `file:line:column: field.path: what is wrong; what is allowed`.
+fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> String {
+    use ron::error::Error as E;
+    let t = Text::new(text);
+    let c = &t.c;
+    let start = t.index(TextPos { line: e.span.start.line, col: e.span.start.col });
+    // The offending token: ron's span may start before whitespace, or in the middle of a number.
+    let mut tok = skip_trivia(c, start);
+    if tok < c.len() && (c[tok].is_alphanumeric() || c[tok] == '.' || c[tok] == '_') {
+        while tok > 0 && (c[tok - 1].is_alphanumeric() || matches!(c[tok - 1], '.' | '_' | '+' | '-')) {
+            tok -= 1;
+        }
+    }
+    let w = walk(c, tok);
+    let found_tok = lex(c, tok).filter(|x| x.start == tok);
+    let found = match &found_tok {
+        None => "the end of the file".to_string(),
+        Some(x) => {
+            let s = t.slice(x.start, x.end);
+            let s = s.lines().next().unwrap_or("");
+            let s: String = if s.chars().count() > 40 { s.chars().take(40).collect::<String>() + "…" } else { s.to_string() };
+            format!("`{s}`")
+        }
+    };
+    let top = w.stack.last();
+    let open_desc = |f: &Frame| {
+        let p = t.pos(f.at);
+        let what = if f.path.is_empty() { String::new() } else { format!(" (`{}`)", f.path) };
+        format!("the `{}` opened at {}:{}{what}", f.opener(), p.line, p.col)
+    };
+    let prefix = |path: &str| if path.is_empty() { String::new() } else { format!("{path}: ") };
+    let vp = prefix(&w.value_path());
+    let cp = prefix(&w.container());
+    // A closing bracket that does not match the innermost open one.
+    let mismatch = match (&found_tok, top) {
+        (Some(Tok { kind: TokKind::Close(ch), .. }), Some(f)) if *ch != closer(f.open) => Some(format!(
+            "{cp}found `{ch}`, which does not match the `{}` opened at {}: a `{}` is missing before it, or the `{ch}` is one too many",
+            f.opener(),
+            {
+                let p = t.pos(f.at);
+                format!("{}:{}", p.line, p.col)
+            },
+            closer(f.open)
+        )),
+        _ => None,
+    };
+    let close = top.map(|f| closer(f.open)).unwrap_or(')');
+    let last_ident = match &w.last {
+        Some(Tok { kind: TokKind::Ident(n), .. }) => Some(n.clone()),
+        _ => None,
+    };
+    let mut at = tok;
+    let msg = match &e.code {
+        E::NoSuchStructField { expected, found, .. } => {
+            let names: Vec<&str> = expected.to_vec();
+            format!("{cp}unknown field `{found}`; expected {}{}", alternatives(&names), did_you_mean(found, &names))
+        }
+        E::MissingStructField { field, .. } => {
+            if let Some(f) = top {
+                at = f.at;
+            }
+            if cp.is_empty() {
+                format!("the scenario has no `{field}`, which is required")
+            } else {
+                format!("{cp}missing field `{field}`, which is required here")
+            }
+        }
+        E::DuplicateStructField { field, .. } => format!("{cp}field `{field}` is given twice"),
+        E::NoSuchEnumVariant { expected, found, outer } => {
+            let noun = outer.as_deref().map(type_noun).unwrap_or("variant");
+            let names: Vec<&str> = expected.to_vec();
+            format!("{vp}unknown {noun} `{found}`; expected {}{}", alternatives(&names), did_you_mean(found, &names))
+        }
+        E::ExpectedComma if tok < start && start < c.len() && matches!(c[start], '.' | 'e' | 'E') && c[start - 1].is_ascii_digit() => {
+            format!("{vp}expected a whole number, found {found}")
+        }
+        E::ExpectedComma => mismatch.clone().unwrap_or_else(|| {
+            let after = match (top.and_then(|f| f.key.as_ref()), top) {
+                (Some(k), _) => format!("`{k}: ...`"),
+                (None, Some(f)) if f.open != '(' || f.name.is_none() => format!("element {}", f.index),
+                _ => "the value".to_string(),
+            };
+            let line = match &w.last {
+                Some(l) if t.pos(l.start).line != t.pos(tok).line => format!(" (line {})", t.pos(l.start).line),
+                _ => String::new(),
+            };
+            let starts_item = matches!(
+                found_tok.as_ref().map(|x| &x.kind),
+                Some(TokKind::Ident(_) | TokKind::Str { .. } | TokKind::Num | TokKind::Open(_))
+            );
+            format!(
+                "{cp}expected `,` or `{close}` after {after}{line}, found {found}{}",
+                if starts_item { "; is a comma missing?" } else { "" }
+            )
+        }),
+        E::ExpectedIdentifier => mismatch.clone().unwrap_or_else(|| format!("{cp}expected a field name, found {found}")),
+        E::SuggestRawIdentifier(_) | E::InvalidIdentifier(_) => {
+            format!("{cp}expected a field name, found {found}; fields are written `name: value`")
+        }
+        E::ExpectedStructLikeEnd | E::ExpectedOptionEnd => mismatch.clone().unwrap_or_else(|| format!("{cp}expected `)`, found {found}")),
+        E::ExpectedArrayEnd => mismatch.clone().unwrap_or_else(|| format!("{cp}expected `]`, found {found}")),
+        E::ExpectedMapEnd => mismatch.clone().unwrap_or_else(|| format!("{cp}expected `}}`, found {found}")),
+        E::ExpectedMapColon => match &last_ident {
+            Some(n) => format!("{cp}expected `:` after the field name `{n}`, found {found}"),
+            None => format!("{cp}expected `:`, found {found}"),
+        },
+        E::ExpectedStructLike | E::ExpectedNamedStructLike(_) if !w.any && found_tok.is_none() => {
+            "the file is empty; a scenario is written `Scenario(name: ..., domain: ..., ...)`".to_string()
+        }
+        E::ExpectedStructLike | E::ExpectedNamedStructLike(_) => {
+            let what = match &e.code {
+                E::ExpectedNamedStructLike(n) if !n.is_empty() => format!(" to start {}", type_noun(n)),
+                _ => String::new(),
+            };
+            let hint = match (&found_tok, &last_ident) {
+                (Some(Tok { kind: TokKind::Open('['), .. }), _) => {
+                    "; fixed-size lists such as vectors are written in parentheses, e.g. `(0.0, 0.0, -9.81)`".to_string()
+                }
+                (_, Some(n)) => format!("; `{n}` takes its values in parentheses: `{n}(...)`"),
+                _ => String::new(),
+            };
+            mismatch.clone().unwrap_or_else(|| format!("{vp}expected `(`{what}, found {found}{hint}"))
+        }
+        E::ExpectedArray => format!("{vp}expected a list in `[...]`, found {found}"),
+        E::ExpectedOption => format!("{vp}expected `None` or `Some(...)`, found {found}; an optional value is written `Some(value)`"),
+        E::ExpectedFloat => format!("{vp}expected a number, found {found}"),
+        E::ExpectedInteger => format!("{vp}expected a whole number, found {found}"),
+        E::IntegerOutOfBounds if c.get(tok) == Some(&'-') => format!("{vp}expected a whole number ≥ 0, found {found}"),
+        E::IntegerOutOfBounds => format!("{vp}{found} is too large: at most {}", u64::MAX),
+        E::ExpectedBoolean => format!("{vp}expected `true` or `false`, found {found}"),
+        E::ExpectedString => match &found_tok {
+            Some(Tok { kind: TokKind::Ident(n), .. }) => {
+                format!("{vp}expected a string in double quotes, found {found}; write `\"{n}\"`")
+            }
+            _ => format!("{vp}expected a string in double quotes, found {found}"),
+        },
+        E::ExpectedStringEnd => format!("{vp}the string is never closed: a `\"` is missing"),
+        E::ExpectedDifferentLength { expected, found: n } => {
+            if let Some(f) = top {
+                at = f.at;
+            }
+            let want: String = expected.chars().filter(|ch| ch.is_ascii_digit()).collect();
+            let got = match n {
+                0 => "none".to_string(),
+                1 => "one".to_string(),
+                n => n.to_string(),
+            };
+            format!("{cp}expected {want} values, found {got}")
+        }
+        E::ExpectedDifferentStructName { .. } if w.stack.is_empty() => {
+            format!("expected `Scenario(` (or just `(`) to start the scenario, found {found}; is a line of text missing its `//`?")
+        }
+        E::ExpectedDifferentStructName { expected, .. } => format!("{vp}expected `(` to start {}, found {found}", type_noun(expected)),
+        E::ExpectedStructName(n) => format!("{vp}expected `{n}(`, found {found}"),
+        E::TrailingCharacters => match w.root_closed {
+            Some(r) => {
+                let p = t.pos(r);
+                format!("found {found} after the end of the scenario, whose closing `)` is at {}:{}; remove it", p.line, p.col)
+            }
+            None => format!("found {found} after the end of the scenario; remove it"),
+        },
+        E::Eof => {
+            at = start;
+            match top {
+                Some(f) => format!("the file ends before {} is closed: a `{}` is missing", open_desc(f), closer(f.open)),
+                None => "unexpected end of the file".to_string(),
+            }
+        }
+        E::UnclosedBlockComment => {
+            if start >= 2 && c[start - 2] == '/' && c[start - 1] == '*' {
+                at = start - 2;
+            } else {
+                at = start;
+            }
+            "this block comment `/*` is never closed with `*/`".to_string()
+        }
+        E::UnexpectedChar(_) if c.get(tok) == Some(&'/') => {
+            format!("{vp}unexpected `/`: a comment starts with `//` (to the end of the line) or `/*` (to `*/`)")
+        }
+        E::UnexpectedChar(ch) => mismatch.clone().unwrap_or_else(|| format!("{vp}unexpected character `{}`", ch.escape_debug())),
+        E::InvalidValueForType { expected, found } => format!("{vp}expected {expected}, found {found}"),
+        E::Message(m) => format!("{vp}{m}"),
+        other => format!("{vp}{other}"),
+    };
+    let hint = match &w.last {
+        Some(Tok { kind: TokKind::Str { multiline: true }, start, .. }) => {
+            let p = t.pos(*start);
+            format!(" (the string that starts at {}:{} runs over several lines: is its closing `\"` missing?)", p.line, p.col)
+        }
+        _ => String::new(),
+    };
+    let p = t.pos(at);
+    format!("{file}:{}:{}: {msg}{hint}", p.line, p.col)
 }

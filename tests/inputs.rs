@@ -1,0 +1,477 @@
+//! Input handling of the `thermobed` binary, in the style of lumol's `tests/{good,bad}`.
+//!
+//! Every `*.ron` file in `tests/inputs/good/` and `tests/inputs/bad/` is a case: adding a file adds
+//! a case. The binary is run on it (`thermobed check <file>` unless the file says otherwise), with
+//! a fresh scratch folder as the working directory, `RUST_BACKTRACE=1`, and for `run` the options
+//! `--out <scratch>/out --threads 1` unless the file gives its own.
+//!
+//! # Annotations
+//!
+//! The leading `//` comment lines of a case may hold directives, one per line:
+//!
+//! ```text
+//! // command: run                  `check` (default) or `run`
+//! // args: --out {tmp}/blocker/out  extra arguments after the scenario file
+//! // touch: blocker                create an empty regular file at {tmp}/blocker first
+//! // expect: bad_x.ron:12:9: contact: unknown field `colour`
+//! ```
+//!
+//! Every bad case has at least one `expect:` line; each must occur in the error the binary prints
+//! (as a substring of one line of stderr). In `args` and `expect`, `{tmp}` stands for the case's
+//! scratch folder and `{dir}` for the folder of the case file; in `expect`, `{num}` matches a
+//! number (`1.591e-5`, `0.02`, `-3`) and `{*}` any text within the line. For RON syntax and type
+//! errors the fragment starts with `file.ron:line:column: `, the exact position reported; for
+//! errors found by validation it gives the position of the offending value, or names the field
+//! path when the value is not in the file.
+//!
+//! A bad case passes when the binary exits with a non-zero code (not a signal), stdout is empty,
+//! stderr holds exactly one line starting with `error: `, that line starts with the path of the
+//! case file and contains every expected fragment, stderr has no `panicked`, no backtrace and no
+//! `caused by:` continuation lines, and nothing was written into the scratch folder (in
+//! particular no `results.json`, and no empty output folder left behind).
+//!
+//! A good case passes when the binary exits with 0 and stderr has no `error`, `panicked` or
+//! backtrace; a good `run` case must also write `results.json` into its output folder.
+//!
+//! All cases run, and the test reports every failing case before failing.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_thermobed");
+
+/// Longest a case may take (a bad case that starts simulating would show up here).
+const TIMEOUT: Duration = Duration::from_secs(120);
+
+#[derive(Debug, Default)]
+struct Case {
+    path: PathBuf,
+    command: String,
+    args: Vec<String>,
+    touch: Vec<String>,
+    expect: Vec<String>,
+}
+
+fn parse_case(path: &Path) -> Result<Case, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+    let text = String::from_utf8_lossy(&bytes);
+    let mut case = Case { path: path.to_path_buf(), command: "check".into(), ..Default::default() };
+    for line in text.lines() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let Some(comment) = line.strip_prefix("//") else { break };
+        let comment = comment.trim_start();
+        let Some((key, value)) = comment.split_once(':') else { continue };
+        let value = value.strip_prefix(' ').unwrap_or(value).to_string();
+        match key {
+            "command" => {
+                let v = value.trim();
+                if v != "check" && v != "run" {
+                    return Err(format!("unknown command `{v}` (check or run)"));
+                }
+                case.command = v.to_string();
+            }
+            "args" => case.args.extend(value.split_whitespace().map(String::from)),
+            "touch" => case.touch.push(value.trim().to_string()),
+            "expect" => case.expect.push(value.trim_end().to_string()),
+            _ => {}
+        }
+    }
+    Ok(case)
+}
+
+fn cases(kind: &str) -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/inputs").join(kind);
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("cannot list {}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("thermobed-inputs-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Every file and folder below `dir`, relative to it.
+fn tree(dir: &Path) -> BTreeSet<PathBuf> {
+    let mut out = BTreeSet::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            out.insert(p.strip_prefix(dir).unwrap().to_path_buf());
+            if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                todo.push(p);
+            }
+        }
+    }
+    out
+}
+
+struct Output {
+    code: Option<i32>,
+    stdout: String,
+    stderr: String,
+}
+
+fn run_bin(args: &[String], cwd: &Path) -> Result<Output, String> {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .current_dir(cwd)
+        .env("RUST_BACKTRACE", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot start {BIN}: {e}"))?;
+    let start = Instant::now();
+    loop {
+        if child.try_wait().map_err(|e| e.to_string())?.is_some() {
+            break;
+        }
+        if start.elapsed() > TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(format!("timed out after {} s", TIMEOUT.as_secs()));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().map_err(|e| e.to_string())?;
+    Ok(Output {
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    })
+}
+
+/// A piece of an expected fragment.
+#[derive(Debug)]
+enum Part {
+    Lit(String),
+    Num,
+    Any,
+}
+
+fn pattern(s: &str) -> Vec<Part> {
+    let mut parts = Vec::new();
+    let mut rest = s;
+    while !rest.is_empty() {
+        let next = [("{num}", 0), ("{*}", 1)].iter().filter_map(|(tok, k)| rest.find(tok).map(|i| (i, *tok, *k))).min();
+        match next {
+            Some((i, tok, k)) => {
+                if i > 0 {
+                    parts.push(Part::Lit(rest[..i].to_string()));
+                }
+                parts.push(if k == 0 { Part::Num } else { Part::Any });
+                rest = &rest[i + tok.len()..];
+            }
+            None => {
+                parts.push(Part::Lit(rest.to_string()));
+                rest = "";
+            }
+        }
+    }
+    parts
+}
+
+/// Byte lengths of the numbers at the start of `s` (each prefix that is a number).
+fn number_lengths(s: &str) -> Vec<usize> {
+    let b = s.as_bytes();
+    let mut i = 0;
+    let mut ends = Vec::new();
+    if i < b.len() && (b[i] == b'-' || b[i] == b'+') {
+        i += 1;
+    }
+    let digits = |i: &mut usize| {
+        let s = *i;
+        while *i < b.len() && b[*i].is_ascii_digit() {
+            *i += 1;
+        }
+        *i > s
+    };
+    if !digits(&mut i) {
+        return ends;
+    }
+    ends.push(i);
+    if i < b.len() && b[i] == b'.' {
+        let mut j = i + 1;
+        if digits(&mut j) {
+            i = j;
+            ends.push(i);
+        }
+    }
+    if i < b.len() && (b[i] == b'e' || b[i] == b'E') {
+        let mut j = i + 1;
+        if j < b.len() && (b[j] == b'-' || b[j] == b'+') {
+            j += 1;
+        }
+        if digits(&mut j) {
+            ends.push(j);
+        }
+    }
+    ends
+}
+
+fn matches_here(s: &str, parts: &[Part]) -> bool {
+    match parts.first() {
+        None => true,
+        Some(Part::Lit(l)) => s.starts_with(l.as_str()) && matches_here(&s[l.len()..], &parts[1..]),
+        Some(Part::Num) => number_lengths(s).into_iter().rev().any(|n| matches_here(&s[n..], &parts[1..])),
+        Some(Part::Any) => s.char_indices().map(|(i, _)| i).chain([s.len()]).any(|i| matches_here(&s[i..], &parts[1..])),
+    }
+}
+
+fn line_matches(line: &str, fragment: &str) -> bool {
+    let parts = pattern(fragment);
+    line.char_indices().map(|(i, _)| i).chain([line.len()]).any(|i| matches_here(&line[i..], &parts))
+}
+
+fn substitute(s: &str, tmp: &Path, dir: &Path) -> String {
+    s.replace("{tmp}", &tmp.display().to_string()).replace("{dir}", &dir.display().to_string())
+}
+
+fn arguments(case: &Case, tmp: &Path, dir: &Path) -> Vec<String> {
+    let mut args = vec![case.command.clone(), case.path.display().to_string()];
+    let extra: Vec<String> = case.args.iter().map(|a| substitute(a, tmp, dir)).collect();
+    if case.command == "run" {
+        if !extra.iter().any(|a| a == "--out") {
+            args.extend(["--out".to_string(), tmp.join("out").display().to_string()]);
+        }
+        if !extra.iter().any(|a| a == "--threads") {
+            args.extend(["--threads".to_string(), "1".to_string()]);
+        }
+    }
+    args.extend(extra);
+    args
+}
+
+fn no_crash(stderr: &str, problems: &mut Vec<String>) {
+    for bad in ["panicked", "stack backtrace", "RUST_BACKTRACE", "Stack backtrace"] {
+        if stderr.contains(bad) {
+            problems.push(format!("stderr contains `{bad}`"));
+        }
+    }
+}
+
+/// Run one bad case; the problems found (empty: passed).
+fn check_bad(case: &Case) -> Vec<String> {
+    let mut problems = Vec::new();
+    let name = case.path.file_stem().unwrap().to_string_lossy().into_owned();
+    let dir = case.path.parent().unwrap().to_path_buf();
+    let tmp = scratch(&format!("bad-{name}"));
+    for t in &case.touch {
+        std::fs::write(tmp.join(t), b"").unwrap();
+    }
+    let before = tree(&tmp);
+    if case.expect.is_empty() {
+        problems.push("no `// expect:` line".into());
+    }
+    let args = arguments(case, &tmp, &dir);
+    let out = match run_bin(&args, &tmp) {
+        Ok(o) => o,
+        Err(e) => {
+            problems.push(e);
+            return problems;
+        }
+    };
+    match out.code {
+        None => problems.push("killed by a signal".into()),
+        Some(0) => problems.push("exit code 0, expected a failure".into()),
+        Some(_) => {}
+    }
+    if !out.stdout.trim().is_empty() {
+        problems.push(format!("stdout is not empty: {:?}", out.stdout));
+    }
+    no_crash(&out.stderr, &mut problems);
+    if out.stderr.lines().any(|l| l.trim_start().starts_with("caused by")) {
+        problems.push("the error is not one paragraph (`caused by:` lines)".into());
+    }
+    let errors: Vec<&str> = out.stderr.lines().filter(|l| l.starts_with("error: ")).collect();
+    if errors.len() != 1 {
+        problems.push(format!("expected exactly one `error: ` line, got {}", errors.len()));
+    }
+    if let Some(e) = errors.first() {
+        let file = case.path.display().to_string();
+        if !e["error: ".len()..].starts_with(&file) {
+            problems.push(format!("the error does not start with the file name {file}"));
+        }
+    }
+    for x in &case.expect {
+        let x = substitute(x, &tmp, &dir);
+        if !errors.iter().any(|l| line_matches(l, &x)) {
+            problems.push(format!("expected fragment not found: {x}"));
+        }
+    }
+    let after = tree(&tmp);
+    let written: Vec<_> = after.difference(&before).collect();
+    if !written.is_empty() {
+        problems.push(format!("wrote into the scratch folder: {written:?}"));
+    }
+    if after.iter().any(|p| p.file_name().is_some_and(|n| n == "results.json")) {
+        problems.push("results.json was written".into());
+    }
+    if !problems.is_empty() {
+        problems.push(format!("command: thermobed {}", args.join(" ")));
+        problems.push(format!("stderr: {}", out.stderr.trim_end()));
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    problems
+}
+
+/// Run one good case; the problems found (empty: passed).
+fn check_good(case: &Case) -> Vec<String> {
+    let mut problems = Vec::new();
+    let name = case.path.file_stem().unwrap().to_string_lossy().into_owned();
+    let dir = case.path.parent().unwrap().to_path_buf();
+    let tmp = scratch(&format!("good-{name}"));
+    let args = arguments(case, &tmp, &dir);
+    let out = match run_bin(&args, &tmp) {
+        Ok(o) => o,
+        Err(e) => return vec![e],
+    };
+    if out.code != Some(0) {
+        problems.push(format!("exit code {:?}, expected 0", out.code));
+    }
+    no_crash(&out.stderr, &mut problems);
+    if out.stderr.contains("error") {
+        problems.push("stderr mentions an error".into());
+    }
+    if case.command == "run" && !tmp.join("out/results.json").is_file() {
+        problems.push("no results.json in the output folder".into());
+    }
+    if !problems.is_empty() {
+        problems.push(format!("command: thermobed {}", args.join(" ")));
+        problems.push(format!("stderr: {}", out.stderr.trim_end()));
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    problems
+}
+
+fn report(failures: Vec<(PathBuf, Vec<String>)>, total: usize, kind: &str) {
+    if failures.is_empty() {
+        eprintln!("{total} {kind} cases passed");
+        return;
+    }
+    let mut msg = format!("{} of {total} {kind} cases failed:\n", failures.len());
+    for (p, probs) in &failures {
+        msg += &format!("\n{}:\n", p.display());
+        for x in probs {
+            msg += &format!("    {x}\n");
+        }
+    }
+    panic!("{msg}");
+}
+
+fn run_cases(kind: &str, check: fn(&Case) -> Vec<String>) {
+    let files = cases(kind);
+    assert!(!files.is_empty(), "no cases in tests/inputs/{kind}");
+    let mut failures = Vec::new();
+    for f in &files {
+        let problems = match parse_case(f) {
+            Ok(c) => check(&c),
+            Err(e) => vec![format!("bad annotation: {e}")],
+        };
+        if !problems.is_empty() {
+            failures.push((f.clone(), problems));
+        }
+    }
+    report(failures, files.len(), kind);
+}
+
+#[test]
+fn bad_inputs_are_rejected_with_a_clear_message() {
+    run_cases("bad", check_bad);
+}
+
+#[test]
+fn good_inputs_are_accepted() {
+    run_cases("good", check_good);
+}
+
+#[test]
+fn shipped_scenarios_pass_check() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut files: Vec<PathBuf> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "ron")).collect();
+    files.sort();
+    assert!(!files.is_empty(), "no scenarios in {}", dir.display());
+    let mut failures = Vec::new();
+    for f in &files {
+        let case = Case { path: f.clone(), command: "check".into(), ..Default::default() };
+        let problems = check_good(&case);
+        if !problems.is_empty() {
+            failures.push((f.clone(), problems));
+        }
+    }
+    report(failures, files.len(), "scenarios/");
+}
+
+#[test]
+fn missing_scenario_file_is_reported() {
+    let tmp = scratch("missing-scenario");
+    let missing = tmp.join("no_such_scenario.ron");
+    for cmd in ["check", "run"] {
+        let out = run_bin(&[cmd.to_string(), missing.display().to_string()], &tmp).unwrap();
+        assert!(out.code.is_some_and(|c| c != 0), "{cmd}: exit code {:?}", out.code);
+        let want = format!("error: {}: cannot read the scenario file: No such file or directory", missing.display());
+        assert!(out.stderr.contains(&want), "{cmd}: stderr {:?} lacks {want:?}", out.stderr);
+        assert!(!out.stderr.contains("panicked"), "{cmd}: {}", out.stderr);
+    }
+    assert!(tree(&tmp).is_empty(), "wrote {:?}", tree(&tmp));
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn zero_threads_is_rejected_before_anything_is_written() {
+    let tmp = scratch("zero-threads");
+    let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/inputs/good/minimal.ron");
+    let args: Vec<String> = ["run", &good.display().to_string(), "--threads", "0", "--out", &tmp.join("out").display().to_string()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let out = run_bin(&args, &tmp).unwrap();
+    assert!(out.code.is_some_and(|c| c != 0), "exit code {:?}", out.code);
+    assert!(out.stderr.contains("error: --threads must be at least 1"), "{}", out.stderr);
+    assert!(tree(&tmp).is_empty(), "wrote {:?}", tree(&tmp));
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn pattern_matching_of_expectations() {
+    assert!(line_matches("a: bound 1.591e-5 s of", "bound {num} s"));
+    assert!(line_matches("x -3 y", "x {num} y"));
+    assert!(!line_matches("bound abc s", "bound {num} s"));
+    assert!(line_matches("file.ron:3:4: oh no", "file.ron:{num}:{num}: {*}no"));
+    assert!(!line_matches("file.ron:3:4: oh", "ron:3:5"));
+}
+
+#[test]
+fn closed_stdout_is_not_a_panic() {
+    // `thermobed check x.ron | head -1`: the reader goes away before the output is written.
+    let tmp = scratch("closed-stdout");
+    let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/inputs/good/minimal.ron");
+    let mut child = Command::new(BIN)
+        .args(["check", &good.display().to_string()])
+        .current_dir(&tmp)
+        .env("RUST_BACKTRACE", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
