@@ -205,6 +205,9 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             if timings {
                 eprint!("{}", o.sim.world.resource::<thermobed::systems::timings::StageTimings>().report());
             }
+            let slots = o.sim.world.resource::<thermobed::systems::broadphase::NeighborList>().slots.len();
+            let cl = o.sim.world.resource::<thermobed::systems::contacts::ContactList>();
+            eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.contacts.len(), cl.touching());
             let peak = peak_rss_bytes().unwrap_or(0);
             eprintln!(
                 "seconds={secs:.3} steps={steps} bytes_per_particle_above_start={:.0}",
