@@ -209,9 +209,12 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             let cl = o.sim.world.resource::<thermobed::systems::contacts::ContactList>();
             eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.contacts.len(), cl.touching());
             let peak = peak_rss_bytes().unwrap_or(0);
+            let now = rss_bytes().unwrap_or(0);
             eprintln!(
-                "seconds={secs:.3} steps={steps} bytes_per_particle_above_start={:.0}",
-                (peak.saturating_sub(rss0)) as f64 / n.max(1) as f64
+                "seconds={secs:.3} steps={steps} rss_before_bed_bytes={rss0} rss_settled_bytes={now} \
+                 settled_bytes_per_particle={:.0} peak_bytes_per_particle={:.0}",
+                now.saturating_sub(rss0) as f64 / n.max(1) as f64,
+                peak.saturating_sub(rss0) as f64 / n.max(1) as f64
             );
             say!(
                 "particle_steps_per_s={:.4e} particles={n} threads={} peak_rss_bytes={peak}",

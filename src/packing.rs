@@ -36,7 +36,11 @@ fn material_index(s: &Scenario, name: &str) -> u16 {
 pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], region: &Region, velocity: DVec3, seed: u64) -> Result<usize> {
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
     let domain = world.resource::<Domain>().clone();
-    let mut todo: Vec<(usize, Shape)> = Vec::new();
+    let total: usize = sets.iter().map(|p| p.count).sum();
+    if total > 100_000_000 {
+        bail!("Pack: {total} particles is more than this build inserts in one phase (10^8)");
+    }
+    let mut todo: Vec<(usize, Shape)> = Vec::with_capacity(total);
     for (k, p) in sets.iter().enumerate() {
         let shape = shape_of(&p.shape);
         todo.extend(std::iter::repeat_n((k, shape), p.count));
@@ -55,7 +59,7 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
     let n_of = |a: usize| ((len[a] / cell).floor() as usize).max(1);
     let (nx, ny, nz) = (n_of(0), n_of(1), n_of(2));
     if nx.saturating_mul(ny).saturating_mul(nz) > 200_000_000 {
-        bail!("Pack.region is too large for the particle size ({nx}×{ny}×{nz} cells)");
+        bail!("Pack.region: too large for the particle size ({nx}×{ny}×{nz} cells of two particle diameters)");
     }
     let csize = DVec3::new(len.x / nx as f64, len.y / ny as f64, len.z / nz as f64);
     let mut grid: Vec<Vec<(DVec3, f64)>> = vec![Vec::new(); nx * ny * nz];
@@ -83,7 +87,7 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
         let inset = DVec3::new(if full(0) { 0.0 } else { r }, if full(1) { 0.0 } else { r }, r);
         let (a, b) = (lo + inset, hi - inset);
         if a.cmpgt(b).any() {
-            bail!("Pack.region is smaller than a particle of particles[{k}] (radius {r} m)");
+            bail!("Pack.region: smaller than a particle of particles[{k}] (radius {r} m)");
         }
         let mut ok = None;
         for _ in 0..20_000 {

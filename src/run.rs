@@ -57,7 +57,8 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
             Phase::Pack { region, velocity, settle } => {
                 let region = region.clone().unwrap_or(Region { min: [0.0; 3], max: s.domain.size });
                 let v0 = DVec3::from_array(*velocity);
-                let n = insert_random(&mut sim.world, s, &s.particles, &region, v0, s.seed)?;
+                let n = insert_random(&mut sim.world, s, &s.particles, &region, v0, s.seed)
+                    .map_err(|e| anyhow::anyhow!("phases[{k}].{e:#}"))?;
                 let g = DVec3::from_array(s.gravity).length();
                 let v_ref = v0.length() + (2.0 * g * region.max[2]).sqrt();
                 sim.set_time_step(s, v_ref)?;
@@ -75,6 +76,12 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 let mut settled = false;
                 let mut last_ke = f64::NAN;
                 let min_steps = settle.min_steps;
+                if min_steps > settle.max_steps {
+                    eprintln!(
+                        "warning: phases[{k}].Pack.settle: min_steps ({min_steps}) is above max_steps ({}); the pour runs max_steps and cannot count as settled",
+                        settle.max_steps
+                    );
+                }
                 let steps_before = sim.steps;
                 let done = sim.run("pack", settle.max_steps, settle.check_every, |sim| {
                     let ke = sim.mean_kinetic_energy();

@@ -20,7 +20,10 @@ pub struct Bodies {
     pub shape: Vec<Shape>,
     /// Bounding radius of the shape [m].
     pub radius: Vec<f64>,
-    pub mass: Vec<MassProps>,
+    /// Mass [kg].
+    pub mass: Vec<f64>,
+    /// Principal moments of inertia [kg m²], body frame.
+    pub inertia: Vec<DVec3>,
     pub material: Vec<u16>,
     pub fixed: Vec<bool>,
     /// 1/m [1/kg], 0 for fixed bodies.
@@ -28,7 +31,6 @@ pub struct Bodies {
     /// Mean of the inverse principal moments [1/(kg m²)] (rolling resistance), 0 for fixed bodies.
     pub inv_inertia: Vec<f64>,
     pub temperature: Vec<f64>,
-    pub entity: Vec<Entity>,
 }
 
 impl Bodies {
@@ -52,13 +54,13 @@ impl Bodies {
         self.angular.resize(n, DVec3::ZERO);
         self.shape.resize(n, Shape::Sphere { radius: 0.0 });
         self.radius.resize(n, 0.0);
-        self.mass.resize(n, MassProps::new(1.0, DVec3::ONE));
+        self.mass.resize(n, 0.0);
+        self.inertia.resize(n, DVec3::ZERO);
         self.material.resize(n, 0);
         self.fixed.resize(n, false);
         self.inv_mass.resize(n, 0.0);
         self.inv_inertia.resize(n, 0.0);
         self.temperature.resize(n, 0.0);
-        self.entity.resize(n, Entity::PLACEHOLDER);
     }
 }
 
@@ -112,7 +114,6 @@ pub fn spawn_particle(
 pub fn snapshot_bodies(
     mut bodies: ResMut<Bodies>,
     q: Query<(
-        Entity,
         &ParticleIndex,
         &Pose,
         &Velocity,
@@ -129,7 +130,7 @@ pub fn snapshot_bodies(
     if grew {
         bodies.resize(n);
     }
-    for (e, idx, pose, vel, temp, shape, mass, mat, fixed) in q.iter() {
+    for (idx, pose, vel, temp, shape, mass, mat, fixed) in q.iter() {
         let i = idx.0 as usize;
         bodies.position[i] = pose.position;
         bodies.orientation[i] = pose.orientation;
@@ -139,9 +140,9 @@ pub fn snapshot_bodies(
         if grew || shape.is_changed() || mass.is_changed() || mat.is_changed() {
             bodies.shape[i] = *shape;
             bodies.radius[i] = shape.bounding_radius();
-            bodies.mass[i] = *mass;
+            bodies.mass[i] = mass.mass;
+            bodies.inertia[i] = mass.inertia;
             bodies.material[i] = mat.0;
-            bodies.entity[i] = e;
         }
         if grew || shape.is_changed() || mass.is_changed() || bodies.fixed[i] != fixed {
             bodies.fixed[i] = fixed;

@@ -173,7 +173,7 @@ pub fn gather_forces(
     let mut items: Vec<_> = q.iter_mut().collect();
     items.par_iter_mut().with_min_len(512).for_each(|(idx, acc)| {
         let i = idx.0 as usize;
-        let mut f = g * bodies.mass[i].mass;
+        let mut f = g * bodies.mass[i];
         let mut t = DVec3::ZERO;
         for part in parts {
             if let Some(ft) = part.get(i) {

@@ -26,11 +26,10 @@ pub struct Contact {
     pub lever_i: DVec3,
     /// Effective radius of curvature R* for Hertz and the heat paths [m].
     pub r_eff: f64,
-    /// Principal curvatures [1/m] of the two surfaces at the contact point (κ′, κ″), and the angle
-    /// between their principal planes [rad]. Spheres: (1/R, 1/R), angle 0.
-    pub curvature_i: [f64; 2],
-    pub curvature_j: [f64; 2],
-    pub curvature_angle: f64,
+    /// Principal relative curvatures (k₁, k₂) [1/m] of the gap at the contact point: near it the
+    /// surface separation is h(x, y) ≈ gap + (k₁x² + k₂y²)/2 in the principal directions (Johnson's
+    /// A = k₁/2, B = k₂/2, so R_eff = 1/√(k₁k₂) before capping). Spheres: k₁ = k₂ = 1/R_i + 1/R_j.
+    pub relative_curvature: [f64; 2],
     /// Tangential displacement δ_t [m], carried between steps through the neighbour slot.
     pub history: DVec3,
     /// Contact force on i [N] (j gets the opposite), filled by the contact force stage.

@@ -19,9 +19,7 @@ pub struct PairGeometry {
     pub gap: f64,
     pub lever_i: DVec3,
     pub r_eff: f64,
-    pub curvature_i: [f64; 2],
-    pub curvature_j: [f64; 2],
-    pub curvature_angle: f64,
+    pub relative_curvature: [f64; 2],
 }
 
 /// Sphere–sphere geometry for radii `ri`, `rj` and branch vector `branch` = x_j − x_i.
@@ -30,15 +28,9 @@ pub fn sphere_sphere(ri: f64, rj: f64, branch: DVec3) -> PairGeometry {
     let dist = branch.length();
     let normal = if dist > 0.0 { branch / dist } else { DVec3::Z };
     let gap = dist - ri - rj;
-    PairGeometry {
-        normal,
-        gap,
-        lever_i: (ri + 0.5 * gap) * normal,
-        r_eff: ri * rj / (ri + rj),
-        curvature_i: [1.0 / ri, 1.0 / ri],
-        curvature_j: [1.0 / rj, 1.0 / rj],
-        curvature_angle: 0.0,
-    }
+    let r_eff = ri * rj / (ri + rj);
+    let k = 1.0 / r_eff;
+    PairGeometry { normal, gap, lever_i: (ri + 0.5 * gap) * normal, r_eff, relative_curvature: [k, k] }
 }
 
 /// Sphere–plane geometry for a sphere of radius `r` at `x`.
@@ -52,9 +44,7 @@ pub fn sphere_wall(r: f64, x: DVec3, wall: &Wall) -> PairGeometry {
         gap,
         lever_i: (r + 0.5 * gap) * normal,
         r_eff: r,
-        curvature_i: [1.0 / r, 1.0 / r],
-        curvature_j: [0.0, 0.0],
-        curvature_angle: 0.0,
+        relative_curvature: [1.0 / r, 1.0 / r],
     }
 }
 
@@ -114,9 +104,7 @@ pub fn narrowphase(
             gap: g.gap,
             lever_i: g.lever_i,
             r_eff: g.r_eff,
-            curvature_i: g.curvature_i,
-            curvature_j: g.curvature_j,
-            curvature_angle: g.curvature_angle,
+            relative_curvature: g.relative_curvature,
             history: if s.stamp == step.wrapping_sub(1) { s.history } else { DVec3::ZERO },
             ..Default::default()
         }

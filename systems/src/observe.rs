@@ -35,7 +35,7 @@ impl BedStats {
 
 /// Kinetic energy of body `i` [J].
 pub fn kinetic_energy(b: &Bodies, i: usize) -> f64 {
-    0.5 * b.mass[i].mass * b.linear[i].length_squared() + rotational_energy(b.orientation[i], b.mass[i].inertia, b.angular[i])
+    0.5 * b.mass[i] * b.linear[i].length_squared() + rotational_energy(b.orientation[i], b.inertia[i], b.angular[i])
 }
 
 /// Compute [`BedStats`] every `every` steps (sequential sums: deterministic).
