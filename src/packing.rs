@@ -184,7 +184,16 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
 /// particle lies outside the box along a walled axis.
 pub fn import_packing(world: &mut World, rows: &[PackingRow], material: u16, density: f64, temperature: f64, file: &Path) -> Result<()> {
     let domain = world.resource::<Domain>().clone();
-    for r in rows {
+    // Spawn in spatial order (cells of two diameters, z then y then x) so that neighbours are close
+    // in memory; particle ids are renumbered in that order.
+    let cell = 2.0 * 2.0 * rows.iter().map(|r| r.radius).fold(0.0, f64::max);
+    let key = |r: &PackingRow| {
+        let p = domain.wrap(r.position);
+        ((p.z / cell).floor() as i64, (p.y / cell).floor() as i64, (p.x / cell).floor() as i64)
+    };
+    let mut order: Vec<&PackingRow> = rows.iter().collect();
+    order.sort_by_key(|r| key(r));
+    for r in order {
         for w in &domain.walls {
             if w.distance(r.position) < 0.0 {
                 bail!("{}: particle {} at {:?} lies outside the box (behind a wall)", file.display(), r.id, r.position.to_array());

@@ -170,8 +170,8 @@ pub fn gather_forces(
 ) {
     let g = domain.gravity;
     let parts = &buffers.parts;
-    let mut items: Vec<_> = q.iter_mut().collect();
-    items.par_iter_mut().with_min_len(512).for_each(|(idx, acc)| {
+    // Sequential: the per-particle work is a few additions, less than collecting the items for rayon.
+    for (idx, mut acc) in q.iter_mut() {
         let i = idx.0 as usize;
         let mut f = g * bodies.mass[i];
         let mut t = DVec3::ZERO;
@@ -185,5 +185,5 @@ pub fn gather_forces(
         acc.force = f;
         acc.torque = t;
         acc.heat_rate = 0.0;
-    });
+    }
 }

@@ -4,10 +4,11 @@
 //! equations). Spheres take the isotropic shortcut of the same scheme.
 
 use bevy_ecs::prelude::*;
-use rayon::prelude::*;
 
 use crate::components::*;
-use crate::kernels::rotation::{angular_momentum, cayley_quat, rotate_free};
+use glam::DQuat;
+
+use crate::kernels::rotation::{angular_momentum, rotate_free};
 use crate::timestep::SimClock;
 use crate::walls::Domain;
 
@@ -19,7 +20,9 @@ pub fn step_particle(pose: &mut Pose, vel: &mut Velocity, mass: &MassProps, acc:
     let ii = mass.inv_inertia;
     if ii.x == ii.y && ii.y == ii.z {
         vel.angular += acc.torque * (ii.x * dt);
-        pose.orientation = (cayley_quat(vel.angular * dt) * pose.orientation).normalize();
+        // Cayley rotation (1, ω dt/2) applied on the world side; one normalisation.
+        let h = vel.angular * (0.5 * dt);
+        pose.orientation = (DQuat::from_xyzw(h.x, h.y, h.z, 1.0) * pose.orientation).normalize();
     } else {
         let l = angular_momentum(pose.orientation, mass.inertia, vel.angular) + acc.torque * dt;
         let r = rotate_free(pose.orientation, l, ii, dt);
@@ -36,10 +39,10 @@ pub fn integrate_motion(
     mut q: Query<(&mut Pose, &mut Velocity, &MassProps, &Accumulators), Without<Fixed>>,
 ) {
     let dt = clock.dt;
-    let mut items: Vec<_> = q.iter_mut().collect();
-    items.par_iter_mut().with_min_len(512).for_each(|(pose, vel, mass, acc)| {
-        let (pose, vel) = (&mut **pose, &mut **vel);
+    // Sequential: collecting the query's items for rayon costs more than the update itself.
+    for (mut pose, mut vel, mass, acc) in q.iter_mut() {
+        let (pose, vel) = (&mut *pose, &mut *vel);
         step_particle(pose, vel, mass, acc, dt);
         pose.position = domain.wrap(pose.position);
-    });
+    }
 }
