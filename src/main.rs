@@ -99,9 +99,11 @@ fn real_main(cli: Cli) -> Result<()> {
                 };
                 say!("phase {k}: {d}");
             }
+            let systems = thermobed::sim::Simulation::new(s, false).scheduled_systems();
             say!(
-                "step systems: snapshot_bodies, broadphase, narrowphase, contact_force, gather_forces, integrate_motion, advance_clock, observe_bed{}",
-                if s.contact.van_der_waals.is_some() { " (contact_force with van der Waals)" } else { "" }
+                "step systems, in order: {}{}",
+                systems.join(", "),
+                if s.contact.van_der_waals.is_some() { " (contact_force includes van der Waals)" } else { "" }
             );
             Ok(())
         }

@@ -62,7 +62,10 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 let g = DVec3::from_array(s.gravity).length();
                 let v_ref = v0.length() + (2.0 * g * region.max[2]).sqrt();
                 sim.set_time_step(s, v_ref)?;
-                // Settled when the mean kinetic energy per particle is below ratio · m̄ |g| d̄.
+                // Settled when the mean translational kinetic energy per particle is below
+                // ratio · m̄ |g| d̄. Rotation is left out: the Hertz–Mindlin law has no twisting
+                // resistance, so a sphere resting in a hole can spin about the vertical for ever
+                // in a bed that is otherwise at rest.
                 let (mut m_sum, mut d_sum) = (0.0, 0.0);
                 {
                     let mut q = sim.world.query::<(&thermobed_systems::components::MassProps, &thermobed_systems::components::Shape)>();
@@ -75,6 +78,7 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 let threshold = settle.kinetic_energy_ratio * (m_sum / n as f64) * g_ref * (d_sum / n as f64);
                 let mut settled = false;
                 let mut last_ke = f64::NAN;
+                let mut last_rot = f64::NAN;
                 let min_steps = settle.min_steps;
                 if min_steps > settle.max_steps {
                     eprintln!(
@@ -84,8 +88,9 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 }
                 let steps_before = sim.steps;
                 let done = sim.run("pack", settle.max_steps, settle.check_every, |sim| {
-                    let ke = sim.mean_kinetic_energy();
+                    let (ke, rot) = sim.mean_kinetic_energy();
                     last_ke = ke;
+                    last_rot = rot;
                     if sim.steps - steps_before >= min_steps && ke < threshold {
                         settled = true;
                         return true;
@@ -94,11 +99,11 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 })?;
                 if !settled {
                     eprintln!(
-                        "warning: phases[{k}] Pack: not settled after {done} steps (mean kinetic energy {last_ke:.3e} J per particle, threshold {threshold:.3e} J); results describe the bed as it is"
+                        "warning: phases[{k}] Pack: not settled after {done} steps (mean translational kinetic energy {last_ke:.3e} J per particle, threshold {threshold:.3e} J); results describe the bed as it is"
                     );
                 }
                 phases_out.push(json!({"phase": "Pack", "inserted": n, "steps": done, "settled": settled,
-                    "mean_kinetic_energy_j": last_ke, "kinetic_energy_threshold_j": threshold}));
+                    "mean_translational_kinetic_energy_j": last_ke, "mean_rotational_kinetic_energy_j": last_rot, "kinetic_energy_threshold_j": threshold}));
             }
             Phase::Import { file, material, temperature } => {
                 let path = ls.resolve(file);

@@ -184,6 +184,22 @@ impl Simulation {
         list.dirty = true;
     }
 
+    /// Names of the systems in the step schedule, in execution order.
+    pub fn scheduled_systems(&mut self) -> Vec<String> {
+        if self.schedule.initialize(&mut self.world).is_err() {
+            return Vec::new();
+        }
+        let Ok(systems) = self.schedule.systems() else { return Vec::new() };
+        systems
+            .map(|(_, sys)| {
+                let name = format!("{}", sys.name());
+                // Closures (the timing stamps) and paths: keep the last path segment of the function.
+                name.rsplit("::").find(|p| !p.starts_with('{')).unwrap_or(&name).to_string()
+            })
+            .filter(|n| !n.starts_with("end_stage") && !n.starts_with("begin_step"))
+            .collect()
+    }
+
     /// Run one step.
     pub fn step(&mut self) -> Result<()> {
         self.schedule.run(&mut self.world);
@@ -248,20 +264,21 @@ impl Simulation {
         Ok(done)
     }
 
-    /// Mean kinetic energy per particle [J] (sequential sum in spawn order: deterministic).
-    pub fn mean_kinetic_energy(&mut self) -> f64 {
+    /// Mean translational and rotational kinetic energy per particle [J] (sequential sums in spawn
+    /// order: deterministic).
+    pub fn mean_kinetic_energy(&mut self) -> (f64, f64) {
         let mut q = self.world.query::<(&Velocity, &MassProps, &Pose)>();
-        let mut ke = 0.0;
+        let (mut kt, mut kr) = (0.0, 0.0);
         let mut n = 0usize;
         for (v, m, p) in q.iter(&self.world) {
-            ke += 0.5 * m.mass * v.linear.length_squared()
-                + thermobed_systems::kernels::rotation::rotational_energy(p.orientation, m.inertia, v.angular);
+            kt += 0.5 * m.mass * v.linear.length_squared();
+            kr += thermobed_systems::kernels::rotation::rotational_energy(p.orientation, m.inertia, v.angular);
             n += 1;
         }
         if n == 0 {
-            0.0
+            (0.0, 0.0)
         } else {
-            ke / n as f64
+            (kt / n as f64, kr / n as f64)
         }
     }
 }

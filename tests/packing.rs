@@ -356,7 +356,8 @@ fn hard_stiff_glass_pour() {
     let region = Region { min: [0.0; 3], max: [0.01, 0.01, 0.02] };
     let start = std::time::Instant::now();
     let (mut sim, _s, h) = checked_pour(&o, region, DVec3::new(0.0, 0.0, -1.0), 100_000, 250, 0.05, 0.1);
-    let ke = sim.mean_kinetic_energy();
+    let (ke_t, ke_r) = sim.mean_kinetic_energy();
+    let ke = ke_t + ke_r;
     println!(
         "stiff glass: dt {:.3e} s (Rayleigh {:.3e} s, stable {:.3e} s), {} steps in {:.1} s, {} checks, max overlap pair {:.2e} r, \
          wall {:.2e} r, max speed {:.3} m/s, energy: max {:.6} of initial, final mean KE {ke:.2e} J",
