@@ -209,7 +209,7 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             }
             let slots = o.sim.world.resource::<thermobed::systems::broadphase::NeighborList>().slots.len();
             let cl = o.sim.world.resource::<thermobed::systems::contacts::ContactList>();
-            eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.contacts.len(), cl.touching());
+            eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.len(), cl.touching());
             let peak = peak_rss_bytes().unwrap_or(0);
             let now = rss_bytes().unwrap_or(0);
             eprintln!(

@@ -311,7 +311,7 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
     }
     let mut coord = 0usize;
     let mut max_ratio: f64 = 0.0;
-    for c in &contacts.contacts {
+    for c in contacts.iter() {
         if c.touching() {
             coord += in_region[c.i as usize] as usize + in_region[c.j as usize] as usize;
             let r = bodies.radius[c.i as usize].min(bodies.radius[c.j as usize]);

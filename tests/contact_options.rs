@@ -92,8 +92,8 @@ fn van_der_waals_adhesion_rest_overlap_balances_hertz() {
         sim.step().unwrap();
     }
     let contacts = sim.world.resource::<ContactList>();
-    assert_eq!(contacts.contacts.len(), 1, "the two spheres should be one recorded pair");
-    let delta = contacts.contacts[0].overlap();
+    assert_eq!(contacts.len(), 1, "the two spheres should be one recorded pair");
+    let delta = contacts.iter().next().unwrap().overlap();
     let r_eff = r / 2.0;
     let e_star = E / (2.0 * (1.0 - NU * NU));
     let k = 4.0 / 3.0 * e_star * r_eff.sqrt();
@@ -124,10 +124,10 @@ fn near_pairs_are_recorded_with_their_gap() {
     sim.set_fixed_step(1e-6, 5e-4);
     sim.step().unwrap();
     let contacts = sim.world.resource::<ContactList>();
-    assert_eq!(contacts.contacts.len(), 1, "{:?}", contacts.contacts);
-    let c = &contacts.contacts[0];
+    assert_eq!(contacts.len(), 1, "{:?}", contacts.chunks);
+    let c = contacts.iter().next().unwrap();
     assert_eq!((c.i, c.j), (0, 1));
     assert!((c.gap - 1e-4).abs() < 1e-12, "gap {}", c.gap);
     assert!((c.normal - DVec3::X).length() < 1e-12);
-    assert_eq!(c.force, DVec3::ZERO, "no force across a gap without van der Waals");
+    assert_eq!(c.normal_force, 0.0, "no force across a gap without van der Waals");
 }

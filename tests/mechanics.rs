@@ -134,7 +134,7 @@ fn sphere_sphere_collision(damping: &str, v_rel: f64, steps_per_contact: f64) ->
     let v_in = -(vel(&sim, b).linear - vel(&sim, a).linear).dot(n);
     let (t_in, t_out, max_ov, steps) = track(&mut sim, 100_000, |sim| {
         let cl = sim.world.resource::<ContactList>();
-        cl.contacts.iter().find(|c| c.i == 0 && c.j == 1).map(|c| c.gap)
+        cl.iter().find(|c| c.i == 0 && c.j == 1).map(|c| c.gap)
     });
     // After separation: the pair is force free.
     let (va, vb) = (vel(&sim, a), vel(&sim, b));

@@ -42,10 +42,9 @@ fn pair_force(
     omega_rel: DVec3,
     dt: f64,
     history: &mut DVec3,
-) -> (DVec3, DVec3, f64) {
+) -> (DVec3, DVec3) {
     let mut force = DVec3::ZERO;
     let mut torque = DVec3::ZERO;
-    let mut fn_el = 0.0;
     if gap < 0.0 {
         let k = ContactKinematics {
             normal,
@@ -60,14 +59,13 @@ fn pair_force(
         let f = hertz_mindlin(p, &k, history);
         force = f.force;
         torque = f.rolling_torque;
-        fn_el = f.normal_elastic;
     } else {
         *history = DVec3::ZERO;
     }
     if let Some(v) = &p.vdw {
         force += van_der_waals(v, gap, r_eff) * normal;
     }
-    (force, torque, fn_el)
+    (force, torque)
 }
 
 /// Raw access to the neighbour slots from the parallel chunks.
@@ -97,7 +95,6 @@ pub fn contact_force(
     let contacts = contacts.bypass_change_detection();
     let buffers = buffers.bypass_change_detection();
     buffers.parts.resize_with(PARTS, Vec::new);
-    let chunk = contacts.contacts.len().div_ceil(PARTS).max(1);
     let list = list.bypass_change_detection();
     let nslots = list.slots.len();
     let slots = Slots(list.slots.as_mut_ptr());
@@ -105,34 +102,52 @@ pub fn contact_force(
         buf.clear();
         buf.resize(n, [DVec3::ZERO; 2]);
     });
-    contacts.contacts.par_chunks_mut(chunk).zip(buffers.parts.par_iter_mut()).for_each(|(cs, buf)| {
+    // PARTS contiguous groups of contact-list chunks with about equal numbers of contacts, each
+    // summed in order into its own buffer (the split depends on the contact counts only).
+    let total: usize = contacts.chunks.iter().map(Vec::len).sum();
+    let mut groups: Vec<&mut [Vec<crate::contacts::Contact>]> = Vec::with_capacity(PARTS);
+    {
+        let mut rest: &mut [Vec<crate::contacts::Contact>] = &mut contacts.chunks;
+        let mut done = 0usize;
+        for part in 0..PARTS {
+            let target = total * (part + 1) / PARTS;
+            let mut take = 0;
+            let mut acc = done;
+            while take < rest.len() && (part + 1 == PARTS || acc + rest[take].len() / 2 < target) {
+                acc += rest[take].len();
+                take += 1;
+            }
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(take);
+            groups.push(head);
+            rest = tail;
+            done = acc;
+        }
+    }
+    groups.into_par_iter().zip(buffers.parts.par_iter_mut()).for_each(|(group, buf)| {
         let slots = slots;
-        for c in cs.iter_mut() {
+        for c in group.iter_mut().flatten() {
             let (i, j) = (c.i as usize, c.j as usize);
             let inv_m = b.inv_mass[i] + b.inv_mass[j];
             if inv_m == 0.0 {
                 // Two fixed bodies: nothing moves, no force.
-                c.force = DVec3::ZERO;
-                c.rolling_torque = DVec3::ZERO;
+                c.normal_force = 0.0;
                 continue;
             }
+            assert!((c.slot as usize) < nslots);
+            // SAFETY: see `Slots`.
+            let slot = unsafe { &mut *slots.0.add(c.slot as usize) };
+            // History written at the previous step is live; older history means the pair separated.
+            let mut history = if slot.stamp == step.wrapping_sub(1) { slot.history } else { DVec3::ZERO };
             let inv_i = b.inv_inertia[i] + b.inv_inertia[j];
             let p = table.pair(b.material[i], b.material[j]);
             let lever_j = c.lever_j();
             let vi = b.linear[i] + b.angular[i].cross(c.lever_i);
             let vj = b.linear[j] + b.angular[j].cross(lever_j);
-            let (f, t, fnel) =
-                pair_force(p, c.normal, c.gap, c.r_eff, inv_m, inv_i, vj - vi, b.angular[i] - b.angular[j], dt, &mut c.history);
-            c.force = f;
-            c.rolling_torque = t;
-            c.normal_force = fnel;
-            assert!((c.slot as usize) < nslots);
-            // SAFETY: see `Slots`.
-            unsafe {
-                let s = &mut *slots.0.add(c.slot as usize);
-                s.history = c.history;
-                s.stamp = step;
-            }
+            let (f, t) =
+                pair_force(p, c.normal, c.gap, c.r_eff, inv_m, inv_i, vj - vi, b.angular[i] - b.angular[j], dt, &mut history);
+            c.normal_force = -f.dot(c.normal);
+            slot.history = history;
+            slot.stamp = step;
             let bi = &mut buf[i];
             bi[0] += f;
             bi[1] += c.lever_i.cross(f) + t;
@@ -149,10 +164,10 @@ pub fn contact_force(
         }
         let p = table.wall(b.material[i]);
         let vi = b.linear[i] + b.angular[i].cross(c.lever);
-        let (f, t, fnel) = pair_force(p, c.normal, c.gap, c.r_eff, b.inv_mass[i], b.inv_inertia[i], -vi, b.angular[i], dt, &mut c.history);
+        let (f, t) = pair_force(p, c.normal, c.gap, c.r_eff, b.inv_mass[i], b.inv_inertia[i], -vi, b.angular[i], dt, &mut c.history);
         c.force = f;
         c.rolling_torque = t;
-        c.normal_force = fnel;
+        c.normal_force = -f.dot(c.normal);
         // Walls are few: summed in their fixed (sorted) order into the first buffer.
         let b0 = &mut buffers.parts[0][i];
         b0[0] += f;

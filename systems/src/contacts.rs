@@ -30,13 +30,10 @@ pub struct Contact {
     /// surface separation is h(x, y) ≈ gap + (k₁x² + k₂y²)/2 in the principal directions (Johnson's
     /// A = k₁/2, B = k₂/2, so R_eff = 1/√(k₁k₂) before capping). Spheres: k₁ = k₂ = 1/R_i + 1/R_j.
     pub relative_curvature: [f64; 2],
-    /// Tangential displacement δ_t [m], carried between steps through the neighbour slot.
-    pub history: DVec3,
-    /// Contact force on i [N] (j gets the opposite), filled by the contact force stage.
-    pub force: DVec3,
-    /// Rolling-friction torque on i [N m] (j gets the opposite).
-    pub rolling_torque: DVec3,
-    /// Elastic normal force |f_cn| [N].
+    /// Normal force on the pair [N] (elastic + damping, ≥ 0; minus the van der Waals pull if
+    /// enabled), filled by the contact force stage. The tangential history lives in the pair's
+    /// neighbour slot; the full force vector goes straight into the per-particle sums. The record is
+    /// kept small on purpose: the pair loops are limited by memory traffic.
     pub normal_force: f64,
 }
 
@@ -60,15 +57,42 @@ impl Contact {
 }
 
 /// All near and touching pairs of this step, in neighbour-slot order (resource).
+///
+/// Stored as fixed chunks: chunk c holds the contacts of neighbour slots
+/// `c·SLOT_CHUNK .. (c+1)·SLOT_CHUNK`. The narrowphase fills the chunks in parallel without copying,
+/// and consumers that sum per particle can process whole chunks in a fixed order, which keeps results
+/// independent of the thread count. Use [`ContactList::iter`] for a flat view.
 #[derive(Resource, Default, Clone, Debug)]
 pub struct ContactList {
-    pub contacts: Vec<Contact>,
+    pub chunks: Vec<Vec<Contact>>,
 }
 
+/// Neighbour slots per contact-list chunk.
+pub const SLOT_CHUNK: usize = 2048;
+
 impl ContactList {
+    /// All contacts, in slot order.
+    pub fn iter(&self) -> impl Iterator<Item = &Contact> + '_ {
+        self.chunks.iter().flatten()
+    }
+
+    /// All contacts, mutable, in slot order.
+    pub fn iter_mut(&mut self) -> impl Iterator<Item = &mut Contact> + '_ {
+        self.chunks.iter_mut().flatten()
+    }
+
+    /// Number of recorded pairs.
+    pub fn len(&self) -> usize {
+        self.chunks.iter().map(Vec::len).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.chunks.iter().all(Vec::is_empty)
+    }
+
     /// Number of touching pairs.
     pub fn touching(&self) -> usize {
-        self.contacts.iter().filter(|c| c.touching()).count()
+        self.iter().filter(|c| c.touching()).count()
     }
 }
 

@@ -39,7 +39,8 @@ pub fn integrate_motion(
     mut q: Query<(&mut Pose, &mut Velocity, &MassProps, &Accumulators), Without<Fixed>>,
 ) {
     let dt = clock.dt;
-    // Sequential: collecting the query's items for rayon costs more than the update itself.
+    // Sequential: on this 2-core machine a rayon split of this light loop measured slower (the
+    // collected items and the cache lines moving between cores cost more than the update).
     for (mut pose, mut vel, mass, acc) in q.iter_mut() {
         let (pose, vel) = (&mut *pose, &mut *vel);
         step_particle(pose, vel, mass, acc, dt);

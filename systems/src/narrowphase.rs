@@ -7,9 +7,8 @@ use rayon::prelude::*;
 
 use crate::bodies::Bodies;
 use crate::broadphase::NeighborList;
-use crate::contacts::{Contact, ContactList, WallContact, WallContactList};
+use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::shape::Shape;
-use crate::timestep::SimClock;
 use crate::walls::{Domain, Wall};
 
 /// Geometry of a pair of surfaces.
@@ -57,9 +56,6 @@ pub fn pair_geometry(si: &Shape, sj: &Shape, branch: DVec3) -> Option<PairGeomet
     }
 }
 
-/// Slots per parallel work unit (fixed, so results do not depend on the thread count).
-const SLOT_CHUNK: usize = 2048;
-
 fn unsupported(si: &Shape, sj: &Shape) -> ! {
     panic!("no contact model for the pair {si:?} / {sj:?} (ellipsoid contacts are not implemented yet; scenarios are checked for this before they run)")
 }
@@ -68,7 +64,6 @@ fn unsupported(si: &Shape, sj: &Shape) -> ! {
 pub fn narrowphase(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
-    clock: Res<SimClock>,
     list: Res<NeighborList>,
     mut contacts: ResMut<ContactList>,
     mut wall_contacts: ResMut<WallContactList>,
@@ -77,13 +72,11 @@ pub fn narrowphase(
     let near = list.near_gap;
     let pos = &bodies.position;
     let shape = &bodies.shape;
-    // Two passes over fixed chunks of slots: count the near pairs of each chunk, then let each
-    // chunk write its contacts straight into its own range of the list (no copies, slot order).
-    let step = clock.step;
+    // Fixed chunks of slots, filled in parallel, each into its own vector (no copies, slot order).
     let slots = &list.slots;
     let radius = &bodies.radius;
     // A pair is recorded when its bounding spheres are closer than the recorded gap (exact for
-    // spheres); the same cheap test sizes each chunk's output in the counting pass.
+    // spheres).
     let branch_if_near = |k: usize| -> Option<DVec3> {
         let s = &slots[k];
         let (i, j) = (s.i as usize, s.j as usize);
@@ -105,42 +98,19 @@ pub fn narrowphase(
             lever_i: g.lever_i,
             r_eff: g.r_eff,
             relative_curvature: g.relative_curvature,
-            history: if s.stamp == step.wrapping_sub(1) { s.history } else { DVec3::ZERO },
-            ..Default::default()
+            normal_force: 0.0,
         }
     };
-    if rayon::current_num_threads() == 1 {
-        contacts.contacts.clear();
-        for k in 0..slots.len() {
-            if let Some(b) = branch_if_near(k) {
-                contacts.contacts.push(record(k, b));
+    let nchunks = slots.len().div_ceil(SLOT_CHUNK);
+    contacts.chunks.resize_with(nchunks, Vec::new);
+    contacts.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+        out.clear();
+        for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
+            if let Some(branch) = branch_if_near(k) {
+                out.push(record(k, branch));
             }
         }
-    } else {
-        let nchunks = slots.len().div_ceil(SLOT_CHUNK);
-        let counts: Vec<usize> = (0..nchunks)
-            .into_par_iter()
-            .map(|c| (c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len())).filter(|&k| branch_if_near(k).is_some()).count())
-            .collect();
-        let total: usize = counts.iter().sum();
-        contacts.contacts.resize(total, Contact::default());
-        let mut parts: Vec<(usize, &mut [Contact])> = Vec::with_capacity(nchunks);
-        let mut rest: &mut [Contact] = &mut contacts.contacts;
-        for (c, &n) in counts.iter().enumerate() {
-            let (head, tail) = std::mem::take(&mut rest).split_at_mut(n);
-            parts.push((c, head));
-            rest = tail;
-        }
-        parts.into_par_iter().for_each(|(c, out)| {
-            let mut w = 0;
-            for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
-                if let Some(branch) = branch_if_near(k) {
-                    out[w] = record(k, branch);
-                    w += 1;
-                }
-            }
-        });
-    }
+    });
     // Walls: scan all particles (O(N)), keep history by merging with last step's sorted list.
     let wall_contacts = wall_contacts.bypass_change_detection();
     let old = std::mem::take(&mut wall_contacts.contacts);

@@ -61,7 +61,7 @@ pub fn observe_bed(
     }
     let mut max_ratio: f64 = 0.0;
     let mut touching = 0;
-    for c in &contacts.contacts {
+    for c in contacts.iter() {
         if c.touching() {
             touching += 1;
             let r = bodies.radius[c.i as usize].min(bodies.radius[c.j as usize]);
