@@ -36,7 +36,7 @@ fn material_index(s: &Scenario, name: &str) -> u16 {
 pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], region: &Region, velocity: DVec3, seed: u64) -> Result<usize> {
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
     let domain = world.resource::<Domain>().clone();
-    let total: usize = sets.iter().map(|p| p.count).sum();
+    let total: usize = sets.iter().fold(0usize, |a, p| a.saturating_add(p.count));
     if total > 100_000_000 {
         bail!("Pack: {total} particles is more than this build inserts in one phase (10^8)");
     }
@@ -52,14 +52,19 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
     let hi = DVec3::from_array(region.max);
     // Uniform grid over the region for the overlap test; it wraps along a periodic axis that the
     // region spans completely, and other periodic seams get a brute-force image check.
-    let cell = 2.0 * rmax;
     let len = hi - lo;
+    // Cells of one largest diameter, grown when the region is large for the particle count (at most
+    // about 8 cells per particle).
+    let cell = (2.0 * rmax).max((len.x * len.y * len.z / (8.0 * total.max(1) as f64)).cbrt());
     let full = |a: usize| a < 2 && domain.periodic[a] && len[a] >= domain.size[a] * (1.0 - 1e-12);
-    let seam = |a: usize| a < 2 && domain.periodic[a] && !full(a);
+    // A periodic seam matters only when the region reaches within two radii of both ends.
+    let seam = |a: usize| {
+        a < 2 && domain.periodic[a] && !full(a) && lo[a] < 2.0 * rmax && hi[a] > domain.size[a] - 2.0 * rmax
+    };
     let n_of = |a: usize| ((len[a] / cell).floor() as usize).max(1);
     let (nx, ny, nz) = (n_of(0), n_of(1), n_of(2));
     if nx.saturating_mul(ny).saturating_mul(nz) > 200_000_000 {
-        bail!("Pack.region: too large for the particle size ({nx}×{ny}×{nz} cells of two particle diameters)");
+        bail!("Pack.region: too large for the particle size ({nx}×{ny}×{nz} cells)");
     }
     let csize = DVec3::new(len.x / nx as f64, len.y / ny as f64, len.z / nz as f64);
     let mut grid: Vec<Vec<(DVec3, f64)>> = vec![Vec::new(); nx * ny * nz];
@@ -155,19 +160,64 @@ pub struct PackingRow {
 }
 
 /// Read a packing table `id x y z radius` (whitespace or commas). Lines that do not start with
-/// five numbers are skipped (headers, LIGGGHTS dump items); a row with a bad radius is an error.
+/// five numbers are skipped (headers, LIGGGHTS/LAMMPS dump items), and so are `#` comments. A header naming the columns —
+/// `ITEM: ATOMS id type x y z radius` in a dump, or a line like `id,x,y,z,radius` — sets which
+/// columns are read (`diameter` is accepted in place of `radius`). A file with several snapshots, a
+/// repeated id or a bad radius is an error.
 pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read packing file {}", path.display()))?;
     let mut rows = Vec::new();
+    // Column of id, x, y, z, radius; and whether the size column is a diameter.
+    let mut cols = [0usize, 1, 2, 3, 4];
+    let mut diameter = false;
+    let mut timesteps = 0;
     for (ln, line) in text.lines().enumerate() {
+        if line.trim_start().starts_with('#') {
+            continue; // comment (our own export writes one)
+        }
         let f: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
-        if f.len() < 5 {
+        if line.trim_start().starts_with("ITEM: TIMESTEP") {
+            timesteps += 1;
+            if timesteps > 1 {
+                bail!("{}:{}: the file holds more than one snapshot; keep only the one to import", path.display(), ln + 1);
+            }
             continue;
         }
-        let nums: Option<Vec<f64>> = f[..5].iter().map(|t| t.parse::<f64>().ok()).collect();
-        let Some(v) = nums else { continue };
+        let names: Vec<String> = if line.trim_start().starts_with("ITEM: ATOMS") {
+            f[2..].iter().map(|t| t.to_ascii_lowercase()).collect()
+        } else if !f.is_empty() && f.iter().all(|t| t.parse::<f64>().is_err()) && f.iter().any(|t| t.eq_ignore_ascii_case("x")) {
+            f.iter().map(|t| t.to_ascii_lowercase()).collect()
+        } else {
+            Vec::new()
+        };
+        if !names.is_empty() {
+            let find = |want: &[&str]| names.iter().position(|n| want.contains(&n.as_str()));
+            let size = find(&["radius"]).or_else(|| find(&["diameter"]));
+            match (find(&["id"]), find(&["x", "xu"]), find(&["y", "yu"]), find(&["z", "zu"]), size) {
+                (Some(i), Some(x), Some(y), Some(z), Some(r)) => {
+                    cols = [i, x, y, z, r];
+                    diameter = find(&["radius"]).is_none();
+                }
+                _ => bail!(
+                    "{}:{}: the header names columns `{}`, but id, x, y, z and radius (or diameter) are needed",
+                    path.display(),
+                    ln + 1,
+                    names.join(" ")
+                ),
+            }
+            continue;
+        }
+        let need = cols.iter().copied().max().unwrap_or(4) + 1;
+        if f.len() < need.max(5) {
+            continue;
+        }
+        let nums: Option<Vec<f64>> = cols.iter().map(|&c| f[c].parse::<f64>().ok()).collect();
+        let Some(mut v) = nums else { continue };
         if !v.iter().all(|x| x.is_finite()) {
             bail!("{}:{}: non-finite value in packing row", path.display(), ln + 1);
+        }
+        if diameter {
+            v[4] *= 0.5;
         }
         if v[4] <= 0.0 {
             bail!("{}:{}: radius must be positive, got {}", path.display(), ln + 1, v[4]);
@@ -177,6 +227,11 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
     if rows.is_empty() {
         bail!("{}: no particle rows found (expected lines `id x y z radius`)", path.display());
     }
+    let mut ids: Vec<i64> = rows.iter().map(|r| r.id).collect();
+    ids.sort_unstable();
+    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+        bail!("{}: particle id {} appears twice (several snapshots, or a merged file?)", path.display(), w[0]);
+    }
     Ok(rows)
 }
 
@@ -184,7 +239,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
 /// particle lies outside the box along a walled axis.
 pub fn import_packing(world: &mut World, rows: &[PackingRow], material: u16, density: f64, temperature: f64, file: &Path) -> Result<()> {
     let domain = world.resource::<Domain>().clone();
-    // Spawn in spatial order (cells of two diameters, z then y then x) so that neighbours are close
+    // Spawn in spatial order (cells of two largest diameters, z then y then x) so that neighbours are close
     // in memory; particle ids are renumbered in that order.
     let cell = 2.0 * 2.0 * rows.iter().map(|r| r.radius).fold(0.0, f64::max);
     let key = |r: &PackingRow| {
@@ -221,7 +276,7 @@ pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
     let mut out = String::with_capacity(rows.len() * 80);
     out += "# thermobed packing: id x y z radius [m]\n";
     for (i, p, r) in rows {
-        out += &format!("{} {:.17e} {:.17e} {:.17e} {:.17e}\n", i + 1, p.x, p.y, p.z, r);
+        out += &format!("{} {:.16e} {:.16e} {:.16e} {:.16e}\n", i + 1, p.x, p.y, p.z, r);
     }
     let tmp = path.with_extension("tmp");
     let mut f = std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
@@ -287,12 +342,24 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
         b = surface;
     }
     // Lateral margins along walled axes (3 diameters), by centre count there.
-    let lateral_ok = |p: DVec3| -> bool {
-        (0..2).all(|k| domain.periodic[k] || (p[k] > 3.0 * dmean && p[k] < domain.size[k] - 3.0 * dmean))
-    };
+    // Lateral margins along walled axes: 3 diameters, 1 in narrow boxes (by centre count there).
+    let margin: [f64; 2] = std::array::from_fn(|k| {
+        let l = domain.size[k];
+        if domain.periodic[k] {
+            0.0
+        } else if l > 12.0 * dmean {
+            3.0 * dmean
+        } else {
+            dmean.min(0.25 * l)
+        }
+    });
+    if margin.iter().zip(0..2).any(|(m, k)| !domain.periodic[k] && *m < 3.0 * dmean) {
+        kind = "narrow box";
+    }
+    let lateral_ok = |p: DVec3| -> bool { (0..2).all(|k| p[k] > margin[k] && p[k] < domain.size[k] - margin[k]) };
     let mut area = 1.0;
     for k in 0..2 {
-        area *= if domain.periodic[k] { domain.size[k] } else { (domain.size[k] - 6.0 * dmean).max(0.0) };
+        area *= domain.size[k] - 2.0 * margin[k];
     }
     let mut solid = 0.0;
     let mut in_region = vec![false; n];

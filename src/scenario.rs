@@ -501,7 +501,7 @@ fn validate_fields(s: &Scenario) -> Checked {
         match ph {
             Phase::Pack { region, velocity, settle } => {
                 check(!has_bed, &f, "Pack: the bed already exists (only one Pack or Import per scenario)")?;
-                let total: usize = s.particles.iter().map(|p| p.count).sum();
+                let total: usize = s.particles.iter().fold(0usize, |a, p| a.saturating_add(p.count));
                 check(
                     total > 0,
                     &format!("{f}.Pack"),

@@ -119,6 +119,12 @@ impl Simulation {
         let mut rayleigh = f64::INFINITY;
         let mut stable = f64::INFINITY;
         let c_t = table.c_n * table.law.tangential_damping_ratio;
+        let rebound = match table.law.damping {
+            thermobed_systems::material::Damping::Restitution(e) => e,
+            thermobed_systems::material::Damping::Coefficient(c) => {
+                thermobed_systems::kernels::restitution::restitution_of(c)
+            }
+        };
         let rot = |m: &MassProps, r: f64| 1.0 + m.mass * r * r * m.inv_inertia.max_element();
         for a in 0..nmat {
             let Some((ra, ma)) = smallest[a] else { continue };
@@ -134,7 +140,9 @@ impl Simulation {
                 let m_eff = ma.mass * mb.mass / (ma.mass + mb.mass);
                 let r_eff = ra * rb / (ra + rb);
                 let nu = 0.5 * (mat.poisson_ratio + table.materials[b].poisson_ratio);
-                stable = stable.min(stable_step(m_eff, r_eff, p.e_star, nu, table.c_n, c_t, rot(&ma, ra).max(rot(&mb, rb)), v_ref));
+                // Two particles can meet head on: one falling at v_ref onto one rebounding at e·v_ref.
+                let v_pair = v_ref * (1.0 + rebound);
+                stable = stable.min(stable_step(m_eff, r_eff, p.e_star, nu, table.c_n, c_t, rot(&ma, ra).max(rot(&mb, rb)), v_pair));
             }
         }
         let dt = match s.time_step {
@@ -246,19 +254,48 @@ impl Simulation {
 
     /// Run `steps` steps, showing progress as `label`; `stop` may end the run early (checked every
     /// `check_every` steps, returning true to stop).
-    pub fn run(&mut self, label: &str, steps: u64, check_every: u64, mut stop: impl FnMut(&mut Simulation) -> bool) -> Result<u64> {
+    pub fn run(&mut self, label: &str, steps: u64, check_every: u64, mut stop: impl FnMut(&mut Simulation) -> bool + Send) -> Result<u64> {
         let progress = Progress::new(label, steps);
         let check_every = check_every.max(1);
         let mut done = 0;
-        while done < steps {
-            self.step()?;
-            done += 1;
-            if done % check_every == 0 {
-                progress.set(done);
-                if stop(self) {
-                    break;
+        let mut body = |sim: &mut Simulation| -> Result<()> {
+            while done < steps {
+                sim.step()?;
+                done += 1;
+                if done % check_every == 0 {
+                    progress.set(done);
+                    if stop(sim) {
+                        break;
+                    }
                 }
             }
+            Ok(())
+        };
+        let workers = rayon::current_num_threads();
+        if workers > 1 && rayon::current_thread_index().is_some() {
+            // Keep the other workers awake between the parallel loops of a step. An idle rayon
+            // worker sleeps after some tens of microseconds, and waking a sleeping vCPU cost about
+            // 0.5 ms per parallel loop on the 2-core test machine (more than the loops themselves).
+            // Each extra worker runs a task that only yields to rayon, executing whatever parallel
+            // work the step schedule spawns, until the run ends.
+            let running = std::sync::atomic::AtomicBool::new(true);
+            let result = rayon::scope(|scope| {
+                for _ in 1..workers {
+                    scope.spawn(|_| {
+                        while running.load(std::sync::atomic::Ordering::Acquire) {
+                            if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                                std::hint::spin_loop();
+                            }
+                        }
+                    });
+                }
+                let r = body(self);
+                running.store(false, std::sync::atomic::Ordering::Release);
+                r
+            });
+            result?;
+        } else {
+            body(self)?;
         }
         progress.finish(done);
         Ok(done)
@@ -289,7 +326,7 @@ pub struct Progress {
     label: String,
     total: u64,
     start: Instant,
-    last: std::cell::Cell<Instant>,
+    last: std::sync::Mutex<Instant>,
 }
 
 impl Progress {
@@ -308,14 +345,17 @@ impl Progress {
             None
         };
         let now = Instant::now();
-        Progress { bar, label: label.to_string(), total, start: now, last: std::cell::Cell::new(now) }
+        Progress { bar, label: label.to_string(), total, start: now, last: std::sync::Mutex::new(now) }
     }
 
     pub fn set(&self, done: u64) {
         if let Some(b) = &self.bar {
             b.set_position(done);
-        } else if self.last.get().elapsed() > Duration::from_secs(10) {
-            self.last.set(Instant::now());
+        } else if let Ok(mut last) = self.last.lock() {
+            if last.elapsed() <= Duration::from_secs(10) {
+                return;
+            }
+            *last = Instant::now();
             eprintln!("{}: step {done}/{} ({:.0} s)", self.label, self.total, self.start.elapsed().as_secs_f64());
         }
     }

@@ -131,3 +131,41 @@ fn near_pairs_are_recorded_with_their_gap() {
     assert!((c.normal - DVec3::X).length() < 1e-12);
     assert_eq!(c.normal_force, 0.0, "no force across a gap without van der Waals");
 }
+
+#[test]
+fn rolling_friction_stops_a_spinning_sphere_pressed_into_a_corner() {
+    // Floor and the x = 0 wall both resist the spin (ω along y is tangential to both). Without
+    // sliding friction only rolling friction acts; with two contacts each limited to stopping the
+    // spin alone, the spin would flip sign every step for ever instead of coming to rest.
+    let text = format!(
+        "Scenario(name: \"t\", domain: (size: (0.01, 0.01, 0.01), periodic: (false, true)),
+         gravity: (-5.0, 0.0, -9.81),
+         materials: [(name: \"g\", density: {RHO:?}, youngs_modulus: {E:?}, poisson_ratio: {NU:?})],
+         contact: (damping: Restitution(0.3), friction: 0.0, rolling_friction: 0.1),
+         phases: [Run(steps: 1)])"
+    );
+    let s = parse(&text, "t").unwrap();
+    let mut sim = Simulation::new(&s, false);
+    let r = 1e-3;
+    spawn_particle(
+        &mut sim.world,
+        Shape::Sphere { radius: r },
+        Pose { position: DVec3::new(r, 0.005, r), orientation: DQuat::IDENTITY },
+        Velocity { linear: DVec3::ZERO, angular: DVec3::new(0.0, 2.0, 0.0) },
+        0,
+        RHO,
+        300.0,
+    );
+    sim.set_fixed_step(2e-6, 2e-4);
+    for _ in 0..20_000 {
+        sim.step().unwrap();
+    }
+    let mut last = Vec::new();
+    for _ in 0..10 {
+        sim.step().unwrap();
+        last.push(velocities(&mut sim)[0].angular.y);
+    }
+    let walls = sim.world.resource::<thermobed::systems::contacts::WallContactList>();
+    assert_eq!(walls.contacts.iter().filter(|c| c.gap < 0.0).count(), 2, "should touch floor and wall");
+    assert!(last.iter().all(|w| w.abs() < 1e-6), "spin did not come to rest: {last:?}");
+}

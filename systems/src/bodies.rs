@@ -92,6 +92,11 @@ pub fn spawn_particle(
     density: f64,
     temperature: f64,
 ) -> Entity {
+    // Positions live wrapped into the periodic box (minimum image and the cell grid rely on it).
+    let pose = match world.get_resource::<crate::walls::Domain>() {
+        Some(d) => Pose { position: d.wrap(pose.position), ..pose },
+        None => pose,
+    };
     let mut count = world.get_resource_or_insert_with(ParticleCount::default);
     let index = ParticleIndex(count.0);
     count.0 += 1;

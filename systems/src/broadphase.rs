@@ -85,12 +85,15 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
     let pos = &bodies.position;
     let (zmin, zmax) = pos.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.z), b.max(p.z)));
     let size = domain.size;
-    let dims = [
-        ((size.x / cell).floor() as usize).clamp(1, 1 << 20),
-        ((size.y / cell).floor() as usize).clamp(1, 1 << 20),
-        (((zmax - zmin) / cell).floor() as usize + 1).clamp(1, 1 << 20),
-    ];
-    let csize = DVec3::new(size.x / dims[0] as f64, size.y / dims[1] as f64, cell);
+    // Cell counts are capped in f64 before any integer cast; the z cells grow when the particles
+    // spread over a tall range (one ejected particle must not allocate a huge grid).
+    let nx = (size.x / cell).floor().clamp(1.0, 4096.0) as usize;
+    let ny = (size.y / cell).floor().clamp(1.0, 4096.0) as usize;
+    let zcap = ((4 * n + 64) / (nx * ny)).max(1) as f64;
+    let span = (zmax - zmin).max(0.0);
+    let nz = ((span / cell).floor() + 1.0).clamp(1.0, zcap) as usize;
+    let dims = [nx, ny, nz];
+    let csize = DVec3::new(size.x / nx as f64, size.y / ny as f64, (span / nz as f64).max(cell) * (1.0 + 1e-12));
     let cell_of = |p: DVec3| -> [usize; 3] {
         let cx = ((p.x / csize.x).floor() as i64).clamp(0, dims[0] as i64 - 1) as usize;
         let cy = ((p.y / csize.y).floor() as i64).clamp(0, dims[1] as i64 - 1) as usize;
@@ -161,7 +164,10 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
             out
         })
         .collect();
-    let mut slots: Vec<PairSlot> = Vec::with_capacity(chunks.iter().map(|c| c.len()).sum());
+    let total: usize = chunks.iter().map(|c| c.len()).sum();
+    // Contacts address their slot by u32 (and the contact force stage relies on it being unique).
+    assert!(total < u32::MAX as usize, "neighbour list of {total} pairs exceeds u32 indexing");
+    let mut slots: Vec<PairSlot> = Vec::with_capacity(total);
     for c in chunks {
         slots.extend(c);
     }

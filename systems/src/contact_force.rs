@@ -26,6 +26,8 @@ pub const PARTS: usize = 2;
 #[derive(Resource, Default, Clone, Debug)]
 pub struct ForceBuffers {
     pub parts: Vec<Vec<[DVec3; 2]>>,
+    /// Touching contacts per particle (only counted when rolling friction is on).
+    pub touching: Vec<u32>,
 }
 
 /// Force of one pair (or particle–wall contact: `inv_m` and `inv_i` of the particle alone).
@@ -98,6 +100,23 @@ pub fn contact_force(
     let list = list.bypass_change_detection();
     let nslots = list.slots.len();
     let slots = Slots(list.slots.as_mut_ptr());
+    // Rolling friction may at most stop a particle's relative rotation within one step; with z
+    // contacts acting at once each gets 1/z of that budget (otherwise two limited contacts flip the
+    // spin every step and three or more make it grow).
+    let mut touching = std::mem::take(&mut buffers.touching);
+    let rolling = table.law.rolling_friction > 0.0;
+    if rolling {
+        touching.clear();
+        touching.resize(n, 0);
+        for c in contacts.chunks.iter().flatten().filter(|c| c.gap < 0.0) {
+            touching[c.i as usize] += 1;
+            touching[c.j as usize] += 1;
+        }
+        for c in walls.contacts.iter().filter(|c| c.gap < 0.0) {
+            touching[c.particle as usize] += 1;
+        }
+    }
+    let share = |i: usize| -> f64 { if rolling { touching[i].max(1) as f64 } else { 1.0 } };
     buffers.parts.par_iter_mut().for_each(|buf| {
         buf.clear();
         buf.resize(n, [DVec3::ZERO; 2]);
@@ -138,7 +157,7 @@ pub fn contact_force(
             let slot = unsafe { &mut *slots.0.add(c.slot as usize) };
             // History written at the previous step is live; older history means the pair separated.
             let mut history = if slot.stamp == step.wrapping_sub(1) { slot.history } else { DVec3::ZERO };
-            let inv_i = b.inv_inertia[i] + b.inv_inertia[j];
+            let inv_i = (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j));
             let p = table.pair(b.material[i], b.material[j]);
             let lever_j = c.lever_j();
             let vi = b.linear[i] + b.angular[i].cross(c.lever_i);
@@ -164,7 +183,8 @@ pub fn contact_force(
         }
         let p = table.wall(b.material[i]);
         let vi = b.linear[i] + b.angular[i].cross(c.lever);
-        let (f, t) = pair_force(p, c.normal, c.gap, c.r_eff, b.inv_mass[i], b.inv_inertia[i], -vi, b.angular[i], dt, &mut c.history);
+        let (f, t) =
+            pair_force(p, c.normal, c.gap, c.r_eff, b.inv_mass[i], b.inv_inertia[i] * share(i), -vi, b.angular[i], dt, &mut c.history);
         c.force = f;
         c.rolling_torque = t;
         c.normal_force = -f.dot(c.normal);
@@ -173,6 +193,7 @@ pub fn contact_force(
         b0[0] += f;
         b0[1] += c.lever.cross(f) + t;
     }
+    buffers.touching = touching;
 }
 
 /// Sum contact forces and gravity into each particle's [`Accumulators`] (overwriting them: this is

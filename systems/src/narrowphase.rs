@@ -91,7 +91,7 @@ pub fn narrowphase(
         Contact {
             i: s.i,
             j: s.j,
-            slot: k as u32,
+            slot: k as u32, // < u32::MAX: the broadphase refuses larger lists
             branch,
             normal: g.normal,
             gap: g.gap,

@@ -52,7 +52,8 @@ pub struct Step;
 /// What the step schedule contains.
 #[derive(Clone, Copy, Debug)]
 pub struct StepOptions {
-    /// Contact mechanics and motion (false for a frozen bed: contacts are found once and kept).
+    /// Contact mechanics and motion. False for a frozen bed: nothing moves and the contact list is
+    /// not updated, so fill it once before (e.g. `thermobed::run::refresh_contacts`).
     pub mechanics: bool,
     /// Per-stage timings into `StageTimings`.
     pub timings: bool,
