@@ -13,6 +13,7 @@ pub mod broadphase;
 pub mod components;
 pub mod contact_force;
 pub mod contacts;
+pub mod geometry;
 pub mod integrate;
 pub mod kernels;
 pub mod material;

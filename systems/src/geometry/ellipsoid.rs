@@ -1,0 +1,647 @@
+//! Ellipsoid geometry and contact detection.
+//!
+//! An ellipsoid is its centre, a body→world orientation R and semi-axes D = diag(a, b, c) in the
+//! body frame. In world coordinates, with p = x − centre:
+//!
+//! * shape matrix M = R D⁻² Rᵀ: the surface is pᵀ M p = 1 (implicit function f = pᵀMp − 1);
+//! * support matrix Q = M⁻¹ = R D² Rᵀ: the support function is H(n) = max over the body of p·n
+//!   = √(nᵀQn), reached at the surface point p(n) = Q n / H(n), whose outward normal is n;
+//! * the shape operator at p(n), in the tangent plane of n, is S = H(n) · P M P (P = I − nnᵀ):
+//!   its eigenvalues are the principal curvatures (positive: convex).
+//!
+//! ## Ellipsoid–ellipsoid: the common normal as a maximisation over the normal
+//!
+//! For a unit direction n (from i to j) let x_i = c_i + Q_i n/H_i(n) (the point of i with outward
+//! normal n) and x_j = c_j − Q_j n/H_j(n) (the point of j with outward normal −n), and
+//! g(n) = n·(x_j − x_i) = n·d − H_i(n) − H_j(n), d = c_j − c_i.
+//! The gradient of g on the unit sphere is the part of x_j − x_i perpendicular to n, so its
+//! stationary points are exactly the common-normal pairs (n_i = −n_j ∥ x_j − x_i). Its maximum is
+//! the signed distance of the two bodies: the surface gap when they are apart (a positive g(n)
+//! means the plane of normal n separates them) and minus the penetration depth (the minimum
+//! translation distance, along n) when they overlap. The Riemannian Hessian is
+//! −(C_i + C_j) − g I, where C = ∇²H restricted to the tangent plane is the tensor of principal
+//! *radii* at the support point: negative definite whenever the bodies are apart or overlap less
+//! than the smaller sum of radii, so Newton converges quadratically and a line search on g makes
+//! every step an ascent. Two unknowns (the tangent components of the normal), warm-started from
+//! the previous normal.
+//!
+//! The touching/not answer is certified: g(n) > 0 is a separating plane; a common interior point
+//! (the midpoint of x_i and x_j, either surface point or either centre) proves overlap. A solve
+//! that does not converge, or whose answer is not certified, falls back to damped Newton from 14 starts (the branch vector, the body axes
+//! of both, the Perram–Wertheim normal) keeping the best g, and settles touching/not by the
+//! Perram–Wertheim contact function if still needed. No NaN is possible: H > 0 always and every
+//! normal is renormalised.
+
+use glam::{DMat3, DQuat, DVec3};
+
+use crate::narrowphase::PairGeometry;
+use crate::walls::Wall;
+
+/// An ellipsoid: centre, body→world orientation and semi-axes (a, b, c) along the body x, y, z.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ellipsoid {
+    pub center: DVec3,
+    /// Body → world rotation (unit quaternion).
+    pub orientation: DQuat,
+    /// Semi-axes (a, b, c) [m], all > 0.
+    pub semi_axes: DVec3,
+}
+
+/// Principal curvatures at a surface point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PrincipalCurvatures {
+    /// Outward unit normal.
+    pub normal: DVec3,
+    /// Principal curvatures [1/m], ascending (`k[0] ≤ k[1]`), positive for the convex surface.
+    pub k: [f64; 2],
+    /// Unit principal directions (tangent, orthogonal), `dirs[m]` belonging to `k[m]`.
+    pub dirs: [DVec3; 2],
+}
+
+impl PrincipalCurvatures {
+    /// Gaussian curvature k₀k₁.
+    pub fn gaussian(&self) -> f64 {
+        self.k[0] * self.k[1]
+    }
+    /// Mean curvature (k₀ + k₁)/2.
+    pub fn mean(&self) -> f64 {
+        0.5 * (self.k[0] + self.k[1])
+    }
+}
+
+impl Ellipsoid {
+    pub fn new(center: DVec3, orientation: DQuat, semi_axes: DVec3) -> Self {
+        Self { center, orientation, semi_axes }
+    }
+
+    /// A sphere of radius `r` as an ellipsoid.
+    pub fn sphere(center: DVec3, r: f64) -> Self {
+        Self { center, orientation: DQuat::IDENTITY, semi_axes: DVec3::splat(r) }
+    }
+
+    /// All three semi-axes equal (exactly): the sphere paths are taken.
+    #[inline]
+    pub fn is_sphere(&self) -> bool {
+        self.semi_axes.x == self.semi_axes.y && self.semi_axes.y == self.semi_axes.z
+    }
+
+    /// Body → world rotation matrix R.
+    #[inline]
+    pub fn rotation(&self) -> DMat3 {
+        DMat3::from_quat(self.orientation)
+    }
+
+    /// M = R D⁻² Rᵀ: the surface is (x − c)ᵀ M (x − c) = 1.
+    #[inline]
+    pub fn shape_matrix(&self) -> DMat3 {
+        let r = self.rotation();
+        let s = self.semi_axes;
+        r * DMat3::from_diagonal(DVec3::new(1.0 / (s.x * s.x), 1.0 / (s.y * s.y), 1.0 / (s.z * s.z))) * r.transpose()
+    }
+
+    /// Q = M⁻¹ = R D² Rᵀ: the support function is √(nᵀQn).
+    #[inline]
+    pub fn support_matrix(&self) -> DMat3 {
+        let r = self.rotation();
+        r * DMat3::from_diagonal(self.semi_axes * self.semi_axes) * r.transpose()
+    }
+
+    /// Implicit function f(x) = (x − c)ᵀ M (x − c) − 1 (< 0 inside, 0 on, > 0 outside), evaluated
+    /// in the body frame.
+    #[inline]
+    pub fn implicit(&self, x: DVec3) -> f64 {
+        let p = self.orientation.inverse() * (x - self.center);
+        let q = p / self.semi_axes;
+        q.length_squared() - 1.0
+    }
+
+    /// Outward unit normal at a surface point `x` (the normalised gradient of the implicit
+    /// function; defined off the surface too, for the level set through `x`).
+    pub fn normal_at(&self, x: DVec3) -> DVec3 {
+        let p = self.orientation.inverse() * (x - self.center);
+        let s2 = self.semi_axes * self.semi_axes;
+        let g = p / s2;
+        let n = self.orientation * g;
+        let l = n.length();
+        if l > 0.0 {
+            n / l
+        } else {
+            self.orientation * DVec3::X
+        }
+    }
+
+    /// Support function H(n) = max over the body of (x − c)·n for a unit `n`.
+    #[inline]
+    pub fn support_distance(&self, n: DVec3) -> f64 {
+        if self.is_sphere() {
+            return self.semi_axes.x;
+        }
+        let nb = self.orientation.inverse() * n;
+        (nb * self.semi_axes).length()
+    }
+
+    /// The surface point whose outward normal is the unit vector `n` (support map n ↦ x).
+    pub fn point_with_normal(&self, n: DVec3) -> DVec3 {
+        if self.is_sphere() {
+            return self.center + self.semi_axes.x * n;
+        }
+        let nb = self.orientation.inverse() * n;
+        let dn = nb * self.semi_axes;
+        let h = dn.length();
+        self.center + self.orientation * (dn * self.semi_axes / h)
+    }
+
+    /// Principal curvatures and directions at the surface point with outward unit normal `n`.
+    pub fn curvature_for_normal(&self, n: DVec3) -> PrincipalCurvatures {
+        let (t1, t2) = n.any_orthonormal_pair();
+        if self.is_sphere() {
+            let k = 1.0 / self.semi_axes.x;
+            return PrincipalCurvatures { normal: n, k: [k, k], dirs: [t1, t2] };
+        }
+        // S = H · Tᵀ M T, in the body frame.
+        let inv = self.orientation.inverse();
+        let (nb, b1, b2) = (inv * n, inv * t1, inv * t2);
+        let s = self.semi_axes;
+        let h = (nb * s).length();
+        let ia = DVec3::new(1.0 / (s.x * s.x), 1.0 / (s.y * s.y), 1.0 / (s.z * s.z));
+        let s11 = h * (b1 * b1).dot(ia);
+        let s12 = h * (b1 * b2).dot(ia);
+        let s22 = h * (b2 * b2).dot(ia);
+        let (k, c, sn) = sym2_eigen(s11, s12, s22);
+        // Eigenvector of the larger eigenvalue at angle φ (cos c, sin sn) from t1.
+        let e_max = c * t1 + sn * t2;
+        let e_min = -sn * t1 + c * t2;
+        PrincipalCurvatures { normal: n, k, dirs: [e_min, e_max] }
+    }
+
+    /// Principal curvatures and directions at the surface point `x` (closed form from the shape
+    /// operator of the quadric; `x` is taken on the level set through it).
+    pub fn curvature_at(&self, x: DVec3) -> PrincipalCurvatures {
+        // The normal of the level set through x is that of the surface point with the same
+        // normal; for x on the surface (to round-off) that is x itself.
+        self.curvature_for_normal(self.normal_at(x))
+    }
+
+    /// Volume 4/3 π a b c.
+    pub fn volume(&self) -> f64 {
+        4.0 / 3.0 * std::f64::consts::PI * self.semi_axes.x * self.semi_axes.y * self.semi_axes.z
+    }
+
+    /// Radius of the smallest centred bounding sphere (the largest semi-axis).
+    pub fn bounding_radius(&self) -> f64 {
+        self.semi_axes.max_element()
+    }
+}
+
+/// Eigen-decomposition of the symmetric 2×2 matrix [[s11, s12], [s12, s22]]: the eigenvalues
+/// ascending and (cos φ, sin φ) of the eigenvector of the larger one.
+#[inline]
+fn sym2_eigen(s11: f64, s12: f64, s22: f64) -> ([f64; 2], f64, f64) {
+    let m = 0.5 * (s11 + s22);
+    let h = 0.5 * (s11 - s22);
+    let r = h.hypot(s12);
+    let phi = 0.5 * s12.atan2(h);
+    ([m - r, m + r], phi.cos(), phi.sin())
+}
+
+/// Relative curvatures (k₁, k₂) of the gap between two convex surfaces touching with a common
+/// tangent plane, by Johnson's formula (Contact Mechanics §4.1; PHYSICS.md §2): principal
+/// curvatures `ki`, `kj` of the two surfaces and the angle θ between the directions of `ki[0]`
+/// and `kj[0]`. Returns A·2 and B·2 (ascending): h ≈ gap + (k₁x² + k₂y²)/2.
+pub fn johnson_relative_curvature(ki: [f64; 2], kj: [f64; 2], theta: f64) -> [f64; 2] {
+    let sum = ki[0] + ki[1] + kj[0] + kj[1];
+    let di = ki[0] - ki[1];
+    let dj = kj[0] - kj[1];
+    // di² + dj² + 2 di dj cos 2θ written as a sum of non-negative terms (di dj ≥ 0 with the
+    // curvatures ascending), accurate where the two eigenvalues meet.
+    let ct = theta.cos();
+    let d2 = (di - dj) * (di - dj) + 4.0 * di * dj * ct * ct;
+    let diff = d2.max(0.0).sqrt();
+    [0.5 * (sum - diff), 0.5 * (sum + diff)]
+}
+
+/// Ellipsoid–plane contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlaneContact {
+    /// Signed gap [m] between the plane and the deepest point (negative: overlap).
+    pub gap: f64,
+    /// Unit normal from the ellipsoid to the plane (= −plane normal), as in `sphere_wall`.
+    pub normal: DVec3,
+    /// The ellipsoid's deepest point (outward normal = `normal`).
+    pub surface_point: DVec3,
+    /// Contact point: midway between the deepest point and the plane.
+    pub contact_point: DVec3,
+    /// Contact point − centre.
+    pub lever: DVec3,
+    /// Principal curvatures of the ellipsoid at the deepest point.
+    pub curvature: PrincipalCurvatures,
+    /// Relative curvatures of the gap (the plane is flat: those of the ellipsoid).
+    pub relative_curvature: [f64; 2],
+    /// 1/√(k₁k₂), uncapped.
+    pub r_eff: f64,
+}
+
+impl PlaneContact {
+    /// The engine's pair record; `r_eff` capped at `r_eff_cap`.
+    pub fn pair_geometry(&self, r_eff_cap: f64) -> PairGeometry {
+        PairGeometry {
+            normal: self.normal,
+            gap: self.gap,
+            lever_i: self.lever,
+            r_eff: self.r_eff.min(r_eff_cap),
+            relative_curvature: self.relative_curvature,
+        }
+    }
+}
+
+/// Contact of an ellipsoid with the plane through `point` of unit normal `normal` (pointing to the
+/// side where the ellipsoid is meant to be). Exact: the deepest point is the one with outward
+/// normal −`normal`.
+pub fn ellipsoid_plane(e: &Ellipsoid, point: DVec3, normal: DVec3) -> PlaneContact {
+    let out = -normal;
+    let h = e.support_distance(out);
+    let gap = (e.center - point).dot(normal) - h;
+    let offset = if e.is_sphere() { h * out } else { e.point_with_normal(out) - e.center };
+    let lever = if e.is_sphere() { (h + 0.5 * gap) * out } else { offset + 0.5 * gap * out };
+    let curvature = e.curvature_for_normal(out);
+    let relative_curvature = curvature.k;
+    PlaneContact {
+        gap,
+        normal: out,
+        surface_point: e.center + offset,
+        contact_point: e.center + lever,
+        lever,
+        curvature,
+        relative_curvature,
+        r_eff: if e.is_sphere() { h } else { 1.0 / (relative_curvature[0] * relative_curvature[1]).sqrt() },
+    }
+}
+
+/// [`ellipsoid_plane`] for a domain wall.
+pub fn ellipsoid_wall(e: &Ellipsoid, wall: &Wall) -> PlaneContact {
+    ellipsoid_plane(e, wall.point, wall.normal)
+}
+
+/// Ellipsoid–ellipsoid contact geometry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EllipsoidContact {
+    /// The bodies overlap (certified: a common interior point or the Perram–Wertheim function).
+    pub touching: bool,
+    /// Signed separation along `normal` [m]: the surface gap when apart (> 0), minus the
+    /// penetration depth (minimum translation distance) when overlapping (< 0).
+    pub gap: f64,
+    /// Unit common normal from i to j (outward normal of i at `point_i`, inward of j at `point_j`).
+    pub normal: DVec3,
+    /// Surface point of i (outward normal `normal`).
+    pub point_i: DVec3,
+    /// Surface point of j (outward normal −`normal`). point_j − point_i = gap · normal.
+    pub point_j: DVec3,
+    /// Midway between the two surface points.
+    pub contact_point: DVec3,
+    /// contact_point − centre of i.
+    pub lever_i: DVec3,
+    pub curvature_i: PrincipalCurvatures,
+    pub curvature_j: PrincipalCurvatures,
+    /// Angle θ ∈ [0, π/2] between the principal directions of the smaller curvatures of i and j.
+    pub angle: f64,
+    /// Relative curvatures (k₁, k₂) of the gap, ascending (Johnson's formula).
+    pub relative_curvature: [f64; 2],
+    /// 1/√(k₁k₂), uncapped.
+    pub r_eff: f64,
+    /// Newton iterations used (all starts, the fallback included).
+    pub iterations: u32,
+    /// The primary warm-started solve did not converge to a certified answer and the fallback ran.
+    pub fallback: bool,
+    /// The final answer is a converged stationary point (gradient below tolerance).
+    pub converged: bool,
+}
+
+impl EllipsoidContact {
+    /// The engine's pair record; `r_eff` capped at `r_eff_cap`.
+    pub fn pair_geometry(&self, r_eff_cap: f64) -> PairGeometry {
+        PairGeometry {
+            normal: self.normal,
+            gap: self.gap,
+            lever_i: self.lever_i,
+            r_eff: self.r_eff.min(r_eff_cap),
+            relative_curvature: self.relative_curvature,
+        }
+    }
+}
+
+/// A body in the frame of centre i: support matrix, shape matrix, centre offset.
+struct Body {
+    q: DMat3,
+    m: DMat3,
+    c: DVec3,
+    sphere: Option<f64>,
+}
+
+impl Body {
+    fn new(e: &Ellipsoid, c: DVec3) -> Self {
+        let sphere = e.is_sphere().then_some(e.semi_axes.x);
+        Body { q: e.support_matrix(), m: e.shape_matrix(), c, sphere }
+    }
+    /// (H(n), Q n / H).
+    #[inline]
+    fn support(&self, n: DVec3) -> (f64, DVec3) {
+        match self.sphere {
+            Some(r) => (r, r * n),
+            None => {
+                let qn = self.q * n;
+                let h = n.dot(qn).sqrt();
+                (h, qn / h)
+            }
+        }
+    }
+    /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H.
+    #[inline]
+    fn hess(&self, h: f64, s: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+        match self.sphere {
+            Some(r) => (r, 0.0, r),
+            None => {
+                let (q1, q2) = (self.q * t1, self.q * t2);
+                let (s1, s2) = (s.dot(t1), s.dot(t2));
+                ((t1.dot(q1) - s1 * s1) / h, (t1.dot(q2) - s1 * s2) / h, (t2.dot(q2) - s2 * s2) / h)
+            }
+        }
+    }
+    #[inline]
+    fn inside(&self, p: DVec3) -> bool {
+        let v = p - self.c;
+        match self.sphere {
+            Some(r) => v.length_squared() < r * r,
+            None => v.dot(self.m * v) < 1.0,
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Eval {
+    n: DVec3,
+    g: f64,
+    /// x_i − c_i, x_j − c_i.
+    xi: DVec3,
+    xj: DVec3,
+    hi: f64,
+    si: DVec3,
+    hj: f64,
+    sj: DVec3,
+}
+
+#[inline]
+fn eval(bi: &Body, bj: &Body, n: DVec3) -> Eval {
+    let (hi, si) = bi.support(n);
+    let (hj, sj) = bj.support(n);
+    let xi = si;
+    let xj = bj.c - sj;
+    Eval { n, g: n.dot(bj.c) - hi - hj, xi, xj, hi, si, hj, sj }
+}
+
+struct Ascent {
+    e: Eval,
+    iterations: u32,
+    converged: bool,
+}
+
+/// Damped Newton ascent of g on the unit sphere from `n0`.
+fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent {
+    let tol = 1e-12 * scale;
+    let mut e = eval(bi, bj, n0);
+    let mut iterations = 0;
+    let mut converged = false;
+    while iterations < max_iter {
+        let (t1, t2) = e.n.any_orthonormal_pair();
+        let r = e.xj - e.xi;
+        let (g1, g2) = (r.dot(t1), r.dot(t2));
+        let (ai, bi_, ci) = bi.hess(e.hi, e.si, t1, t2);
+        let (aj, bj_, cj) = bj.hess(e.hj, e.sj, t1, t2);
+        // Riemannian Hessian of g: −(C_i + C_j) − g I.
+        let mut h11 = -(ai + aj) - e.g;
+        let h12 = -(bi_ + bj_);
+        let mut h22 = -(ci + cj) - e.g;
+        let grad = g1.hypot(g2);
+        let (eig, _, _) = sym2_eigen(h11, h12, h22);
+        if grad <= tol {
+            converged = eig[1] < 0.0;
+            break;
+        }
+        iterations += 1;
+        // Levenberg shift where the Hessian is not negative definite.
+        let floor = 1e-3 * (eig[0].abs() + eig[1].abs()) + 1e-300;
+        if eig[1] > -floor {
+            let mu = eig[1] + floor;
+            h11 -= mu;
+            h22 -= mu;
+        }
+        let det = h11 * h22 - h12 * h12;
+        let (mut s1, mut s2) = (-(h22 * g1 - h12 * g2) / det, -(-h12 * g1 + h11 * g2) / det);
+        if !(s1.is_finite() && s2.is_finite()) {
+            // Gradient step scaled by the length scale.
+            s1 = g1 / scale;
+            s2 = g2 / scale;
+        }
+        let len = s1.hypot(s2);
+        if len > 0.7 {
+            s1 *= 0.7 / len;
+            s2 *= 0.7 / len;
+        }
+        // Backtracking: accept any step that does not lower g beyond round-off.
+        let slack = 4.0 * f64::EPSILON * scale;
+        let mut alpha = 1.0;
+        let mut accepted = None;
+        for _ in 0..40 {
+            let cand = (e.n + alpha * (s1 * t1 + s2 * t2)).normalize();
+            let ec = eval(bi, bj, cand);
+            if ec.g >= e.g - slack {
+                accepted = Some(ec);
+                break;
+            }
+            alpha *= 0.5;
+        }
+        match accepted {
+            Some(ec) => e = ec,
+            None => break,
+        }
+    }
+    if !converged && iterations >= max_iter {
+        // Final check of the last iterate.
+        let (t1, t2) = e.n.any_orthonormal_pair();
+        let r = e.xj - e.xi;
+        converged = r.dot(t1).hypot(r.dot(t2)) <= tol;
+    }
+    Ascent { e, iterations, converged }
+}
+
+/// Perram–Wertheim contact function of two ellipsoids: max over λ ∈ [0, 1] of
+/// F(λ) = λ(1−λ) dᵀ[(1−λ)Q_i + λQ_j]⁻¹d (d = c_j − c_i, Q = M⁻¹). The bodies overlap iff the
+/// maximum is < 1. Returns (F_max, λ*, unit normal of i at the contact point x(λ*)).
+pub fn perram_wertheim(ei: &Ellipsoid, ej: &Ellipsoid) -> (f64, f64, DVec3) {
+    let d = ej.center - ei.center;
+    let (qi, qj) = (ei.support_matrix(), ej.support_matrix());
+    let f = |l: f64| -> (f64, DVec3) {
+        let c = (1.0 - l) * qi + l * qj;
+        let y = c.inverse() * d;
+        (l * (1.0 - l) * d.dot(y), y)
+    };
+    // F is concave on [0, 1]: golden-section search.
+    let gr = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut lo, mut hi) = (0.0, 1.0);
+    let mut x1 = hi - gr * (hi - lo);
+    let mut x2 = lo + gr * (hi - lo);
+    let (mut f1, mut f2) = (f(x1).0, f(x2).0);
+    for _ in 0..80 {
+        if f1 < f2 {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + gr * (hi - lo);
+            f2 = f(x2).0;
+        } else {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - gr * (hi - lo);
+            f1 = f(x1).0;
+        }
+    }
+    let l = 0.5 * (lo + hi);
+    let (fm, y) = f(l);
+    // Contact point x − c_i = (1−λ) Q_i y; its normal for i is ∝ M_i (x − c_i) = (1−λ) y.
+    let n = if y.length_squared() > 0.0 { y.normalize() } else { DVec3::Z };
+    (fm, l, n)
+}
+
+/// Contact geometry of ellipsoids i and j (see the module notes), warm-started from `warm` (last
+/// step's normal from i to j) when given, else from the centre-to-centre direction.
+pub fn ellipsoid_ellipsoid(ei: &Ellipsoid, ej: &Ellipsoid, warm: Option<DVec3>) -> EllipsoidContact {
+    ellipsoid_ellipsoid_branch(ei, ej, ej.center - ei.center, warm)
+}
+
+/// [`ellipsoid_ellipsoid`] with the branch vector d = x_j − x_i given (e.g. the minimum image in a
+/// periodic box); `ej.center` is not used. The points returned are relative to `ei.center`
+/// (`point_j` = `ei.center` + offset), so with the engine's branch vector the sphere limit is
+/// `sphere_sphere` to the bit.
+pub fn ellipsoid_ellipsoid_branch(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3, warm: Option<DVec3>) -> EllipsoidContact {
+    if ei.is_sphere() && ej.is_sphere() {
+        return sphere_pair(ei, ej, d);
+    }
+    let bi = Body::new(ei, DVec3::ZERO);
+    let bj = Body::new(ej, d);
+    let scale = d.length() + ei.bounding_radius() + ej.bounding_radius();
+    let dl = d.length();
+    let default_n = if dl > 0.0 { d / dl } else { ei.orientation * DVec3::Z };
+    let n0 = match warm {
+        Some(w) if w.is_finite() && w.length_squared() > 0.0 => w.normalize(),
+        _ => default_n,
+    };
+    // A common interior point proves overlap: try the midpoint, the two surface points and the
+    // two centres (deep overlaps of thin bodies fail the first ones).
+    let certified = |e: &Eval| {
+        e.g > 0.0
+            || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p))
+    };
+    let first = ascend(&bi, &bj, n0, 30, scale);
+    let mut iterations = first.iterations;
+    let mut best = first.e;
+    let mut converged = first.converged;
+    let fallback = !(first.converged && certified(&first.e));
+    let mut touching = best.g <= 0.0;
+    if fallback {
+        let (fpw, _, npw) = perram_wertheim(ei, ej);
+        let (ri, rj) = (ei.rotation(), ej.rotation());
+        let mut starts = vec![default_n, npw];
+        for k in 0..3 {
+            for s in [1.0, -1.0] {
+                starts.push(s * ri.col(k));
+                starts.push(s * rj.col(k));
+            }
+        }
+        for s in starts {
+            let a = ascend(&bi, &bj, s, 60, scale);
+            iterations += a.iterations;
+            // Prefer converged answers; among those, the largest g (the global maximum).
+            let better = match (a.converged, converged) {
+                (true, false) => true,
+                (false, true) => false,
+                _ => a.e.g > best.g,
+            };
+            if better {
+                best = a.e;
+                converged = a.converged;
+            }
+        }
+        touching = if best.g > 0.0 {
+            false
+        } else if certified(&best) {
+            true
+        } else {
+            fpw < 1.0
+        };
+    }
+    finish(ei, ej, &best, touching, iterations, fallback, converged)
+}
+
+fn finish(
+    ei: &Ellipsoid,
+    ej: &Ellipsoid,
+    e: &Eval,
+    touching: bool,
+    iterations: u32,
+    fallback: bool,
+    converged: bool,
+) -> EllipsoidContact {
+    let n = e.n;
+    let curvature_i = ei.curvature_for_normal(n);
+    let curvature_j = ej.curvature_for_normal(-n);
+    let c = curvature_i.dirs[0].dot(curvature_j.dirs[0]).abs().min(1.0);
+    let angle = c.acos();
+    let relative_curvature = johnson_relative_curvature(curvature_i.k, curvature_j.k, angle);
+    let lever_i = 0.5 * (e.xi + e.xj);
+    EllipsoidContact {
+        touching,
+        gap: e.g,
+        normal: n,
+        point_i: ei.center + e.xi,
+        point_j: ei.center + e.xj,
+        contact_point: ei.center + lever_i,
+        lever_i,
+        curvature_i,
+        curvature_j,
+        angle,
+        relative_curvature,
+        r_eff: 1.0 / (relative_curvature[0] * relative_curvature[1]).sqrt(),
+        iterations,
+        fallback,
+        converged,
+    }
+}
+
+/// Both bodies spheres: the formulas of `sphere_sphere`, exactly.
+fn sphere_pair(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3) -> EllipsoidContact {
+    let (ri, rj) = (ei.semi_axes.x, ej.semi_axes.x);
+    let dist = d.length();
+    let n = if dist > 0.0 { d / dist } else { DVec3::Z };
+    let gap = dist - ri - rj;
+    let lever_i = (ri + 0.5 * gap) * n;
+    let curvature_i = ei.curvature_for_normal(n);
+    let curvature_j = ej.curvature_for_normal(-n);
+    let k = 1.0 / (ri * rj / (ri + rj));
+    EllipsoidContact {
+        touching: gap < 0.0,
+        gap,
+        normal: n,
+        point_i: ei.center + ri * n,
+        point_j: ei.center + (d - rj * n),
+        contact_point: ei.center + lever_i,
+        lever_i,
+        curvature_i,
+        curvature_j,
+        angle: 0.0,
+        relative_curvature: [k, k],
+        r_eff: ri * rj / (ri + rj),
+        iterations: 0,
+        fallback: false,
+        converged: true,
+    }
+}

@@ -1,0 +1,12 @@
+//! Exact geometry of non-spherical particles (pure functions, no ECS).
+//!
+//! [`ellipsoid`]: the ellipsoid itself (implicit function, normals, support map, principal
+//! curvatures), ellipsoid–plane contact and ellipsoid–ellipsoid contact by the common normal
+//! (PHYSICS.md §2).
+
+pub mod ellipsoid;
+
+pub use ellipsoid::{
+    ellipsoid_ellipsoid, ellipsoid_ellipsoid_branch, ellipsoid_plane, ellipsoid_wall, johnson_relative_curvature, perram_wertheim,
+    Ellipsoid, EllipsoidContact, PlaneContact, PrincipalCurvatures,
+};
