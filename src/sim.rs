@@ -271,32 +271,11 @@ impl Simulation {
             }
             Ok(())
         };
-        let workers = rayon::current_num_threads();
-        if workers > 1 && rayon::current_thread_index().is_some() {
-            // Keep the other workers awake between the parallel loops of a step. An idle rayon
-            // worker sleeps after some tens of microseconds, and waking a sleeping vCPU cost about
-            // 0.5 ms per parallel loop on the 2-core test machine (more than the loops themselves).
-            // Each extra worker runs a task that only yields to rayon, executing whatever parallel
-            // work the step schedule spawns, until the run ends.
-            let running = std::sync::atomic::AtomicBool::new(true);
-            let result = rayon::scope(|scope| {
-                for _ in 1..workers {
-                    scope.spawn(|_| {
-                        while running.load(std::sync::atomic::Ordering::Acquire) {
-                            if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                                std::hint::spin_loop();
-                            }
-                        }
-                    });
-                }
-                let r = body(self);
-                running.store(false, std::sync::atomic::Ordering::Release);
-                r
-            });
-            result?;
-        } else {
-            body(self)?;
-        }
+        // Note: an idle rayon worker sleeps after some tens of microseconds, and waking it cost about
+        // 0.5 ms per parallel loop on the 2-core test machine, which is what limits 2-thread scaling
+        // here. Keeping the other worker spinning in `rayon::yield_now` was tried and was slower
+        // (it slowed the sequential systems on the first worker by 2x).
+        body(self)?;
         progress.finish(done);
         Ok(done)
     }
