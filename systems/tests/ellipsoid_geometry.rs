@@ -299,7 +299,7 @@ fn ellipsoid_plane_contact() {
 #[test]
 fn sphere_limit() {
     let mut rng = Rng(11);
-    let mut worst: f64 = 0.0;
+    let mut worst = [0.0f64; 5];
     for _ in 0..2000 {
         let (ri, rj) = (rng.range(0.1, 2.0), rng.range(0.1, 2.0));
         let ci = DVec3::new(rng.range(-3.0, 3.0), rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
@@ -325,15 +325,21 @@ fn sphere_limit() {
             assert!(!c.fallback && c.touching == (want.gap < 0.0));
             let e_gap = rel(c.gap, want.gap);
             let e_n = (c.normal - want.normal).length();
-            let e_l = (c.lever_i - want.lever_i).length() / want.lever_i.length();
+            // Lever and contact point relative to the pair's size (the lever itself can vanish).
+            let e_l = (c.lever_i - want.lever_i).length() / (ri + rj);
             let e_k = rel(c.relative_curvature[0], want.relative_curvature[0])
                 .max(rel(c.relative_curvature[1], want.relative_curvature[1]));
-            let e_c = (c.contact_point - (ci + want.lever_i)).length() / want.lever_i.length();
-            worst = worst.max(e_gap).max(e_n).max(e_l).max(e_k).max(e_c);
+            let e_c = (c.contact_point - (ci + want.lever_i)).length() / (ri + rj);
+            for (w, e) in worst.iter_mut().zip([e_gap, e_n, e_l, e_k, e_c]) {
+                *w = w.max(e);
+            }
         }
     }
-    println!("sphere limit through the ellipsoid path: worst relative error {worst:.2e}");
-    assert!(worst < 1e-12);
+    println!(
+        "sphere limit through the ellipsoid path: worst relative error gap {:.2e}, normal {:.2e}, lever {:.2e}, relative curvature {:.2e}, contact point {:.2e}",
+        worst[0], worst[1], worst[2], worst[3], worst[4]
+    );
+    assert!(worst.iter().all(|&w| w < 1e-12));
 }
 
 struct Aligned {
@@ -556,15 +562,27 @@ fn random_pairs_against_brute_force() {
     assert_eq!(n_fallback_shallow, 0, "fallback in the DEM range of overlaps");
     assert!(n_fallback * 20 < npairs, "fallback rate above 5%");
 
-    // Cost: cold calls, then warm-started calls after a small motion (a DEM step).
-    let t = Instant::now();
-    let mut acc = 0.0;
-    for (ei, ej) in &pairs {
-        acc += ellipsoid_ellipsoid(ei, ej, None).gap;
-    }
-    let cold = t.elapsed().as_secs_f64() / pairs.len() as f64;
-    let prev: Vec<DVec3> = pairs.iter().map(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).normal).collect();
-    let moved: Vec<(Ellipsoid, Ellipsoid)> = pairs
+    // Cost (minimum over 5 repetitions; the machine is shared): all pairs cold; pairs in the DEM
+    // range (apart, or overlapping less than half the smaller semi-axis) cold, and warm-started
+    // from the previous normal after a small step, which must reproduce the cold answer.
+    let time = |f: &mut dyn FnMut() -> f64| -> f64 {
+        let mut best = f64::INFINITY;
+        for _ in 0..5 {
+            let t = Instant::now();
+            std::hint::black_box(f());
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        best
+    };
+    let all = time(&mut || pairs.iter().map(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).gap).sum()) / pairs.len() as f64;
+    let dem: Vec<(Ellipsoid, Ellipsoid)> = pairs
+        .iter()
+        .filter(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).gap > -0.5 * ei.semi_axes.min_element().min(ej.semi_axes.min_element()))
+        .copied()
+        .collect();
+    let cold = time(&mut || dem.iter().map(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).gap).sum()) / dem.len() as f64;
+    let prev: Vec<DVec3> = dem.iter().map(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).normal).collect();
+    let moved: Vec<(Ellipsoid, Ellipsoid)> = dem
         .iter()
         .map(|(ei, ej)| {
             let mut ej = *ej;
@@ -573,24 +591,34 @@ fn random_pairs_against_brute_force() {
             (*ei, ej)
         })
         .collect();
-    let t = Instant::now();
     let mut warm_iters = 0u64;
+    let mut worst_warm: f64 = 0.0;
     for ((ei, ej), n) in moved.iter().zip(&prev) {
-        let c = ellipsoid_ellipsoid(ei, ej, Some(*n));
-        acc += c.gap;
-        warm_iters += c.iterations as u64;
+        let w = ellipsoid_ellipsoid(ei, ej, Some(*n));
+        let c = ellipsoid_ellipsoid(ei, ej, None);
+        warm_iters += w.iterations as u64;
+        worst_warm = worst_warm.max((w.gap - c.gap).abs() / ei.semi_axes.min_element().min(ej.semi_axes.min_element()));
+        assert_eq!(w.touching, c.touching);
     }
-    let warm = t.elapsed().as_secs_f64() / pairs.len() as f64;
-    let t = Instant::now();
-    for (ei, ej) in &pairs {
-        acc += perram_wertheim(ei, ej).0;
-    }
-    let pw = t.elapsed().as_secs_f64() / pairs.len() as f64;
+    let warm = time(&mut || moved.iter().zip(&prev).map(|((ei, ej), n)| ellipsoid_ellipsoid(ei, ej, Some(*n)).gap).sum()) / dem.len() as f64;
+    let pw = time(&mut || dem.iter().map(|(ei, ej)| perram_wertheim(ei, ej).0).sum()) / dem.len() as f64;
+    let plane = Wall { point: DVec3::ZERO, normal: DVec3::Z };
+    let wall = time(&mut || dem.iter().map(|(ei, _)| ellipsoid_wall(ei, &plane).gap).sum()) / dem.len() as f64;
+    let sph = time(&mut || dem.iter().map(|(ei, ej)| sphere_sphere(ei.semi_axes.x, ej.semi_axes.y, ej.center - ei.center).gap).sum()) / dem.len() as f64;
+    let sphw = time(&mut || dem.iter().map(|(ei, _)| sphere_wall(ei.semi_axes.x, ei.center, &plane).gap).sum()) / dem.len() as f64;
+    println!("  same harness: sphere_sphere {:.1} ns, sphere_wall {:.1} ns per call", sph * 1e9, sphw * 1e9);
     println!(
-        "  cost per call: cold {:.0} ns, warm-started after a small step {:.0} ns ({:.2} iterations on average), Perram–Wertheim alone {:.0} ns ({acc:.1})",
+        "  cost per call: all pairs cold {:.0} ns; DEM-range pairs ({}) cold {:.0} ns, warm-started after a small step {:.0} ns \
+         ({:.2} iterations on average, gap equal to the cold solve within {worst_warm:.1e} of the smaller semi-axis); \
+         Perram–Wertheim alone {:.0} ns; ellipsoid–plane {:.0} ns",
+        all * 1e9,
+        dem.len(),
         cold * 1e9,
         warm * 1e9,
-        warm_iters as f64 / pairs.len() as f64,
-        pw * 1e9
+        warm_iters as f64 / dem.len() as f64,
+        pw * 1e9,
+        wall * 1e9
     );
+    assert!(worst_warm < 1e-12);
 }
+

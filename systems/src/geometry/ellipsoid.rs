@@ -168,7 +168,7 @@ impl Ellipsoid {
         let s12 = h * (b1 * b2).dot(ia);
         let s22 = h * (b2 * b2).dot(ia);
         let (k, c, sn) = sym2_eigen(s11, s12, s22);
-        // Eigenvector of the larger eigenvalue at angle φ (cos c, sin sn) from t1.
+        // Eigenvector of the larger eigenvalue, (cos φ, sin φ) in the basis (t1, t2).
         let e_max = c * t1 + sn * t2;
         let e_min = -sn * t1 + c * t2;
         PrincipalCurvatures { normal: n, k, dirs: [e_min, e_max] }
@@ -193,15 +193,36 @@ impl Ellipsoid {
     }
 }
 
+/// √(x² + y²) without `f64::hypot` (a slow libm call; the arguments here are well scaled).
+#[inline]
+fn norm2(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
+/// Eigenvalues, ascending, of the symmetric 2×2 matrix [[s11, s12], [s12, s22]].
+#[inline]
+fn sym2_values(s11: f64, s12: f64, s22: f64) -> [f64; 2] {
+    let m = 0.5 * (s11 + s22);
+    let r = norm2(0.5 * (s11 - s22), s12);
+    [m - r, m + r]
+}
+
 /// Eigen-decomposition of the symmetric 2×2 matrix [[s11, s12], [s12, s22]]: the eigenvalues
-/// ascending and (cos φ, sin φ) of the eigenvector of the larger one.
+/// ascending and (cos φ, sin φ) of the unit eigenvector of the larger one (no trigonometry: the
+/// better conditioned of the two rows of A − λI; (1, 0) when the eigenvalues coincide).
 #[inline]
 fn sym2_eigen(s11: f64, s12: f64, s22: f64) -> ([f64; 2], f64, f64) {
-    let m = 0.5 * (s11 + s22);
+    let k = sym2_values(s11, s12, s22);
     let h = 0.5 * (s11 - s22);
-    let r = h.hypot(s12);
-    let phi = 0.5 * s12.atan2(h);
-    ([m - r, m + r], phi.cos(), phi.sin())
+    // Eigenvector of the larger eigenvalue: (r + h, s12) or (s12, r − h), r = √(h² + s12²).
+    let r = norm2(h, s12);
+    let (x, y) = if h >= 0.0 { (r + h, s12) } else { (s12, r - h) };
+    let l = norm2(x, y);
+    if l > 0.0 {
+        (k, x / l, y / l)
+    } else {
+        (k, 1.0, 0.0)
+    }
 }
 
 /// Relative curvatures (k₁, k₂) of the gap between two convex surfaces touching with a common
@@ -340,7 +361,14 @@ struct Body {
 impl Body {
     fn new(e: &Ellipsoid, c: DVec3) -> Self {
         let sphere = e.is_sphere().then_some(e.semi_axes.x);
-        Body { q: e.support_matrix(), m: e.shape_matrix(), c, sphere }
+        if sphere.is_some() {
+            return Body { q: DMat3::ZERO, m: DMat3::ZERO, c, sphere };
+        }
+        // Q = Σ s_k² r_k r_kᵀ, M = Σ r_k r_kᵀ / s_k² over the body axes r_k (columns of R).
+        let r = DMat3::from_quat(e.orientation);
+        let s2 = e.semi_axes * e.semi_axes;
+        let (q, m) = (r * DMat3::from_diagonal(s2), r * DMat3::from_diagonal(s2.recip()));
+        Body { q: q * r.transpose(), m: m * r.transpose(), c, sphere }
     }
     /// (H(n), Q n / H).
     #[inline]
@@ -363,6 +391,23 @@ impl Body {
                 let (q1, q2) = (self.q * t1, self.q * t2);
                 let (s1, s2) = (s.dot(t1), s.dot(t2));
                 ((t1.dot(q1) - s1 * s1) / h, (t1.dot(q2) - s1 * s2) / h, (t2.dot(q2) - s2 * s2) / h)
+            }
+        }
+    }
+    /// Principal curvatures at the support point of outward normal `n` (support value `h`):
+    /// eigen-pairs of S = h · Tᵀ M T.
+    #[inline]
+    fn curvature(&self, n: DVec3, h: f64) -> PrincipalCurvatures {
+        let (t1, t2) = n.any_orthonormal_pair();
+        match self.sphere {
+            Some(r) => {
+                let k = 1.0 / r;
+                PrincipalCurvatures { normal: n, k: [k, k], dirs: [t1, t2] }
+            }
+            None => {
+                let (m1, m2) = (self.m * t1, self.m * t2);
+                let (k, c, sn) = sym2_eigen(h * t1.dot(m1), h * t1.dot(m2), h * t2.dot(m2));
+                PrincipalCurvatures { normal: n, k, dirs: [-sn * t1 + c * t2, c * t1 + sn * t2] }
             }
         }
     }
@@ -420,8 +465,8 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
         let mut h11 = -(ai + aj) - e.g;
         let h12 = -(bi_ + bj_);
         let mut h22 = -(ci + cj) - e.g;
-        let grad = g1.hypot(g2);
-        let (eig, _, _) = sym2_eigen(h11, h12, h22);
+        let grad = norm2(g1, g2);
+        let eig = sym2_values(h11, h12, h22);
         if grad <= tol {
             converged = eig[1] < 0.0;
             break;
@@ -441,7 +486,7 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
             s1 = g1 / scale;
             s2 = g2 / scale;
         }
-        let len = s1.hypot(s2);
+        let len = norm2(s1, s2);
         if len > 0.7 {
             s1 *= 0.7 / len;
             s2 *= 0.7 / len;
@@ -468,7 +513,7 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
         // Final check of the last iterate.
         let (t1, t2) = e.n.any_orthonormal_pair();
         let r = e.xj - e.xi;
-        converged = r.dot(t1).hypot(r.dot(t2)) <= tol;
+        converged = norm2(r.dot(t1), r.dot(t2)) <= tol;
     }
     Ascent { e, iterations, converged }
 }
@@ -579,12 +624,14 @@ pub fn ellipsoid_ellipsoid_branch(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3, warm
             fpw < 1.0
         };
     }
-    finish(ei, ej, &best, touching, iterations, fallback, converged)
+    finish(ei, &bi, &bj, &best, touching, iterations, fallback, converged)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn finish(
     ei: &Ellipsoid,
-    ej: &Ellipsoid,
+    bi: &Body,
+    bj: &Body,
     e: &Eval,
     touching: bool,
     iterations: u32,
@@ -592,12 +639,13 @@ fn finish(
     converged: bool,
 ) -> EllipsoidContact {
     let n = e.n;
-    let curvature_i = ei.curvature_for_normal(n);
-    let curvature_j = ej.curvature_for_normal(-n);
+    let curvature_i = bi.curvature(n, e.hi);
+    let curvature_j = bj.curvature(-n, e.hj);
     let c = curvature_i.dirs[0].dot(curvature_j.dirs[0]).abs().min(1.0);
     let angle = c.acos();
     let relative_curvature = johnson_relative_curvature(curvature_i.k, curvature_j.k, angle);
-    let lever_i = 0.5 * (e.xi + e.xj);
+    // Midway between the surface points along the common normal (x_j − x_i = g n at convergence).
+    let lever_i = e.xi + 0.5 * e.g * n;
     EllipsoidContact {
         touching,
         gap: e.g,
