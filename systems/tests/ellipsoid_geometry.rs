@@ -600,6 +600,26 @@ fn random_pairs_against_brute_force() {
         worst_warm = worst_warm.max((w.gap - c.gap).abs() / ei.semi_axes.min_element().min(ej.semi_axes.min_element()));
         assert_eq!(w.touching, c.touching);
     }
+    // A useless warm start (a random direction, or the reversed normal) still finds the answer.
+    let (mut bad_fallback, mut bad_iters, mut worst_bad) = (0usize, 0u64, 0.0f64);
+    for ((ei, ej), n) in dem.iter().zip(&prev) {
+        let smin = ei.semi_axes.min_element().min(ej.semi_axes.min_element());
+        let c = ellipsoid_ellipsoid(ei, ej, None);
+        for w in [rng.unit(), -*n] {
+            let b = ellipsoid_ellipsoid(ei, ej, Some(w));
+            assert!(b.gap.is_finite() && b.touching == c.touching);
+            bad_fallback += b.fallback as usize;
+            bad_iters += b.iterations as u64;
+            worst_bad = worst_bad.max((b.gap - c.gap).abs() / smin);
+        }
+    }
+    println!(
+        "  bad warm starts (random or reversed normal), {} solves: fallback {bad_fallback}, {:.2} iterations on average, \
+         gap equal to the default start within {worst_bad:.1e} of the smaller semi-axis",
+        2 * dem.len(),
+        bad_iters as f64 / (2 * dem.len()) as f64
+    );
+    assert!(worst_bad < 1e-12);
     let warm = time(&mut || moved.iter().zip(&prev).map(|((ei, ej), n)| ellipsoid_ellipsoid(ei, ej, Some(*n)).gap).sum()) / dem.len() as f64;
     let pw = time(&mut || dem.iter().map(|(ei, ej)| perram_wertheim(ei, ej).0).sum()) / dem.len() as f64;
     let plane = Wall { point: DVec3::ZERO, normal: DVec3::Z };
@@ -621,4 +641,5 @@ fn random_pairs_against_brute_force() {
     );
     assert!(worst_warm < 1e-12);
 }
+
 

@@ -230,12 +230,17 @@ fn sym2_eigen(s11: f64, s12: f64, s22: f64) -> ([f64; 2], f64, f64) {
 /// curvatures `ki`, `kj` of the two surfaces and the angle θ between the directions of `ki[0]`
 /// and `kj[0]`. Returns A·2 and B·2 (ascending): h ≈ gap + (k₁x² + k₂y²)/2.
 pub fn johnson_relative_curvature(ki: [f64; 2], kj: [f64; 2], theta: f64) -> [f64; 2] {
+    johnson_cos(ki, kj, theta.cos())
+}
+
+/// [`johnson_relative_curvature`] from cos θ.
+#[inline]
+fn johnson_cos(ki: [f64; 2], kj: [f64; 2], ct: f64) -> [f64; 2] {
     let sum = ki[0] + ki[1] + kj[0] + kj[1];
     let di = ki[0] - ki[1];
     let dj = kj[0] - kj[1];
     // di² + dj² + 2 di dj cos 2θ written as a sum of non-negative terms (di dj ≥ 0 with the
     // curvatures ascending), accurate where the two eigenvalues meet.
-    let ct = theta.cos();
     let d2 = (di - dj) * (di - dj) + 4.0 * di * dj * ct * ct;
     let diff = d2.max(0.0).sqrt();
     [0.5 * (sum - diff), 0.5 * (sum + diff)]
@@ -603,6 +608,11 @@ pub fn ellipsoid_ellipsoid_branch(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3, warm
             }
         }
         for s in starts {
+            // A converged g > 0 is the global maximum (for g > 0 the superlevel sets of g on the
+            // sphere are geodesically convex, so there is one such maximum): stop there.
+            if converged && best.g > 0.0 {
+                break;
+            }
             let a = ascend(&bi, &bj, s, 60, scale);
             iterations += a.iterations;
             // Prefer converged answers; among those, the largest g (the global maximum).
@@ -643,7 +653,7 @@ fn finish(
     let curvature_j = bj.curvature(-n, e.hj);
     let c = curvature_i.dirs[0].dot(curvature_j.dirs[0]).abs().min(1.0);
     let angle = c.acos();
-    let relative_curvature = johnson_relative_curvature(curvature_i.k, curvature_j.k, angle);
+    let relative_curvature = johnson_cos(curvature_i.k, curvature_j.k, c);
     // Midway between the surface points along the common normal (x_j − x_i = g n at convergence).
     let lever_i = e.xi + 0.5 * e.g * n;
     EllipsoidContact {
