@@ -193,9 +193,9 @@ fn curvature_closed_forms() {
         let c = e.curvature_at(x);
         assert!(rel(c.k[0], k[0]) < 1e-12 && rel(c.k[1], k[1]) < 1e-12, "{:?} vs {k:?}", c.k);
         if let Some(d) = dirs {
-            for m in 0..2 {
-                let want = e.orientation * d[m];
-                assert!(c.dirs[m].dot(want).abs() > 1.0 - 1e-12, "dir {m}: {:?} vs {want:?}", c.dirs[m]);
+            for (m, (got, body_dir)) in c.dirs.iter().zip(d).enumerate() {
+                let want = e.orientation * body_dir;
+                assert!(got.dot(want).abs() > 1.0 - 1e-12, "dir {m}: {got:?} vs {want:?}");
             }
         }
         assert!(c.dirs[0].dot(c.dirs[1]).abs() < 1e-14 && c.dirs[0].dot(c.normal).abs() < 1e-14);
@@ -372,6 +372,11 @@ fn aligned_analytic_pairs() {
         Aligned { name: "oblate face-rim", si: obl, sj: obl, qj: about_z, dir: DVec3::X, reach: oa + ob, k: [oa / (ob * ob) + 1.0 / ob, oa / (ob * ob) + ob / (oa * oa)] },
         Aligned { name: "prolate tip-oblate face", si: prol, sj: obl, qj: DQuat::IDENTITY, dir: DVec3::X, reach: pa + oa, k: [pa / (pb * pb) + oa / (ob * ob); 2] },
         Aligned { name: "prolate side-oblate rim", si: prol, sj: obl, qj: DQuat::IDENTITY, dir: DVec3::Z, reach: pb + ob, k: [1.0 / pb + 1.0 / ob, pb / (pa * pa) + ob / (oa * oa)] },
+        // Ellipsoid–sphere (radius 0.7, the exact sphere path for j).
+        Aligned { name: "prolate tip-sphere", si: prol, sj: DVec3::splat(0.7), qj: about_y, dir: DVec3::X, reach: pa + 0.7, k: [pa / (pb * pb) + 1.0 / 0.7; 2] },
+        Aligned { name: "prolate side-sphere", si: prol, sj: DVec3::splat(0.7), qj: DQuat::IDENTITY, dir: DVec3::Z, reach: pb + 0.7, k: [pb / (pa * pa) + 1.0 / 0.7, 1.0 / pb + 1.0 / 0.7] },
+        Aligned { name: "oblate face-sphere", si: obl, sj: DVec3::splat(0.7), qj: DQuat::IDENTITY, dir: DVec3::X, reach: oa + 0.7, k: [oa / (ob * ob) + 1.0 / 0.7; 2] },
+        Aligned { name: "oblate rim-sphere", si: obl, sj: DVec3::splat(0.7), qj: DQuat::IDENTITY, dir: DVec3::Y, reach: ob + 0.7, k: [1.0 / ob + 1.0 / 0.7, ob / (oa * oa) + 1.0 / 0.7] },
     ];
     let mut rng = Rng(5);
     let (mut wg, mut wn, mut wk): (f64, f64, f64) = (0.0, 0.0, 0.0);
