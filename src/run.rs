@@ -97,6 +97,13 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                     }
                     false
                 })?;
+                if !settled && done % settle.check_every.max(1) != 0 {
+                    // The last steps were not checked (max_steps is not a multiple of check_every).
+                    let (ke, rot) = sim.mean_kinetic_energy();
+                    last_ke = ke;
+                    last_rot = rot;
+                    settled = done >= min_steps && ke < threshold;
+                }
                 if !settled {
                     eprintln!(
                         "warning: phases[{k}] Pack: not settled after {done} steps (mean translational kinetic energy {last_ke:.3e} J per particle, threshold {threshold:.3e} J); results describe the bed as it is"

@@ -57,12 +57,9 @@ pub fn broadphase(bodies: Res<Bodies>, domain: Res<Domain>, mut list: ResMut<Nei
     let half_skin2 = (0.5 * list.skin).powi(2);
     let rebuild = list.dirty
         || list.reference.len() != n
-        || bodies
-            .position
-            .par_iter()
-            .zip(list.reference.par_iter())
-            .with_min_len(CHUNK)
-            .any(|(p, r)| domain.min_image(*p - *r).length_squared() > half_skin2);
+        // Sequential on purpose: a few ns per particle, and a parallel loop here would wake the
+        // sleeping worker right after the step's sequential systems (≈0.5 ms on the test VM).
+        || bodies.position.iter().zip(list.reference.iter()).any(|(p, r)| domain.min_image(*p - *r).length_squared() > half_skin2);
     if rebuild {
         build(&bodies, &domain, list);
     }

@@ -117,10 +117,6 @@ pub fn contact_force(
         }
     }
     let share = |i: usize| -> f64 { if rolling { touching[i].max(1) as f64 } else { 1.0 } };
-    buffers.parts.par_iter_mut().for_each(|buf| {
-        buf.clear();
-        buf.resize(n, [DVec3::ZERO; 2]);
-    });
     // PARTS contiguous groups of contact-list chunks with about equal numbers of contacts, each
     // summed in order into its own buffer (the split depends on the contact counts only).
     let total: usize = contacts.chunks.iter().map(Vec::len).sum();
@@ -143,6 +139,8 @@ pub fn contact_force(
         }
     }
     groups.into_par_iter().zip(buffers.parts.par_iter_mut()).for_each(|(group, buf)| {
+        buf.clear();
+        buf.resize(n, [DVec3::ZERO; 2]);
         let slots = slots;
         for c in group.iter_mut().flatten() {
             let (i, j) = (c.i as usize, c.j as usize);

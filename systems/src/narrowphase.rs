@@ -101,17 +101,8 @@ pub fn narrowphase(
             normal_force: 0.0,
         }
     };
-    let nchunks = slots.len().div_ceil(SLOT_CHUNK);
-    contacts.chunks.resize_with(nchunks, Vec::new);
-    contacts.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
-        out.clear();
-        for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
-            if let Some(branch) = branch_if_near(k) {
-                out.push(record(k, branch));
-            }
-        }
-    });
-    // Walls: scan all particles (O(N)), keep history by merging with last step's sorted list.
+    // Walls first (sequential, O(N)), so the parallel pair loop below follows straight on into the
+    // parallel force loop. History is kept by merging with last step's sorted list.
     let wall_contacts = wall_contacts.bypass_change_detection();
     let old = std::mem::take(&mut wall_contacts.contacts);
     let mut new: Vec<WallContact> = Vec::with_capacity(old.len() + 16);
@@ -151,4 +142,15 @@ pub fn narrowphase(
         }
     }
     wall_contacts.contacts = new;
+
+    let nchunks = slots.len().div_ceil(SLOT_CHUNK);
+    contacts.chunks.resize_with(nchunks, Vec::new);
+    contacts.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+        out.clear();
+        for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
+            if let Some(branch) = branch_if_near(k) {
+                out.push(record(k, branch));
+            }
+        }
+    });
 }
