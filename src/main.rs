@@ -11,7 +11,11 @@ use thermobed::run::{peak_rss_bytes, prepare_out_dir, rss_bytes, run_scenario, w
 use thermobed::scenario::{self, Phase};
 
 #[derive(Parser)]
-#[command(name = "thermobed", version, about = "DEM simulation of packed beds of spheres and ellipsoids with heat transfer")]
+#[command(
+    name = "thermobed",
+    version,
+    about = "DEM simulation of packed beds of spheres and ellipsoids with heat transfer"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -92,7 +96,9 @@ fn real_main(cli: Cli) -> Result<()> {
             say!("particle sets: {} ({} particles)", s.particles.len(), n);
             for (k, p) in s.phases.iter().enumerate() {
                 let d = match p {
-                    Phase::Pack { settle, .. } => format!("Pack: insert {n} particles, settle (at most {} steps)", settle.max_steps),
+                    Phase::Pack { settle, .. } => {
+                        format!("Pack: insert {n} particles, settle (at most {} steps)", settle.max_steps)
+                    }
                     Phase::Import { file, .. } => format!("Import {}", ls.resolve(file).display()),
                     Phase::Run { steps } => format!("Run {steps} steps"),
                     Phase::Export { file } => format!("Export {}", file.display()),
@@ -114,7 +120,8 @@ fn real_main(cli: Cli) -> Result<()> {
             scenario::preflight(&ls)?;
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
             let created = first_missing_ancestor(&out_dir);
-            prepare_out_dir(&out_dir).map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;
+            prepare_out_dir(&out_dir)
+                .map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;
             let o = check_export_folders(&ls, &out_dir)
                 .and_then(|()| {
                     in_pool(t, || {

@@ -33,7 +33,14 @@ fn material_index(s: &Scenario, name: &str) -> u16 {
 /// Insert the scenario's particle sets at random positions in `region` with no overlap (random
 /// sequential addition, largest particles first), every particle entirely inside the region.
 /// Returns the number inserted; an error if the region is too full.
-pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], region: &Region, velocity: DVec3, seed: u64) -> Result<usize> {
+pub fn insert_random(
+    world: &mut World,
+    s: &Scenario,
+    sets: &[ParticleSet],
+    region: &Region,
+    velocity: DVec3,
+    seed: u64,
+) -> Result<usize> {
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
     let domain = world.resource::<Domain>().clone();
     let total: usize = sets.iter().fold(0usize, |a, p| a.saturating_add(p.count));
@@ -58,9 +65,8 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
     let cell = (2.0 * rmax).max((len.x * len.y * len.z / (8.0 * total.max(1) as f64)).cbrt());
     let full = |a: usize| a < 2 && domain.periodic[a] && len[a] >= domain.size[a] * (1.0 - 1e-12);
     // A periodic seam matters only when the region reaches within two radii of both ends.
-    let seam = |a: usize| {
-        a < 2 && domain.periodic[a] && !full(a) && lo[a] < 2.0 * rmax && hi[a] > domain.size[a] - 2.0 * rmax
-    };
+    let seam =
+        |a: usize| a < 2 && domain.periodic[a] && !full(a) && lo[a] < 2.0 * rmax && hi[a] > domain.size[a] - 2.0 * rmax;
     let n_of = |a: usize| ((len[a] / cell).floor() as usize).max(1);
     let (nx, ny, nz) = (n_of(0), n_of(1), n_of(2));
     if nx.saturating_mul(ny).saturating_mul(nz) > 200_000_000 {
@@ -76,7 +82,13 @@ pub fn insert_random(world: &mut World, s: &Scenario, sets: &[ParticleSet], regi
         let mut v = Vec::with_capacity(3);
         for o in -1i64..=1 {
             let k = c as i64 + o;
-            let k = if full(a) { k.rem_euclid(n as i64) } else if k < 0 || k >= n as i64 { continue } else { k };
+            let k = if full(a) {
+                k.rem_euclid(n as i64)
+            } else if k < 0 || k >= n as i64 {
+                continue;
+            } else {
+                k
+            };
             if !v.contains(&(k as usize)) {
                 v.push(k as usize);
             }
@@ -179,13 +191,20 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         if line.trim_start().starts_with("ITEM: TIMESTEP") {
             timesteps += 1;
             if timesteps > 1 {
-                bail!("{}:{}: the file holds more than one snapshot; keep only the one to import", path.display(), ln + 1);
+                bail!(
+                    "{}:{}: the file holds more than one snapshot; keep only the one to import",
+                    path.display(),
+                    ln + 1
+                );
             }
             continue;
         }
         let names: Vec<String> = if line.trim_start().starts_with("ITEM: ATOMS") {
             f[2..].iter().map(|t| t.to_ascii_lowercase()).collect()
-        } else if !f.is_empty() && f.iter().all(|t| t.parse::<f64>().is_err()) && f.iter().any(|t| t.eq_ignore_ascii_case("x")) {
+        } else if !f.is_empty()
+            && f.iter().all(|t| t.parse::<f64>().is_err())
+            && f.iter().any(|t| t.eq_ignore_ascii_case("x"))
+        {
             f.iter().map(|t| t.to_ascii_lowercase()).collect()
         } else {
             Vec::new()
@@ -237,7 +256,14 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
 
 /// Spawn the spheres of a packing table; positions are wrapped into the periodic box. Errors if a
 /// particle lies outside the box along a walled axis.
-pub fn import_packing(world: &mut World, rows: &[PackingRow], material: u16, density: f64, temperature: f64, file: &Path) -> Result<()> {
+pub fn import_packing(
+    world: &mut World,
+    rows: &[PackingRow],
+    material: u16,
+    density: f64,
+    temperature: f64,
+    file: &Path,
+) -> Result<()> {
     let domain = world.resource::<Domain>().clone();
     // Spawn in spatial order (cells of two largest diameters, z then y then x) so that neighbours are close
     // in memory; particle ids are renumbered in that order.
@@ -251,7 +277,12 @@ pub fn import_packing(world: &mut World, rows: &[PackingRow], material: u16, den
     for r in order {
         for w in &domain.walls {
             if w.distance(r.position) < 0.0 {
-                bail!("{}: particle {} at {:?} lies outside the box (behind a wall)", file.display(), r.id, r.position.to_array());
+                bail!(
+                    "{}: particle {} at {:?} lies outside the box (behind a wall)",
+                    file.display(),
+                    r.id,
+                    r.position.to_array()
+                );
             }
         }
         spawn_particle(
@@ -270,8 +301,11 @@ pub fn import_packing(world: &mut World, rows: &[PackingRow], material: u16, den
 /// Write the packing as `id x y z radius` (sphere radius, or the equivalent-volume radius of other
 /// shapes), ids from 1 in index order.
 pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
-    let mut rows: Vec<(u32, DVec3, f64)> =
-        world.query::<(&ParticleIndex, &Pose, &Shape)>().iter(world).map(|(i, p, s)| (i.0, p.position, s.equivalent_radius())).collect();
+    let mut rows: Vec<(u32, DVec3, f64)> = world
+        .query::<(&ParticleIndex, &Pose, &Shape)>()
+        .iter(world)
+        .map(|(i, p, s)| (i.0, p.position, s.equivalent_radius()))
+        .collect();
     rows.sort_by_key(|r| r.0);
     let mut out = String::with_capacity(rows.len() * 80);
     out += "# thermobed packing: id x y z radius [m]\n";

@@ -68,7 +68,9 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 // in a bed that is otherwise at rest.
                 let (mut m_sum, mut d_sum) = (0.0, 0.0);
                 {
-                    let mut q = sim.world.query::<(&thermobed_systems::components::MassProps, &thermobed_systems::components::Shape)>();
+                    let mut q = sim
+                        .world
+                        .query::<(&thermobed_systems::components::MassProps, &thermobed_systems::components::Shape)>();
                     for (m, sh) in q.iter(&sim.world) {
                         m_sum += m.mass;
                         d_sum += 2.0 * sh.equivalent_radius();
@@ -118,7 +120,8 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 let mat = s.materials.iter().position(|m| &m.name == material).unwrap_or(0);
                 import_packing(&mut sim.world, &rows, mat as u16, s.materials[mat].density, *temperature, &path)?;
                 sim.set_time_step(s, 0.0)?;
-                phases_out.push(json!({"phase": "Import", "file": path.display().to_string(), "particles": rows.len()}));
+                phases_out
+                    .push(json!({"phase": "Import", "file": path.display().to_string(), "particles": rows.len()}));
             }
             Phase::Run { steps } => {
                 let done = sim.run("run", *steps, 100, |_| false)?;
@@ -178,7 +181,8 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
 pub fn write_results(dir: &Path, results: &Map<String, Value>) -> Result<PathBuf> {
     let path = dir.join("results.json");
     let tmp = dir.join("results.json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(results)? + "\n").with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::write(&tmp, serde_json::to_string_pretty(results)? + "\n")
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(path)
 }

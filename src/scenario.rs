@@ -319,7 +319,8 @@ pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
 /// Read, parse and validate a scenario file.
 pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| ScenarioError(format!("{file}: cannot read the scenario file: {e}")))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| ScenarioError(format!("{file}: cannot read the scenario file: {e}")))?;
     let text = String::from_utf8(bytes).map_err(|e| {
         let valid = std::str::from_utf8(&e.as_bytes()[..e.utf8_error().valid_up_to()]).unwrap_or("");
         let p = Text::new(valid).end_pos();
@@ -358,7 +359,11 @@ pub fn preflight(ls: &LoadedScenario) -> Result<(), ScenarioError> {
                     format_args!(
                         "cannot read the packing file {}: {p}{}",
                         path.display(),
-                        if file.is_relative() { "; a relative path is relative to the scenario file's folder" } else { "" }
+                        if file.is_relative() {
+                            "; a relative path is relative to the scenario file's folder"
+                        } else {
+                            ""
+                        }
                     ),
                 ));
             }
@@ -419,7 +424,10 @@ fn validate_fields(s: &Scenario) -> Checked {
     check(
         !s.name.contains(['/', '\\']) && s.name != "." && s.name != "..",
         "name",
-        format_args!("{:?} cannot name the output folder: it must not contain path separators or be `.` or `..`", s.name),
+        format_args!(
+            "{:?} cannot name the output folder: it must not contain path separators or be `.` or `..`",
+            s.name
+        ),
     )?;
     for (k, v) in s.domain.size.iter().enumerate() {
         positive(*v, &format!("domain.size[{k}]"))?;
@@ -450,7 +458,10 @@ fn validate_fields(s: &Scenario) -> Checked {
         check(
             names.contains(&name),
             field,
-            format_args!("unknown material {name:?}; the materials defined in `materials` are {defined}{}", did_you_mean(name, &names)),
+            format_args!(
+                "unknown material {name:?}; the materials defined in `materials` are {defined}{}",
+                did_you_mean(name, &names)
+            ),
         )
     };
     if let Some(w) = &s.wall_material {
@@ -460,7 +471,9 @@ fn validate_fields(s: &Scenario) -> Checked {
         Damping::Restitution(e) => check(
             e.is_finite() && e > 0.0 && e <= 1.0,
             "contact.damping.Restitution",
-            format_args!("the coefficient of restitution must be in (0, 1] (1 is a perfectly elastic contact), got {e}"),
+            format_args!(
+                "the coefficient of restitution must be in (0, 1] (1 is a perfectly elastic contact), got {e}"
+            ),
         )?,
         Damping::Coefficient(c) => non_negative(c, "contact.damping.Coefficient")?,
     }
@@ -548,7 +561,11 @@ fn validate_fields(s: &Scenario) -> Checked {
                 }
                 check_periodic_range(s)?;
                 for (a, v) in velocity.iter().enumerate() {
-                    check(v.is_finite(), &format!("{f}.Pack.velocity[{a}]"), format_args!("must be a finite number, got {v}"))?;
+                    check(
+                        v.is_finite(),
+                        &format!("{f}.Pack.velocity[{a}]"),
+                        format_args!("must be a finite number, got {v}"),
+                    )?;
                 }
                 check(settle.max_steps > 0, &format!("{f}.Pack.settle.max_steps"), "must be at least 1")?;
                 check(settle.check_every > 0, &format!("{f}.Pack.settle.check_every"), "must be at least 1")?;
@@ -612,8 +629,11 @@ fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Check
     });
     let first = radii.next();
     let equal = radii.all(|r| Some(r) == first);
-    let (bound, limit) =
-        if equal { (DENSEST_PACKING, "no packing of equal spheres fills more than 74%") } else { (1.0, "that is more than all of it") };
+    let (bound, limit) = if equal {
+        (DENSEST_PACKING, "no packing of equal spheres fills more than 74%")
+    } else {
+        (1.0, "that is more than all of it")
+    };
     check(
         solid <= bound * volume,
         field,
@@ -854,7 +874,10 @@ fn lex(c: &[char], from: usize) -> Option<Tok> {
     if ch.is_ascii_digit() || signed || (ch == '.' && next.is_some_and(|n| n.is_ascii_digit())) {
         let mut k = i + 1;
         while k < c.len()
-            && (c[k].is_alphanumeric() || c[k] == '_' || c[k] == '.' || (matches!(c[k], '+' | '-') && matches!(c[k - 1], 'e' | 'E')))
+            && (c[k].is_alphanumeric()
+                || c[k] == '_'
+                || c[k] == '.'
+                || (matches!(c[k], '+' | '-') && matches!(c[k - 1], 'e' | 'E')))
         {
             k += 1;
         }
@@ -1097,7 +1120,8 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
         Some(x) => {
             let s = t.slice(x.start, x.end);
             let s = s.lines().next().unwrap_or("");
-            let s: String = if s.chars().count() > 40 { s.chars().take(40).collect::<String>() + "…" } else { s.to_string() };
+            let s: String =
+                if s.chars().count() > 40 { s.chars().take(40).collect::<String>() + "…" } else { s.to_string() };
             format!("`{s}`")
         }
     };
@@ -1150,7 +1174,12 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
             let names: Vec<&str> = expected.to_vec();
             format!("{vp}unknown {noun} `{found}`; expected {}{}", alternatives(&names), did_you_mean(found, &names))
         }
-        E::ExpectedComma if tok < start && start < c.len() && matches!(c[start], '.' | 'e' | 'E') && c[start - 1].is_ascii_digit() => {
+        E::ExpectedComma
+            if tok < start
+                && start < c.len()
+                && matches!(c[start], '.' | 'e' | 'E')
+                && c[start - 1].is_ascii_digit() =>
+        {
             format!("{vp}expected a whole number, found {found}")
         }
         E::ExpectedComma => mismatch.clone().unwrap_or_else(|| {
@@ -1172,11 +1201,15 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
                 if starts_item { "; is a comma missing?" } else { "" }
             )
         }),
-        E::ExpectedIdentifier => mismatch.clone().unwrap_or_else(|| format!("{cp}expected a field name, found {found}")),
+        E::ExpectedIdentifier => {
+            mismatch.clone().unwrap_or_else(|| format!("{cp}expected a field name, found {found}"))
+        }
         E::SuggestRawIdentifier(_) | E::InvalidIdentifier(_) => {
             format!("{cp}expected a field name, found {found}; fields are written `name: value`")
         }
-        E::ExpectedStructLikeEnd | E::ExpectedOptionEnd => mismatch.clone().unwrap_or_else(|| format!("{cp}expected `)`, found {found}")),
+        E::ExpectedStructLikeEnd | E::ExpectedOptionEnd => {
+            mismatch.clone().unwrap_or_else(|| format!("{cp}expected `)`, found {found}"))
+        }
         E::ExpectedArrayEnd => mismatch.clone().unwrap_or_else(|| format!("{cp}expected `]`, found {found}")),
         E::ExpectedMapEnd => mismatch.clone().unwrap_or_else(|| format!("{cp}expected `}}`, found {found}")),
         E::ExpectedMapColon => match &last_ident {
@@ -1193,7 +1226,8 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
             };
             let hint = match (&found_tok, &last_ident) {
                 (Some(Tok { kind: TokKind::Open('['), .. }), _) => {
-                    "; fixed-size lists such as vectors are written in parentheses, e.g. `(0.0, 0.0, -9.81)`".to_string()
+                    "; fixed-size lists such as vectors are written in parentheses, e.g. `(0.0, 0.0, -9.81)`"
+                        .to_string()
                 }
                 (_, Some(n)) => format!("; `{n}` takes its values in parentheses: `{n}(...)`"),
                 _ => String::new(),
@@ -1201,7 +1235,9 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
             mismatch.clone().unwrap_or_else(|| format!("{vp}expected `(`{what}, found {found}{hint}"))
         }
         E::ExpectedArray => format!("{vp}expected a list in `[...]`, found {found}"),
-        E::ExpectedOption => format!("{vp}expected `None` or `Some(...)`, found {found}; an optional value is written `Some(value)`"),
+        E::ExpectedOption => {
+            format!("{vp}expected `None` or `Some(...)`, found {found}; an optional value is written `Some(value)`")
+        }
         E::ExpectedFloat => format!("{vp}expected a number, found {found}"),
         E::ExpectedInteger => format!("{vp}expected a whole number, found {found}"),
         E::IntegerOutOfBounds if c.get(tok) == Some(&'-') => format!("{vp}expected a whole number ≥ 0, found {found}"),
@@ -1229,19 +1265,26 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
         E::ExpectedDifferentStructName { .. } if w.stack.is_empty() => {
             format!("expected `Scenario(` (or just `(`) to start the scenario, found {found}; is a line of text missing its `//`?")
         }
-        E::ExpectedDifferentStructName { expected, .. } => format!("{vp}expected `(` to start {}, found {found}", type_noun(expected)),
+        E::ExpectedDifferentStructName { expected, .. } => {
+            format!("{vp}expected `(` to start {}, found {found}", type_noun(expected))
+        }
         E::ExpectedStructName(n) => format!("{vp}expected `{n}(`, found {found}"),
         E::TrailingCharacters => match w.root_closed {
             Some(r) => {
                 let p = t.pos(r);
-                format!("found {found} after the end of the scenario, whose closing `)` is at {}:{}; remove it", p.line, p.col)
+                format!(
+                    "found {found} after the end of the scenario, whose closing `)` is at {}:{}; remove it",
+                    p.line, p.col
+                )
             }
             None => format!("found {found} after the end of the scenario; remove it"),
         },
         E::Eof => {
             at = start;
             match top {
-                Some(f) => format!("the file ends before {} is closed: a `{}` is missing", open_desc(f), closer(f.open)),
+                Some(f) => {
+                    format!("the file ends before {} is closed: a `{}` is missing", open_desc(f), closer(f.open))
+                }
                 None => "unexpected end of the file".to_string(),
             }
         }
@@ -1256,7 +1299,9 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
         E::UnexpectedChar(_) if c.get(tok) == Some(&'/') => {
             format!("{vp}unexpected `/`: a comment starts with `//` (to the end of the line) or `/*` (to `*/`)")
         }
-        E::UnexpectedChar(ch) => mismatch.clone().unwrap_or_else(|| format!("{vp}unexpected character `{}`", ch.escape_debug())),
+        E::UnexpectedChar(ch) => {
+            mismatch.clone().unwrap_or_else(|| format!("{vp}unexpected character `{}`", ch.escape_debug()))
+        }
         E::InvalidValueForType { expected, found } => format!("{vp}expected {expected}, found {found}"),
         E::Message(m) => format!("{vp}{m}"),
         other => format!("{vp}{other}"),
@@ -1264,7 +1309,10 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
     let hint = match &w.last {
         Some(Tok { kind: TokKind::Str { multiline: true }, start, .. }) => {
             let p = t.pos(*start);
-            format!(" (the string that starts at {}:{} runs over several lines: is its closing `\"` missing?)", p.line, p.col)
+            format!(
+                " (the string that starts at {}:{} runs over several lines: is its closing `\"` missing?)",
+                p.line, p.col
+            )
         }
         _ => String::new(),
     };

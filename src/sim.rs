@@ -61,11 +61,8 @@ impl Simulation {
                 poisson_ratio: m.poisson_ratio,
             })
             .collect();
-        let wall_material = s
-            .wall_material
-            .as_ref()
-            .and_then(|w| s.materials.iter().position(|m| &m.name == w))
-            .unwrap_or(0) as u16;
+        let wall_material =
+            s.wall_material.as_ref().and_then(|w| s.materials.iter().position(|m| &m.name == w)).unwrap_or(0) as u16;
         let law = ContactLaw {
             damping: s.contact.damping,
             tangential_damping_ratio: s.contact.tangential_damping_ratio,
@@ -75,7 +72,12 @@ impl Simulation {
         };
         let table = MaterialTable::new(materials, wall_material, law);
         let size = DVec3::from_array(s.domain.size);
-        world.insert_resource(Domain::new(size, [s.domain.periodic.0, s.domain.periodic.1], s.domain.lid, DVec3::from_array(s.gravity)));
+        world.insert_resource(Domain::new(
+            size,
+            [s.domain.periodic.0, s.domain.periodic.1],
+            s.domain.lid,
+            DVec3::from_array(s.gravity),
+        ));
         let near_gap = s.neighbor.record_gap.max(table.force_range());
         world.insert_resource(table);
         world.insert_resource(NeighborList::new(0.0, near_gap));
@@ -142,7 +144,16 @@ impl Simulation {
                 let nu = 0.5 * (mat.poisson_ratio + table.materials[b].poisson_ratio);
                 // Two particles can meet head on: one falling at v_ref onto one rebounding at e·v_ref.
                 let v_pair = v_ref * (1.0 + rebound);
-                stable = stable.min(stable_step(m_eff, r_eff, p.e_star, nu, table.c_n, c_t, rot(&ma, ra).max(rot(&mb, rb)), v_pair));
+                stable = stable.min(stable_step(
+                    m_eff,
+                    r_eff,
+                    p.e_star,
+                    nu,
+                    table.c_n,
+                    c_t,
+                    rot(&ma, ra).max(rot(&mb, rb)),
+                    v_pair,
+                ));
             }
         }
         let dt = match s.time_step {
@@ -158,15 +169,22 @@ impl Simulation {
                 dt
             }
         };
-        self.time_step = TimeStepInfo { time_step_s: dt, rayleigh_time_s: rayleigh, stable_step_s: stable, reference_speed_m_per_s: v_ref };
+        self.time_step = TimeStepInfo {
+            time_step_s: dt,
+            rayleigh_time_s: rayleigh,
+            stable_step_s: stable,
+            reference_speed_m_per_s: v_ref,
+        };
         self.world.resource_mut::<SimClock>().dt = dt;
         let mut list = self.world.resource_mut::<NeighborList>();
         list.skin = s.neighbor.skin * dmin;
         list.dirty = true;
         // Minimum image needs every interaction range below half the periodic length.
-        let rmax = self.world.resource::<Bodies>().max_radius().max(
-            self.world.query::<&Shape>().iter(&self.world).map(|s| s.bounding_radius()).fold(0.0, f64::max),
-        );
+        let rmax = self
+            .world
+            .resource::<Bodies>()
+            .max_radius()
+            .max(self.world.query::<&Shape>().iter(&self.world).map(|s| s.bounding_radius()).fold(0.0, f64::max));
         let list = self.world.resource::<NeighborList>();
         let range = 2.0 * rmax + list.near_gap + list.skin;
         let domain = self.world.resource::<Domain>();
@@ -245,7 +263,10 @@ impl Simulation {
         for (i, p) in bodies.position.iter().enumerate() {
             for w in &domain.walls {
                 if w.distance(*p) < 0.0 {
-                    bail!("particle {i} passed through a wall at step {} (position {p:?}); reduce the time step", stats.step);
+                    bail!(
+                        "particle {i} passed through a wall at step {} (position {p:?}); reduce the time step",
+                        stats.step
+                    );
                 }
             }
         }
@@ -254,7 +275,13 @@ impl Simulation {
 
     /// Run `steps` steps, showing progress as `label`; `stop` may end the run early (checked every
     /// `check_every` steps, returning true to stop).
-    pub fn run(&mut self, label: &str, steps: u64, check_every: u64, mut stop: impl FnMut(&mut Simulation) -> bool + Send) -> Result<u64> {
+    pub fn run(
+        &mut self,
+        label: &str,
+        steps: u64,
+        check_every: u64,
+        mut stop: impl FnMut(&mut Simulation) -> bool + Send,
+    ) -> Result<u64> {
         let progress = Progress::new(label, steps);
         let check_every = check_every.max(1);
         let mut done = 0;

@@ -227,7 +227,9 @@ fn matches_here(s: &str, parts: &[Part]) -> bool {
         None => true,
         Some(Part::Lit(l)) => s.starts_with(l.as_str()) && matches_here(&s[l.len()..], &parts[1..]),
         Some(Part::Num) => number_lengths(s).into_iter().rev().any(|n| matches_here(&s[n..], &parts[1..])),
-        Some(Part::Any) => s.char_indices().map(|(i, _)| i).chain([s.len()]).any(|i| matches_here(&s[i..], &parts[1..])),
+        Some(Part::Any) => {
+            s.char_indices().map(|(i, _)| i).chain([s.len()]).any(|i| matches_here(&s[i..], &parts[1..]))
+        }
     }
 }
 
@@ -401,8 +403,11 @@ fn good_inputs_are_accepted() {
 #[test]
 fn shipped_scenarios_pass_check() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let mut files: Vec<PathBuf> =
-        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "ron")).collect();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
     files.sort();
     assert!(!files.is_empty(), "no scenarios in {}", dir.display());
     let mut failures = Vec::new();
@@ -435,10 +440,11 @@ fn missing_scenario_file_is_reported() {
 fn zero_threads_is_rejected_before_anything_is_written() {
     let tmp = scratch("zero-threads");
     let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/inputs/good/minimal.ron");
-    let args: Vec<String> = ["run", &good.display().to_string(), "--threads", "0", "--out", &tmp.join("out").display().to_string()]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let args: Vec<String> =
+        ["run", &good.display().to_string(), "--threads", "0", "--out", &tmp.join("out").display().to_string()]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
     let out = run_bin(&args, &tmp).unwrap();
     assert!(out.code.is_some_and(|c| c != 0), "exit code {:?}", out.code);
     assert!(out.stderr.contains("error: --threads must be at least 1"), "{}", out.stderr);

@@ -76,7 +76,11 @@ fn kinetic(m: f64, r: f64, v: &Velocity) -> f64 {
 }
 
 /// Track a gap signal `gap(sim)` through one collision: returns (entry, exit) times and max overlap.
-fn track(sim: &mut Simulation, max_steps: u64, mut gap: impl FnMut(&Simulation) -> Option<f64>) -> (f64, f64, f64, u64) {
+fn track(
+    sim: &mut Simulation,
+    max_steps: u64,
+    mut gap: impl FnMut(&Simulation) -> Option<f64>,
+) -> (f64, f64, f64, u64) {
     let mut prev: Option<(f64, f64)> = None;
     let (mut t_in, mut t_out) = (f64::NAN, f64::NAN);
     let mut max_ov: f64 = 0.0;
@@ -104,7 +108,10 @@ fn track(sim: &mut Simulation, max_steps: u64, mut gap: impl FnMut(&Simulation) 
             break;
         }
     }
-    assert!(!t_in.is_nan() && !t_out.is_nan(), "collision not completed in {max_steps} steps (entry {t_in}, exit {t_out})");
+    assert!(
+        !t_in.is_nan() && !t_out.is_nan(),
+        "collision not completed in {max_steps} steps (entry {t_in}, exit {t_out})"
+    );
     (t_in, t_out, max_ov, steps)
 }
 
@@ -202,9 +209,24 @@ fn hertz_collision_undamped() {
          KE in {:.9e} J out {:.9e} J (rel. {:+.2e}); v_out/v_in {:.8}; {} steps",
         c.duration, t_c, dur_err, c.max_overlap, delta_max, ov_err, c.ke_in, c.ke_out, ke_err, c.v_out / c.v_in, c.steps
     );
-    assert!(dur_err.abs() < 0.02, "contact duration {:.6e} s vs Hertz {t_c:.6e} s ({:+.3}%)", c.duration, 100.0 * dur_err);
-    assert!(ov_err.abs() < 0.02, "max overlap {:.6e} m vs Hertz {delta_max:.6e} m ({:+.3}%)", c.max_overlap, 100.0 * ov_err);
-    assert!(ke_err.abs() < 1e-6, "kinetic energy not conserved: before {:.12e} J, after {:.12e} J (rel. {ke_err:+.3e})", c.ke_in, c.ke_out);
+    assert!(
+        dur_err.abs() < 0.02,
+        "contact duration {:.6e} s vs Hertz {t_c:.6e} s ({:+.3}%)",
+        c.duration,
+        100.0 * dur_err
+    );
+    assert!(
+        ov_err.abs() < 0.02,
+        "max overlap {:.6e} m vs Hertz {delta_max:.6e} m ({:+.3}%)",
+        c.max_overlap,
+        100.0 * ov_err
+    );
+    assert!(
+        ke_err.abs() < 1e-6,
+        "kinetic energy not conserved: before {:.12e} J, after {:.12e} J (rel. {ke_err:+.3e})",
+        c.ke_in,
+        c.ke_out
+    );
 }
 
 /// 1b. The contact time scales as v^{-1/5}: check at a second speed.
@@ -217,7 +239,10 @@ fn hertz_collision_undamped_speed_scaling() {
         let c = sphere_sphere_collision("Coefficient(0.0)", v_rel, STEPS_PER_CONTACT);
         let err = (c.duration - t_c) / t_c;
         let ke_err = (c.ke_out - c.ke_in) / c.ke_in;
-        println!("v_rel {v_rel}: t_c measured {:.6e} s, Hertz {t_c:.6e} s (rel. {err:+.2e}); KE rel. change {ke_err:+.2e}", c.duration);
+        println!(
+            "v_rel {v_rel}: t_c measured {:.6e} s, Hertz {t_c:.6e} s (rel. {err:+.2e}); KE rel. change {ke_err:+.2e}",
+            c.duration
+        );
         assert!(err.abs() < 0.02, "v_rel {v_rel}: contact duration {:.6e} s vs Hertz {t_c:.6e} s", c.duration);
         assert!(ke_err.abs() < 1e-6, "v_rel {v_rel}: kinetic energy changed by {ke_err:+.3e}");
     }
@@ -264,7 +289,10 @@ fn hertz_wall_undamped() {
     let c = sphere_wall_collision("Coefficient(0.0)", v, STEPS_PER_CONTACT);
     let err = (c.duration - t_c) / t_c;
     let ke_err = (c.ke_out - c.ke_in) / c.ke_in;
-    println!("wall undamped: t_c {:.6e} s vs Hertz {t_c:.6e} s (rel. {err:+.2e}); KE rel. change {ke_err:+.2e}", c.duration);
+    println!(
+        "wall undamped: t_c {:.6e} s vs Hertz {t_c:.6e} s (rel. {err:+.2e}); KE rel. change {ke_err:+.2e}",
+        c.duration
+    );
     assert!(err.abs() < 0.02, "wall contact duration {:.6e} s vs Hertz {t_c:.6e} s ({:+.3}%)", c.duration, 100.0 * err);
     assert!(ke_err.abs() < 1e-6, "wall collision changed the kinetic energy by {ke_err:+.3e}");
 }
@@ -293,7 +321,10 @@ fn rest_overlap_on_floor() {
     println!("rest overlap: measured {measured:.6e} m (pose {from_pose:.6e} m), Hertz {delta:.6e} m (rel. {err:+.2e}), |v| {v:.2e} m/s");
     assert!(v < 1e-6, "the sphere has not come to rest: |v| = {v:e} m/s");
     assert!(err.abs() < 0.01, "rest overlap {measured:.6e} m vs Hertz static {delta:.6e} m ({:+.3}%)", 100.0 * err);
-    assert!(((from_pose - delta) / delta).abs() < 0.01, "rest overlap from the pose {from_pose:.6e} m vs {delta:.6e} m");
+    assert!(
+        ((from_pose - delta) / delta).abs() < 0.01,
+        "rest overlap from the pose {from_pose:.6e} m vs {delta:.6e} m"
+    );
 }
 
 /// 4. A sphere launched along the floor without spin ends rolling at v = ωR = 5/7 v0.
@@ -341,7 +372,10 @@ fn sliding_to_rolling() {
     );
     assert!(ev.abs() < 0.02, "final speed {:.6} m/s vs 5/7 v0 = {target:.6} m/s", v.linear.x);
     assert!(ew.abs() < 0.02, "final ωR {:.6} m/s vs 5/7 v0 = {target:.6} m/s", v.angular.y * R);
-    assert!(((t_rolling - t_roll) / t_roll).abs() < 0.05, "rolling starts at {t_rolling:.4e} s, Coulomb sliding predicts {t_roll:.4e} s");
+    assert!(
+        ((t_rolling - t_roll) / t_roll).abs() < 0.05,
+        "rolling starts at {t_rolling:.4e} s, Coulomb sliding predicts {t_roll:.4e} s"
+    );
 }
 
 /// Body-frame Euler equations I ω' = (I ω) × ω, by classic RK4 (the independent reference).
@@ -368,7 +402,11 @@ fn torque_free_asymmetric_body() {
     let axes = DVec3::new(1.0e-3, 0.7e-3, 0.4e-3);
     let mass = mat.density * 4.0 / 3.0 * std::f64::consts::PI * axes.x * axes.y * axes.z;
     let inertia = mass / 5.0
-        * DVec3::new(axes.y * axes.y + axes.z * axes.z, axes.x * axes.x + axes.z * axes.z, axes.x * axes.x + axes.y * axes.y);
+        * DVec3::new(
+            axes.y * axes.y + axes.z * axes.z,
+            axes.x * axes.x + axes.z * axes.z,
+            axes.x * axes.x + axes.y * axes.y,
+        );
     let q0 = DQuat::from_axis_angle(DVec3::new(1.0, 1.0, 0.3).normalize(), 0.9);
     let wb0 = DVec3::new(20.0, 50.0, 30.0);
     let mut sim = Simulation::new(&s, false);
@@ -414,7 +452,11 @@ fn torque_free_asymmetric_body() {
          max deviation from RK4 Euler {max_dev:.2e}, centre moved {:.1e} m",
         (p.position - DVec3::splat(0.05)).length()
     );
-    assert!(min_cos < 0.0, "the body does not tumble (body-frame ω stayed within {:.0}° of its start)", min_cos.acos().to_degrees());
+    assert!(
+        min_cos < 0.0,
+        "the body does not tumble (body-frame ω stayed within {:.0}° of its start)",
+        min_cos.acos().to_degrees()
+    );
     assert!(max_de < 1e-6, "kinetic energy drifts by {max_de:.3e}");
     assert!(max_dl < 1e-6, "world angular momentum drifts by {max_dl:.3e}");
     assert!(max_dev < 1e-2, "body-frame ω departs from Euler's equations by {max_dev:.3e} of |ω|");

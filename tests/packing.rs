@@ -19,9 +19,17 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
 }
 
-fn pack_phase(region: Option<([f64; 3], [f64; 3])>, velocity: [f64; 3], min_steps: u64, max_steps: u64, ke_ratio: f64) -> String {
+fn pack_phase(
+    region: Option<([f64; 3], [f64; 3])>,
+    velocity: [f64; 3],
+    min_steps: u64,
+    max_steps: u64,
+    ke_ratio: f64,
+) -> String {
     let region = match region {
-        Some((a, b)) => format!("Some((min: ({:?}, {:?}, {:?}), max: ({:?}, {:?}, {:?})))", a[0], a[1], a[2], b[0], b[1], b[2]),
+        Some((a, b)) => {
+            format!("Some((min: ({:?}, {:?}, {:?}), max: ({:?}, {:?}, {:?})))", a[0], a[1], a[2], b[0], b[1], b[2])
+        }
         None => "None".into(),
     };
     format!(
@@ -51,7 +59,8 @@ fn determinism_across_thread_counts() {
         let ls = ls.clone();
         in_pool(threads, move || {
             assert_eq!(rayon::current_num_threads(), threads);
-            let mut out = run_scenario(&ls, &RunOptions { out_dir: PathBuf::new(), timings: false, bed_only: false }).unwrap();
+            let mut out =
+                run_scenario(&ls, &RunOptions { out_dir: PathBuf::new(), timings: false, bed_only: false }).unwrap();
             let touching = out.sim.world.resource::<thermobed::systems::contacts::ContactList>().touching();
             (particles(&mut out.sim.world), out.sim.steps, touching)
         })
@@ -148,7 +157,9 @@ fn pour_2000_spheres() {
     };
     let ls = load(&o);
     let start = std::time::Instant::now();
-    let mut out = in_pool(2, || run_scenario(&ls, &RunOptions { out_dir: PathBuf::new(), timings: false, bed_only: false }).unwrap());
+    let mut out = in_pool(2, || {
+        run_scenario(&ls, &RunOptions { out_dir: PathBuf::new(), timings: false, bed_only: false }).unwrap()
+    });
     let secs = start.elapsed().as_secs_f64();
     let phase = &out.results["phases"][0];
     let settled = phase["settled"].as_bool().unwrap();
@@ -196,14 +207,35 @@ fn pour_2000_spheres() {
     expect(outside.is_empty(), format!("particles outside the box: {outside:?}"));
     expect(bed.highest_top <= size[2], format!("a particle pokes through the lid: top at {} m", bed.highest_top));
     expect(settled, format!("the pour did not settle: {phase}{}", spinners(&ps)));
-    expect((0.57..=0.64).contains(&bed.packing_fraction), format!("packing fraction {:.4} outside 0.57-0.64", bed.packing_fraction));
-    expect((4.5..=6.5).contains(&bed.coordination), format!("coordination number {:.3} outside 4.5-6.5", bed.coordination));
-    expect(bed.max_pair_overlap_ratio < 0.01, format!("largest pair overlap {:.3e} R at rest", bed.max_pair_overlap_ratio));
-    expect(bed.max_wall_overlap_ratio < 0.01, format!("largest wall overlap {:.3e} R at rest", bed.max_wall_overlap_ratio));
+    expect(
+        (0.57..=0.64).contains(&bed.packing_fraction),
+        format!("packing fraction {:.4} outside 0.57-0.64", bed.packing_fraction),
+    );
+    expect(
+        (4.5..=6.5).contains(&bed.coordination),
+        format!("coordination number {:.3} outside 4.5-6.5", bed.coordination),
+    );
+    expect(
+        bed.max_pair_overlap_ratio < 0.01,
+        format!("largest pair overlap {:.3e} R at rest", bed.max_pair_overlap_ratio),
+    );
+    expect(
+        bed.max_wall_overlap_ratio < 0.01,
+        format!("largest wall overlap {:.3e} R at rest", bed.max_wall_overlap_ratio),
+    );
     // packing_stats measures the same quantities with the same region definition.
-    expect((st.packing_fraction - bed.packing_fraction).abs() < 1e-9, format!("packing_stats φ {} vs {}", st.packing_fraction, bed.packing_fraction));
-    expect((st.coordination_number - bed.coordination).abs() < 1e-9, format!("packing_stats Z {} vs {}", st.coordination_number, bed.coordination));
-    expect((st.max_overlap_ratio - bed.max_pair_overlap_ratio).abs() < 1e-9, format!("packing_stats max overlap {} vs {}", st.max_overlap_ratio, bed.max_pair_overlap_ratio));
+    expect(
+        (st.packing_fraction - bed.packing_fraction).abs() < 1e-9,
+        format!("packing_stats φ {} vs {}", st.packing_fraction, bed.packing_fraction),
+    );
+    expect(
+        (st.coordination_number - bed.coordination).abs() < 1e-9,
+        format!("packing_stats Z {} vs {}", st.coordination_number, bed.coordination),
+    );
+    expect(
+        (st.max_overlap_ratio - bed.max_pair_overlap_ratio).abs() < 1e-9,
+        format!("packing_stats max overlap {} vs {}", st.max_overlap_ratio, bed.max_pair_overlap_ratio),
+    );
     assert!(fail.is_empty(), "pour of {n} spheres:\n{}", fail.join("\n"));
 }
 
@@ -266,7 +298,10 @@ fn check_health(sim: &mut Simulation, s: &Scenario, n: usize, pair_tol: f64, wal
         let wall = (p.radius - p.position.z) / p.radius;
         h.max_wall_overlap_ratio = h.max_wall_overlap_ratio.max(wall);
         if wall > wall_tol {
-            err(format!("particle {} (r {:.1e}) at z {:.4e}: floor overlap {:.3} r", p.index, p.radius, p.position.z, wall));
+            err(format!(
+                "particle {} (r {:.1e}) at z {:.4e}: floor overlap {:.3} r",
+                p.index, p.radius, p.position.z, wall
+            ));
         }
         if s.domain.lid && p.position.z + p.radius > size[2] * (1.0 + 1e-9) + wall_tol * p.radius {
             err(format!("particle {} through the lid: z {:.4e}", p.index, p.position.z));
@@ -282,7 +317,8 @@ fn check_health(sim: &mut Simulation, s: &Scenario, n: usize, pair_tol: f64, wal
         .iter()
         .map(|p| {
             let m = sphere_mass(p.radius, rho);
-            0.5 * m * p.linear.length_squared() + 0.2 * m * p.radius * p.radius * p.angular.length_squared() - m * g.dot(p.position)
+            0.5 * m * p.linear.length_squared() + 0.2 * m * p.radius * p.radius * p.angular.length_squared()
+                - m * g.dot(p.position)
         })
         .sum();
     if h.checks == 1 {
@@ -298,7 +334,10 @@ fn check_health(sim: &mut Simulation, s: &Scenario, n: usize, pair_tol: f64, wal
             let ratio = ov / ps[i].radius.min(ps[j].radius);
             h.max_pair_overlap_ratio = h.max_pair_overlap_ratio.max(ratio);
             if ratio > pair_tol {
-                err(format!("pair ({i}, {j}), radii {:.1e}/{:.1e}: overlap {ratio:.3} of the smaller radius", ps[i].radius, ps[j].radius));
+                err(format!(
+                    "pair ({i}, {j}), radii {:.1e}/{:.1e}: overlap {ratio:.3} of the smaller radius",
+                    ps[i].radius, ps[j].radius
+                ));
             }
         }
     }
@@ -486,8 +525,14 @@ fn hard_drop_from_50_diameters() {
     );
     assert!(errors.is_empty(), "drop unhealthy:\n{}", errors.join("\n"));
     assert!(((-v_min - v_impact) / v_impact).abs() < 0.01, "impact speed {} vs free fall {v_impact}", -v_min);
-    assert!(max_ov > 0.5 * delta_max, "the impact barely compressed the contact: {max_ov:e} m vs Hertz {delta_max:e} m");
-    assert!(max_ov <= 1.01 * delta_max, "impact overlap {max_ov:.4e} m above the undamped Hertz maximum {delta_max:.4e} m");
+    assert!(
+        max_ov > 0.5 * delta_max,
+        "the impact barely compressed the contact: {max_ov:e} m vs Hertz {delta_max:e} m"
+    );
+    assert!(
+        max_ov <= 1.01 * delta_max,
+        "impact overlap {max_ov:.4e} m above the undamped Hertz maximum {delta_max:.4e} m"
+    );
     assert!(v_up > 0.0, "no rebound");
     assert!(((e_meas - e) / e).abs() < 0.05, "rebound restitution {e_meas:.4} vs requested {e}");
 }
@@ -526,7 +571,10 @@ fn packing_stats_simple_cubic() {
     refresh_contacts(&mut sim.world);
     let st = packing_stats(&mut sim.world);
     let phi = std::f64::consts::PI / 6.0;
-    println!("simple cubic: packing_stats φ {:.6} (π/6 = {phi:.6}), Z {:.4}, region {:?} ({})", st.packing_fraction, st.coordination_number, st.region_z, st.region_kind);
+    println!(
+        "simple cubic: packing_stats φ {:.6} (π/6 = {phi:.6}), Z {:.4}, region {:?} ({})",
+        st.packing_fraction, st.coordination_number, st.region_z, st.region_kind
+    );
     // The slab cuts spheres arbitrarily: φ of an infinite lattice is π/6 only for whole layers;
     // a slab of several layers is within a few per cent.
     assert!(((st.packing_fraction - phi) / phi).abs() < 0.03, "φ {} vs π/6", st.packing_fraction);

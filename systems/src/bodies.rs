@@ -118,16 +118,7 @@ pub fn spawn_particle(
 #[allow(clippy::type_complexity)]
 pub fn snapshot_bodies(
     mut bodies: ResMut<Bodies>,
-    q: Query<(
-        &ParticleIndex,
-        &Pose,
-        &Velocity,
-        &Temperature,
-        Ref<Shape>,
-        Ref<MassProps>,
-        Ref<MaterialId>,
-        Has<Fixed>,
-    )>,
+    q: Query<(&ParticleIndex, &Pose, &Velocity, &Temperature, Ref<Shape>, Ref<MassProps>, Ref<MaterialId>, Has<Fixed>)>,
 ) {
     let bodies = bodies.bypass_change_detection();
     let n = q.iter().count();

@@ -122,7 +122,13 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
         let mut v: Vec<usize> = Vec::with_capacity(3);
         for o in -1i64..=1 {
             let k = c as i64 + o;
-            let k = if periodic { k.rem_euclid(d) } else if k < 0 || k >= d { continue } else { k };
+            let k = if periodic {
+                k.rem_euclid(d)
+            } else if k < 0 || k >= d {
+                continue;
+            } else {
+                k
+            };
             if !v.contains(&(k as usize)) {
                 v.push(k as usize);
             }
@@ -170,15 +176,14 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
     }
     // Carry the history of persisting pairs (both lists sorted by (i, j)).
     let old = std::mem::take(&mut list.slots);
-    let mut k = 0;
-    for s in slots.iter_mut() {
-        while k < old.len() && (old[k].i, old[k].j) < (s.i, s.j) {
-            k += 1;
-        }
-        if k < old.len() && (old[k].i, old[k].j) == (s.i, s.j) {
-            s.history = old[k].history;
-            s.stamp = old[k].stamp;
-        }
-    }
+    crate::contacts::carry_over(
+        &mut slots,
+        &old,
+        |s| (s.i, s.j),
+        |s, o| {
+            s.history = o.history;
+            s.stamp = o.stamp;
+        },
+    );
     list.slots = slots;
 }

@@ -54,12 +54,7 @@ pub struct MassProps {
 
 impl MassProps {
     pub fn new(mass: f64, inertia: DVec3) -> Self {
-        MassProps {
-            mass,
-            inv_mass: 1.0 / mass,
-            inertia,
-            inv_inertia: DVec3::ONE / inertia,
-        }
+        MassProps { mass, inv_mass: 1.0 / mass, inertia, inv_inertia: DVec3::ONE / inertia }
     }
 
     /// Mass properties of a homogeneous body of `shape` and `density` [kg/m³].

@@ -116,7 +116,13 @@ pub fn contact_force(
             touching[c.particle as usize] += 1;
         }
     }
-    let share = |i: usize| -> f64 { if rolling { touching[i].max(1) as f64 } else { 1.0 } };
+    let share = |i: usize| -> f64 {
+        if rolling {
+            touching[i].max(1) as f64
+        } else {
+            1.0
+        }
+    };
     // PARTS contiguous groups of contact-list chunks with about equal numbers of contacts, each
     // summed in order into its own buffer (the split depends on the contact counts only).
     let total: usize = contacts.chunks.iter().map(Vec::len).sum();
@@ -160,8 +166,18 @@ pub fn contact_force(
             let lever_j = c.lever_j();
             let vi = b.linear[i] + b.angular[i].cross(c.lever_i);
             let vj = b.linear[j] + b.angular[j].cross(lever_j);
-            let (f, t) =
-                pair_force(p, c.normal, c.gap, c.r_eff, inv_m, inv_i, vj - vi, b.angular[i] - b.angular[j], dt, &mut history);
+            let (f, t) = pair_force(
+                p,
+                c.normal,
+                c.gap,
+                c.r_eff,
+                inv_m,
+                inv_i,
+                vj - vi,
+                b.angular[i] - b.angular[j],
+                dt,
+                &mut history,
+            );
             c.normal_force = -f.dot(c.normal);
             slot.history = history;
             slot.stamp = step;
@@ -181,8 +197,18 @@ pub fn contact_force(
         }
         let p = table.wall(b.material[i]);
         let vi = b.linear[i] + b.angular[i].cross(c.lever);
-        let (f, t) =
-            pair_force(p, c.normal, c.gap, c.r_eff, b.inv_mass[i], b.inv_inertia[i] * share(i), -vi, b.angular[i], dt, &mut c.history);
+        let (f, t) = pair_force(
+            p,
+            c.normal,
+            c.gap,
+            c.r_eff,
+            b.inv_mass[i],
+            b.inv_inertia[i] * share(i),
+            -vi,
+            b.angular[i],
+            dt,
+            &mut c.history,
+        );
         c.force = f;
         c.rolling_torque = t;
         c.normal_force = -f.dot(c.normal);

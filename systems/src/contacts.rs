@@ -122,3 +122,19 @@ pub struct WallContact {
 pub struct WallContactList {
     pub contacts: Vec<WallContact>,
 }
+
+/// Carry state from `old` to `new`, both sorted by `key`: for every element of `new` whose key is
+/// also in `old`, `carry(new_element, old_element)`. Linear in the two lengths. Used for contact
+/// history across neighbour-list rebuilds and from one step's wall contacts to the next.
+pub fn carry_over<T, K: Ord>(new: &mut [T], old: &[T], key: impl Fn(&T) -> K, carry: impl Fn(&mut T, &T)) {
+    let mut k = 0;
+    for n in new.iter_mut() {
+        let kn = key(n);
+        while k < old.len() && key(&old[k]) < kn {
+            k += 1;
+        }
+        if k < old.len() && key(&old[k]) == kn {
+            carry(n, &old[k]);
+        }
+    }
+}

@@ -90,7 +90,8 @@ impl MaterialTable {
         let n = materials.len();
         let vdw = law.van_der_waals.map(|v| VdwParams { hamaker: v.hamaker, min_gap: v.min_gap, cutoff: v.cutoff });
         let make = |a: &Material, b: &Material| {
-            let inv_e = (1.0 - a.poisson_ratio.powi(2)) / a.youngs_modulus + (1.0 - b.poisson_ratio.powi(2)) / b.youngs_modulus;
+            let inv_e =
+                (1.0 - a.poisson_ratio.powi(2)) / a.youngs_modulus + (1.0 - b.poisson_ratio.powi(2)) / b.youngs_modulus;
             let nu = 0.5 * (a.poisson_ratio + b.poisson_ratio);
             PairParams {
                 e_star: 1.0 / inv_e,

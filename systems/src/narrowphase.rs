@@ -38,13 +38,7 @@ pub fn sphere_wall(r: f64, x: DVec3, wall: &Wall) -> PairGeometry {
     let dist = wall.distance(x);
     let normal = -wall.normal;
     let gap = dist - r;
-    PairGeometry {
-        normal,
-        gap,
-        lever_i: (r + 0.5 * gap) * normal,
-        r_eff: r,
-        relative_curvature: [1.0 / r, 1.0 / r],
-    }
+    PairGeometry { normal, gap, lever_i: (r + 0.5 * gap) * normal, r_eff: r, relative_curvature: [1.0 / r, 1.0 / r] }
 }
 
 /// Geometry of bodies i and j; `None` if the pair's shapes have no contact model yet.
@@ -132,15 +126,7 @@ pub fn narrowphase(
             });
         }
     }
-    let mut k = 0;
-    for c in new.iter_mut() {
-        while k < old.len() && (old[k].particle, old[k].wall) < (c.particle, c.wall) {
-            k += 1;
-        }
-        if k < old.len() && (old[k].particle, old[k].wall) == (c.particle, c.wall) {
-            c.history = old[k].history;
-        }
-    }
+    crate::contacts::carry_over(&mut new, &old, |c| (c.particle, c.wall), |c, o| c.history = o.history);
     wall_contacts.contacts = new;
 
     let nchunks = slots.len().div_ceil(SLOT_CHUNK);

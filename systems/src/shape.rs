@@ -55,7 +55,14 @@ impl Shape {
             Shape::Sphere { radius } => radius,
             Shape::Ellipsoid { semi_axes: s } => {
                 // At the tip of axis k the principal radii are (other axis)² / (axis k).
-                let r = [s.y * s.y / s.x, s.z * s.z / s.x, s.x * s.x / s.y, s.z * s.z / s.y, s.x * s.x / s.z, s.y * s.y / s.z];
+                let r = [
+                    s.y * s.y / s.x,
+                    s.z * s.z / s.x,
+                    s.x * s.x / s.y,
+                    s.z * s.z / s.y,
+                    s.x * s.x / s.z,
+                    s.y * s.y / s.z,
+                ];
                 r.into_iter().fold(f64::INFINITY, f64::min)
             }
         }

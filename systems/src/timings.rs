@@ -17,8 +17,15 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 7] =
-        [Stage::Broadphase, Stage::Narrowphase, Stage::ContactForce, Stage::Heat, Stage::Integrate, Stage::Observe, Stage::Record];
+    pub const ALL: [Stage; 7] = [
+        Stage::Broadphase,
+        Stage::Narrowphase,
+        Stage::ContactForce,
+        Stage::Heat,
+        Stage::Integrate,
+        Stage::Observe,
+        Stage::Record,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {

@@ -42,8 +42,13 @@ impl Rng {
     fn quat(&mut self) -> DQuat {
         let (u1, u2, u3) = (self.uniform(), self.uniform(), self.uniform());
         let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-        DQuat::from_xyzw(a * (2.0 * PI * u2).sin(), a * (2.0 * PI * u2).cos(), b * (2.0 * PI * u3).sin(), b * (2.0 * PI * u3).cos())
-            .normalize()
+        DQuat::from_xyzw(
+            a * (2.0 * PI * u2).sin(),
+            a * (2.0 * PI * u2).cos(),
+            b * (2.0 * PI * u3).sin(),
+            b * (2.0 * PI * u3).cos(),
+        )
+        .normalize()
     }
 }
 
@@ -284,7 +289,9 @@ fn ellipsoid_plane_contact() {
         let sig = (p * p / (s * s * s * s)).element_sum();
         assert!(rel(c.curvature.gaussian(), 1.0 / ((s.x * s.y * s.z).powi(2) * sig * sig)) < 1e-12);
         if k == 0 {
-            assert!(rel(c.relative_curvature[0], a / (b * b)) < 1e-12 && rel(c.relative_curvature[1], a / (b * b)) < 1e-12);
+            assert!(
+                rel(c.relative_curvature[0], a / (b * b)) < 1e-12 && rel(c.relative_curvature[1], a / (b * b)) < 1e-12
+            );
             assert!(rel(c.r_eff, b * b / a) < 1e-12);
         }
         if k == 18 {
@@ -363,20 +370,124 @@ fn aligned_analytic_pairs() {
     let about_z = DQuat::from_rotation_z(FRAC_PI_2); // j's axis along y
     let about_y = DQuat::from_rotation_y(FRAC_PI_2); // j's axis along z
     let cases = [
-        Aligned { name: "prolate tip-tip", si: prol, sj: prol, qj: DQuat::IDENTITY, dir: DVec3::X, reach: 2.0 * pa, k: [2.0 * pa / (pb * pb); 2] },
-        Aligned { name: "prolate side-side parallel", si: prol, sj: prol, qj: DQuat::IDENTITY, dir: DVec3::Y, reach: 2.0 * pb, k: [2.0 * pb / (pa * pa), 2.0 / pb] },
-        Aligned { name: "prolate side-side crossed", si: prol, sj: prol, qj: about_y, dir: DVec3::Y, reach: 2.0 * pb, k: [1.0 / pb + pb / (pa * pa); 2] },
-        Aligned { name: "prolate tip-side", si: prol, sj: prol, qj: about_z, dir: DVec3::X, reach: pa + pb, k: [pa / (pb * pb) + pb / (pa * pa), pa / (pb * pb) + 1.0 / pb] },
-        Aligned { name: "oblate face-face", si: obl, sj: obl, qj: DQuat::IDENTITY, dir: DVec3::X, reach: 2.0 * oa, k: [2.0 * oa / (ob * ob); 2] },
-        Aligned { name: "oblate rim-rim", si: obl, sj: obl, qj: DQuat::IDENTITY, dir: DVec3::Y, reach: 2.0 * ob, k: [2.0 / ob, 2.0 * ob / (oa * oa)] },
-        Aligned { name: "oblate face-rim", si: obl, sj: obl, qj: about_z, dir: DVec3::X, reach: oa + ob, k: [oa / (ob * ob) + 1.0 / ob, oa / (ob * ob) + ob / (oa * oa)] },
-        Aligned { name: "prolate tip-oblate face", si: prol, sj: obl, qj: DQuat::IDENTITY, dir: DVec3::X, reach: pa + oa, k: [pa / (pb * pb) + oa / (ob * ob); 2] },
-        Aligned { name: "prolate side-oblate rim", si: prol, sj: obl, qj: DQuat::IDENTITY, dir: DVec3::Z, reach: pb + ob, k: [1.0 / pb + 1.0 / ob, pb / (pa * pa) + ob / (oa * oa)] },
+        Aligned {
+            name: "prolate tip-tip",
+            si: prol,
+            sj: prol,
+            qj: DQuat::IDENTITY,
+            dir: DVec3::X,
+            reach: 2.0 * pa,
+            k: [2.0 * pa / (pb * pb); 2],
+        },
+        Aligned {
+            name: "prolate side-side parallel",
+            si: prol,
+            sj: prol,
+            qj: DQuat::IDENTITY,
+            dir: DVec3::Y,
+            reach: 2.0 * pb,
+            k: [2.0 * pb / (pa * pa), 2.0 / pb],
+        },
+        Aligned {
+            name: "prolate side-side crossed",
+            si: prol,
+            sj: prol,
+            qj: about_y,
+            dir: DVec3::Y,
+            reach: 2.0 * pb,
+            k: [1.0 / pb + pb / (pa * pa); 2],
+        },
+        Aligned {
+            name: "prolate tip-side",
+            si: prol,
+            sj: prol,
+            qj: about_z,
+            dir: DVec3::X,
+            reach: pa + pb,
+            k: [pa / (pb * pb) + pb / (pa * pa), pa / (pb * pb) + 1.0 / pb],
+        },
+        Aligned {
+            name: "oblate face-face",
+            si: obl,
+            sj: obl,
+            qj: DQuat::IDENTITY,
+            dir: DVec3::X,
+            reach: 2.0 * oa,
+            k: [2.0 * oa / (ob * ob); 2],
+        },
+        Aligned {
+            name: "oblate rim-rim",
+            si: obl,
+            sj: obl,
+            qj: DQuat::IDENTITY,
+            dir: DVec3::Y,
+            reach: 2.0 * ob,
+            k: [2.0 / ob, 2.0 * ob / (oa * oa)],
+        },
+        Aligned {
+            name: "oblate face-rim",
+            si: obl,
+            sj: obl,
+            qj: about_z,
+            dir: DVec3::X,
+            reach: oa + ob,
+            k: [oa / (ob * ob) + 1.0 / ob, oa / (ob * ob) + ob / (oa * oa)],
+        },
+        Aligned {
+            name: "prolate tip-oblate face",
+            si: prol,
+            sj: obl,
+            qj: DQuat::IDENTITY,
+            dir: DVec3::X,
+            reach: pa + oa,
+            k: [pa / (pb * pb) + oa / (ob * ob); 2],
+        },
+        Aligned {
+            name: "prolate side-oblate rim",
+            si: prol,
+            sj: obl,
+            qj: DQuat::IDENTITY,
+            dir: DVec3::Z,
+            reach: pb + ob,
+            k: [1.0 / pb + 1.0 / ob, pb / (pa * pa) + ob / (oa * oa)],
+        },
         // Ellipsoid–sphere (radius 0.7, the exact sphere path for j).
-        Aligned { name: "prolate tip-sphere", si: prol, sj: DVec3::splat(0.7), qj: about_y, dir: DVec3::X, reach: pa + 0.7, k: [pa / (pb * pb) + 1.0 / 0.7; 2] },
-        Aligned { name: "prolate side-sphere", si: prol, sj: DVec3::splat(0.7), qj: DQuat::IDENTITY, dir: DVec3::Z, reach: pb + 0.7, k: [pb / (pa * pa) + 1.0 / 0.7, 1.0 / pb + 1.0 / 0.7] },
-        Aligned { name: "oblate face-sphere", si: obl, sj: DVec3::splat(0.7), qj: DQuat::IDENTITY, dir: DVec3::X, reach: oa + 0.7, k: [oa / (ob * ob) + 1.0 / 0.7; 2] },
-        Aligned { name: "oblate rim-sphere", si: obl, sj: DVec3::splat(0.7), qj: DQuat::IDENTITY, dir: DVec3::Y, reach: ob + 0.7, k: [1.0 / ob + 1.0 / 0.7, ob / (oa * oa) + 1.0 / 0.7] },
+        Aligned {
+            name: "prolate tip-sphere",
+            si: prol,
+            sj: DVec3::splat(0.7),
+            qj: about_y,
+            dir: DVec3::X,
+            reach: pa + 0.7,
+            k: [pa / (pb * pb) + 1.0 / 0.7; 2],
+        },
+        Aligned {
+            name: "prolate side-sphere",
+            si: prol,
+            sj: DVec3::splat(0.7),
+            qj: DQuat::IDENTITY,
+            dir: DVec3::Z,
+            reach: pb + 0.7,
+            k: [pb / (pa * pa) + 1.0 / 0.7, 1.0 / pb + 1.0 / 0.7],
+        },
+        Aligned {
+            name: "oblate face-sphere",
+            si: obl,
+            sj: DVec3::splat(0.7),
+            qj: DQuat::IDENTITY,
+            dir: DVec3::X,
+            reach: oa + 0.7,
+            k: [oa / (ob * ob) + 1.0 / 0.7; 2],
+        },
+        Aligned {
+            name: "oblate rim-sphere",
+            si: obl,
+            sj: DVec3::splat(0.7),
+            qj: DQuat::IDENTITY,
+            dir: DVec3::Y,
+            reach: ob + 0.7,
+            k: [1.0 / ob + 1.0 / 0.7, ob / (oa * oa) + 1.0 / 0.7],
+        },
     ];
     let mut rng = Rng(5);
     let (mut wg, mut wn, mut wk): (f64, f64, f64) = (0.0, 0.0, 0.0);
@@ -392,14 +503,22 @@ fn aligned_analytic_pairs() {
                 let ei = Ellipsoid::new(c0, r, case.si);
                 let ej = Ellipsoid::new(c0 + r * ((case.reach + gap) * case.dir), r * case.qj, case.sj);
                 let want_n = r * case.dir;
-                for (c, sign) in [(ellipsoid_ellipsoid(&ei, &ej, None), 1.0), (ellipsoid_ellipsoid(&ej, &ei, None), -1.0)] {
+                for (c, sign) in
+                    [(ellipsoid_ellipsoid(&ei, &ej, None), 1.0), (ellipsoid_ellipsoid(&ej, &ei, None), -1.0)]
+                {
                     assert_eq!(c.touching, gap < 0.0, "{}", case.name);
                     assert!(!c.fallback, "{}: fallback", case.name);
                     let eg = rel(c.gap, gap);
                     let en = (c.normal - sign * want_n).length();
                     let ek = rel(c.relative_curvature[0], case.k[0]).max(rel(c.relative_curvature[1], case.k[1]));
                     assert!(eg < 1e-9, "{} gap {gap}: got {} (rel {eg:.2e})", case.name, c.gap);
-                    assert!(if rotated { en < 1e-14 } else { en == 0.0 }, "{}: normal {:?} vs {:?}", case.name, c.normal, sign * want_n);
+                    assert!(
+                        if rotated { en < 1e-14 } else { en == 0.0 },
+                        "{}: normal {:?} vs {:?}",
+                        case.name,
+                        c.normal,
+                        sign * want_n
+                    );
                     assert!(ek < 1e-9, "{}: k {:?} vs {:?}", case.name, c.relative_curvature, case.k);
                     // The contact point is midway between the two surface points.
                     let mid = ei.center + r * ((case.si.dot(case.dir) + 0.5 * gap) * case.dir);
@@ -432,7 +551,9 @@ fn johnson_formula_matches_summed_shape_operators() {
         // Independent: eigenvalues of S_i + S_j in the basis (t1, t2), S = k0 e0e0ᵀ + k1 e1e1ᵀ.
         let op = |k: [f64; 2], d0: DVec3| {
             let d1 = n.cross(d0);
-            DMat3::from_cols(d0, d1, n) * DMat3::from_diagonal(DVec3::new(k[0], k[1], 0.0)) * DMat3::from_cols(d0, d1, n).transpose()
+            DMat3::from_cols(d0, d1, n)
+                * DMat3::from_diagonal(DVec3::new(k[0], k[1], 0.0))
+                * DMat3::from_cols(d0, d1, n).transpose()
         };
         let s = op(ki, di) + op(kj, dj);
         let (a, b, c) = (t1.dot(s * t1), t1.dot(s * t2), t2.dot(s * t2));
@@ -495,7 +616,17 @@ fn random_pairs_against_brute_force() {
         pairs.push((ei, ej));
         let c = ellipsoid_ellipsoid(&ei, &ej, None);
         let r = ellipsoid_ellipsoid(&ej, &ei, None);
-        let fields = [c.gap, c.normal.x, c.normal.y, c.normal.z, c.contact_point.x, c.relative_curvature[0], c.relative_curvature[1], c.r_eff, c.angle];
+        let fields = [
+            c.gap,
+            c.normal.x,
+            c.normal.y,
+            c.normal.z,
+            c.contact_point.x,
+            c.relative_curvature[0],
+            c.relative_curvature[1],
+            c.r_eff,
+            c.angle,
+        ];
         assert!(fields.iter().all(|v| v.is_finite()), "non-finite result {c:?}");
         assert!((c.normal.length() - 1.0).abs() < 1e-14);
         assert!(((c.point_j - c.point_i) - c.gap * c.normal).length() < 1e-9 * (si.max_element() + sj.max_element()));
@@ -508,7 +639,12 @@ fn random_pairs_against_brute_force() {
             shallow_iters.push(c.iterations);
         }
         if c.fallback && std::env::var("DEBUG_FALLBACK").is_ok() {
-            println!("fallback pair {k}: gap/smin {:.3} iters {} conv {} si {si:?} sj {sj:?}", c.gap / si.min_element().min(sj.min_element()), c.iterations, c.converged);
+            println!(
+                "fallback pair {k}: gap/smin {:.3} iters {} conv {} si {si:?} sj {sj:?}",
+                c.gap / si.min_element().min(sj.min_element()),
+                c.iterations,
+                c.converged
+            );
         }
         n_unconverged += (!c.converged) as usize;
         let smin = si.min_element().min(sj.min_element());
@@ -556,7 +692,10 @@ fn random_pairs_against_brute_force() {
     );
     assert!(worst_sym < 1e-9, "symmetry {worst_sym}");
     assert_eq!(pw_disagree, 0);
-    assert!(worst_missed_depth < 0.02, "an overlap of {worst_missed_depth} of the smaller semi-axis escaped 6000 samples");
+    assert!(
+        worst_missed_depth < 0.02,
+        "an overlap of {worst_missed_depth} of the smaller semi-axis escaped 6000 samples"
+    );
     shallow_iters.sort();
     println!(
         "  pairs apart or overlapping less than half the smaller semi-axis: {n_shallow}, fallback {n_fallback_shallow}; \
@@ -579,10 +718,13 @@ fn random_pairs_against_brute_force() {
         }
         best
     };
-    let all = time(&mut || pairs.iter().map(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).gap).sum()) / pairs.len() as f64;
+    let all =
+        time(&mut || pairs.iter().map(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).gap).sum()) / pairs.len() as f64;
     let dem: Vec<(Ellipsoid, Ellipsoid)> = pairs
         .iter()
-        .filter(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).gap > -0.5 * ei.semi_axes.min_element().min(ej.semi_axes.min_element()))
+        .filter(|(ei, ej)| {
+            ellipsoid_ellipsoid(ei, ej, None).gap > -0.5 * ei.semi_axes.min_element().min(ej.semi_axes.min_element())
+        })
         .copied()
         .collect();
     let cold = time(&mut || dem.iter().map(|(ei, ej)| ellipsoid_ellipsoid(ei, ej, None).gap).sum()) / dem.len() as f64;
@@ -625,12 +767,17 @@ fn random_pairs_against_brute_force() {
         bad_iters as f64 / (2 * dem.len()) as f64
     );
     assert!(worst_bad < 1e-12);
-    let warm = time(&mut || moved.iter().zip(&prev).map(|((ei, ej), n)| ellipsoid_ellipsoid(ei, ej, Some(*n)).gap).sum()) / dem.len() as f64;
+    let warm =
+        time(&mut || moved.iter().zip(&prev).map(|((ei, ej), n)| ellipsoid_ellipsoid(ei, ej, Some(*n)).gap).sum())
+            / dem.len() as f64;
     let pw = time(&mut || dem.iter().map(|(ei, ej)| perram_wertheim(ei, ej).0).sum()) / dem.len() as f64;
     let plane = Wall { point: DVec3::ZERO, normal: DVec3::Z };
     let wall = time(&mut || dem.iter().map(|(ei, _)| ellipsoid_wall(ei, &plane).gap).sum()) / dem.len() as f64;
-    let sph = time(&mut || dem.iter().map(|(ei, ej)| sphere_sphere(ei.semi_axes.x, ej.semi_axes.y, ej.center - ei.center).gap).sum()) / dem.len() as f64;
-    let sphw = time(&mut || dem.iter().map(|(ei, _)| sphere_wall(ei.semi_axes.x, ei.center, &plane).gap).sum()) / dem.len() as f64;
+    let sph = time(&mut || {
+        dem.iter().map(|(ei, ej)| sphere_sphere(ei.semi_axes.x, ej.semi_axes.y, ej.center - ei.center).gap).sum()
+    }) / dem.len() as f64;
+    let sphw = time(&mut || dem.iter().map(|(ei, _)| sphere_wall(ei.semi_axes.x, ei.center, &plane).gap).sum())
+        / dem.len() as f64;
     println!("  same harness: sphere_sphere {:.1} ns, sphere_wall {:.1} ns per call", sph * 1e9, sphw * 1e9);
     println!(
         "  cost per call: all pairs cold {:.0} ns; DEM-range pairs ({}) cold {:.0} ns, warm-started after a small step {:.0} ns \
@@ -646,5 +793,3 @@ fn random_pairs_against_brute_force() {
     );
     assert!(worst_warm < 1e-12);
 }
-
-

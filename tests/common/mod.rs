@@ -109,7 +109,8 @@ pub fn scenario_text(o: &ScenarioOpts) -> String {
 
 /// Parse (no validation: hand-built worlds have no phases).
 pub fn parse(o: &ScenarioOpts) -> Scenario {
-    scenario::parse(&scenario_text(o), &o.name).unwrap_or_else(|e| panic!("scenario does not parse: {e}\n{}", scenario_text(o)))
+    scenario::parse(&scenario_text(o), &o.name)
+        .unwrap_or_else(|e| panic!("scenario does not parse: {e}\n{}", scenario_text(o)))
 }
 
 /// Write the scenario into a fresh temporary folder and load (parse + validate) it.

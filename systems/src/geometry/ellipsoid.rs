@@ -588,8 +588,7 @@ pub fn ellipsoid_ellipsoid_branch(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3, warm
     // A common interior point proves overlap: try the midpoint, the two surface points and the
     // two centres (deep overlaps of thin bodies fail the first ones).
     let certified = |e: &Eval| {
-        e.g > 0.0
-            || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p))
+        e.g > 0.0 || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p))
     };
     let first = ascend(&bi, &bj, n0, 30, scale);
     let mut iterations = first.iterations;
