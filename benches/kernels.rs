@@ -51,7 +51,11 @@ fn main() {
             acc += hertz_mindlin(&p, &ks[i], &mut hist[i]).force;
         }
     }
-    println!("hertz_mindlin_ns_per_call={:.1} (checksum {:.3e})", t.elapsed().as_nanos() as f64 / (reps * n) as f64, acc.x);
+    println!(
+        "hertz_mindlin_ns_per_call={:.1} (checksum {:.3e})",
+        t.elapsed().as_nanos() as f64 / (reps * n) as f64,
+        acc.x
+    );
 
     for seq in [20.0, 150.0, 300.0] {
         for threads in [1, 2] {

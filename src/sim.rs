@@ -280,29 +280,25 @@ impl Simulation {
         label: &str,
         steps: u64,
         check_every: u64,
-        mut stop: impl FnMut(&mut Simulation) -> bool + Send,
+        mut stop: impl FnMut(&mut Simulation) -> bool,
     ) -> Result<u64> {
+        // An idle rayon worker sleeps after some tens of microseconds and waking it costs 0.07–0.5 ms
+        // on the 2-core test machine (`cargo bench --bench kernels`), which is what limits 2-thread
+        // scaling: the step is arranged to have one sequential stretch. Keeping the other worker
+        // spinning in `rayon::yield_now` was tried and was slower.
         let progress = Progress::new(label, steps);
         let check_every = check_every.max(1);
         let mut done = 0;
-        let mut body = |sim: &mut Simulation| -> Result<()> {
-            while done < steps {
-                sim.step()?;
-                done += 1;
-                if done % check_every == 0 {
-                    progress.set(done);
-                    if stop(sim) {
-                        break;
-                    }
+        while done < steps {
+            self.step()?;
+            done += 1;
+            if done % check_every == 0 {
+                progress.set(done);
+                if stop(self) {
+                    break;
                 }
             }
-            Ok(())
-        };
-        // Note: an idle rayon worker sleeps after some tens of microseconds, and waking it cost about
-        // 0.5 ms per parallel loop on the 2-core test machine, which is what limits 2-thread scaling
-        // here. Keeping the other worker spinning in `rayon::yield_now` was tried and was slower
-        // (it slowed the sequential systems on the first worker by 2x).
-        body(self)?;
+        }
         progress.finish(done);
         Ok(done)
     }
@@ -332,7 +328,7 @@ pub struct Progress {
     label: String,
     total: u64,
     start: Instant,
-    last: std::sync::Mutex<Instant>,
+    last: std::cell::Cell<Instant>,
 }
 
 impl Progress {
@@ -351,17 +347,14 @@ impl Progress {
             None
         };
         let now = Instant::now();
-        Progress { bar, label: label.to_string(), total, start: now, last: std::sync::Mutex::new(now) }
+        Progress { bar, label: label.to_string(), total, start: now, last: std::cell::Cell::new(now) }
     }
 
     pub fn set(&self, done: u64) {
         if let Some(b) = &self.bar {
             b.set_position(done);
-        } else if let Ok(mut last) = self.last.lock() {
-            if last.elapsed() <= Duration::from_secs(10) {
-                return;
-            }
-            *last = Instant::now();
+        } else if self.last.get().elapsed() > Duration::from_secs(10) {
+            self.last.set(Instant::now());
             eprintln!("{}: step {done}/{} ({:.0} s)", self.label, self.total, self.start.elapsed().as_secs_f64());
         }
     }

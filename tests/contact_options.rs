@@ -24,6 +24,12 @@ fn scenario(gravity: f64, damping: &str, rolling: f64, vdw: &str, record_gap: f6
     parse(&text, "t").expect("test scenario parses")
 }
 
+/// Spawn a sphere of radius `r` [m] of the test material at `position` with `velocity`.
+fn sphere(sim: &mut Simulation, r: f64, position: DVec3, velocity: Velocity) {
+    let pose = Pose { position, orientation: DQuat::IDENTITY };
+    spawn_particle(&mut sim.world, Shape::Sphere { radius: r }, pose, velocity, 0, RHO, 300.0);
+}
+
 fn velocities(sim: &mut Simulation) -> Vec<Velocity> {
     let mut q = sim.world.query::<&Velocity>();
     q.iter(&sim.world).copied().collect()
@@ -38,14 +44,11 @@ fn rolling_friction_decelerates_a_rolling_sphere_at_five_sevenths_mu_r_g() {
     let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let e_star = E / (2.0 * (1.0 - NU * NU));
     let delta = (3.0 * m * g / (4.0 * e_star * r.sqrt())).powf(2.0 / 3.0);
-    spawn_particle(
-        &mut sim.world,
-        Shape::Sphere { radius: r },
-        Pose { position: DVec3::new(0.1, 0.1, r - delta), orientation: DQuat::IDENTITY },
+    sphere(
+        &mut sim,
+        r,
+        DVec3::new(0.1, 0.1, r - delta),
         Velocity { linear: DVec3::new(v0, 0.0, 0.0), angular: DVec3::new(0.0, v0 / r, 0.0) },
-        0,
-        RHO,
-        300.0,
     );
     let dt = 2e-6;
     sim.set_fixed_step(dt, 2e-4);
@@ -77,15 +80,7 @@ fn van_der_waals_adhesion_rest_overlap_balances_hertz() {
     let s = scenario(0.0, "Restitution(0.2)", 0.0, "Some((hamaker: 1e-19, min_gap: 4e-10, cutoff: 1e-6))", 0.0);
     let mut sim = Simulation::new(&s, false);
     for x in [0.1 - r - 2e-8, 0.1 + r + 2e-8] {
-        spawn_particle(
-            &mut sim.world,
-            Shape::Sphere { radius: r },
-            Pose { position: DVec3::new(x, 0.1, 0.1), orientation: DQuat::IDENTITY },
-            Velocity::default(),
-            0,
-            RHO,
-            300.0,
-        );
+        sphere(&mut sim, r, DVec3::new(x, 0.1, 0.1), Velocity::default());
     }
     sim.set_fixed_step(2e-8, 2e-6);
     for _ in 0..200_000 {
@@ -111,15 +106,7 @@ fn near_pairs_are_recorded_with_their_gap() {
     let mut sim = Simulation::new(&s, false);
     // Three spheres on a line: gaps 1e-4 (recorded), 3e-4 (beyond the record gap, not recorded).
     for x in [0.05, 0.05 + 2.0 * r + 1e-4, 0.05 + 4.0 * r + 4e-4] {
-        spawn_particle(
-            &mut sim.world,
-            Shape::Sphere { radius: r },
-            Pose { position: DVec3::new(x, 0.1, 0.1), orientation: DQuat::IDENTITY },
-            Velocity::default(),
-            0,
-            RHO,
-            300.0,
-        );
+        sphere(&mut sim, r, DVec3::new(x, 0.1, 0.1), Velocity::default());
     }
     sim.set_fixed_step(1e-6, 5e-4);
     sim.step().unwrap();
@@ -147,15 +134,7 @@ fn rolling_friction_stops_a_spinning_sphere_pressed_into_a_corner() {
     let s = parse(&text, "t").unwrap();
     let mut sim = Simulation::new(&s, false);
     let r = 1e-3;
-    spawn_particle(
-        &mut sim.world,
-        Shape::Sphere { radius: r },
-        Pose { position: DVec3::new(r, 0.005, r), orientation: DQuat::IDENTITY },
-        Velocity { linear: DVec3::ZERO, angular: DVec3::new(0.0, 2.0, 0.0) },
-        0,
-        RHO,
-        300.0,
-    );
+    sphere(&mut sim, r, DVec3::new(r, 0.005, r), Velocity { linear: DVec3::ZERO, angular: DVec3::new(0.0, 2.0, 0.0) });
     sim.set_fixed_step(2e-6, 2e-4);
     for _ in 0..20_000 {
         sim.step().unwrap();
