@@ -14,6 +14,7 @@ pub mod components;
 pub mod contact_force;
 pub mod contacts;
 pub mod geometry;
+pub mod heat;
 pub mod integrate;
 pub mod kernels;
 pub mod material;
