@@ -1,0 +1,299 @@
+//! Tests of the pure heat-transfer kernels (PHYSICS.md §3–§5). Every reference is computed
+//! independently of the code under test: published values, closed forms, or quadratures written
+//! here or the adaptive reference integrals (which share no code path with the fast forms).
+//!
+//! `cargo test --release -p thermobed-systems --test heat_kernels -- --nocapture` prints the error
+//! distributions and timings quoted in the README.
+
+use std::f64::consts::PI;
+use std::time::Instant;
+
+use thermobed_systems::heat::conduction::*;
+use thermobed_systems::heat::gas_gap::*;
+
+/// Small deterministic generator (SplitMix64), so the tests need no extra crate.
+struct Rng(u64);
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn f(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.f()
+    }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    ((a - b) / b).abs()
+}
+
+/// Composite Simpson on [a, b] with n (even) intervals: an independent quadrature.
+fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
+    let h = (b - a) / n as f64;
+    let mut s = f(a) + f(b);
+    for k in 1..n {
+        s += f(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+    }
+    s * h / 3.0
+}
+
+/// Percentiles (median, 95 %, max) of a list.
+fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    (q(0.5), q(0.95), *v.last().unwrap())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Contact conduction
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn batchelor_obrien() {
+    // 4 r_c / (1/k_i + 1/k_j): r_c = 10 µm, glass–steel.
+    let g = contact_conductance(1e-5, 1.0, 14.9);
+    assert!(rel(g, 4.0e-5 * 1.0 * 14.9 / 15.9) < 1e-15);
+    assert_eq!(contact_conductance(0.0, 1.0, 1.0), 0.0);
+}
+
+#[test]
+fn elliptic_integrals_against_tables() {
+    // Abramowitz & Stegun Table 17.1 (parameter m).
+    let table = [
+        (0.0, PI / 2.0, PI / 2.0),
+        (0.5, 1.854_074_677_301_372, 1.350_643_881_047_675),
+        (0.75, 2.156_515_647_499_643, 1.211_056_027_568_459),
+        (0.9, 2.578_092_113_348_173, 1.104_774_732_704_073),
+        (0.99, 3.695_637_362_989_875, 1.015_993_545_025_224),
+    ];
+    for (m, k, e) in table {
+        assert!(rel(elliptic_k(m), k) < 1e-14, "K({m}) = {} vs {k}", elliptic_k(m));
+        assert!(rel(elliptic_e(m), e) < 1e-14, "E({m}) = {} vs {e}", elliptic_e(m));
+    }
+    // And against direct quadrature of the definitions (Simpson, smooth periodic integrand).
+    for m in [0.1, 0.3, 0.6, 0.8, 0.95] {
+        let kq = simpson(|t| 1.0 / (1.0 - m * t.sin().powi(2)).sqrt(), 0.0, PI / 2.0, 2000);
+        let eq = simpson(|t| (1.0 - m * t.sin().powi(2)).sqrt(), 0.0, PI / 2.0, 2000);
+        assert!(rel(elliptic_k(m), kq) < 1e-12 && rel(elliptic_e(m), eq) < 1e-12, "m = {m}");
+    }
+}
+
+#[test]
+fn ellipse_conductance() {
+    // Circle: Batchelor–O'Brien to round-off.
+    let (ki, kj) = (1.0, 36.0);
+    let gc = contact_conductance_ellipse(2e-5, 2e-5, ki, kj);
+    assert!(rel(gc, contact_conductance(2e-5, ki, kj)) < 1e-15);
+    // b/a = 0.5: K(0.75) from the table: G = 2π a / (K (1/ki + 1/kj)).
+    let g = contact_conductance_ellipse(2e-5, 1e-5, ki, kj);
+    assert!(rel(g, 2.0 * PI * 2e-5 / (2.156_515_647_499_643 * (1.0 / ki + 1.0 / kj))) < 1e-14);
+    assert_eq!(g, contact_conductance_ellipse(1e-5, 2e-5, ki, kj));
+    // Lies between the inscribed and circumscribed circles, close to the equal-area circle.
+    assert!(g > contact_conductance(1e-5, ki, kj) && g < contact_conductance(2e-5, ki, kj));
+    // An ellipse conducts more than the circle of equal area: 2πa/K(0.75) vs 4√(ab), +3.0 %.
+    let ge = contact_conductance(2e-10_f64.sqrt(), ki, kj);
+    assert!(g > ge && rel(g, ge) < 0.031, "{}", g / ge);
+}
+
+/// Hertz: B/A for an axis ratio b/a from K, E by independent quadrature.
+fn ratio_by_quadrature(kp: f64) -> (f64, f64, f64) {
+    let m = 1.0 - kp * kp;
+    let k = simpson(|t| 1.0 / (1.0 - m * t.sin().powi(2)).sqrt(), 0.0, PI / 2.0, 4000);
+    let e = simpson(|t| (1.0 - m * t.sin().powi(2)).sqrt(), 0.0, PI / 2.0, 4000);
+    ((e / (kp * kp) - k) / (k - e), k, e)
+}
+
+#[test]
+fn hertz_ellipse() {
+    // Sphere limit: √(R* δ).
+    let (r, delta) = (0.5e-3, 1e-7);
+    let k = 2.0 / r;
+    let (a, b) = hertz_contact_ellipse(delta, [k, k]);
+    assert!(rel(a, (0.5 * r * delta).sqrt()) < 1e-15 && a == b);
+    // Tabulated case: b/a = 1/2 ⇔ B/A = (E/k′² − K)/(K − E) with K(0.75), E(0.75) of A&S.
+    let (k75, e75): (f64, f64) = (2.156_515_647_499_643, 1.211_056_027_568_459);
+    let q = (4.0 * e75 - k75) / (k75 - e75);
+    assert!((q - 2.842_757).abs() < 1e-5, "q = {q}");
+    let (k1, k2) = (1000.0, 1000.0 * q);
+    let (a, b) = hertz_contact_ellipse(delta, [k2, k1]);
+    assert!(rel(b / a, 0.5) < 1e-12, "b/a = {}", b / a);
+    // a² = δ (K − E) / (A m K), A = k₁/2, m = 0.75.
+    assert!(rel(a * a, delta * (k75 - e75) / (0.5 * k1 * 0.75 * k75)) < 1e-12);
+    // A range of curvature ratios: the solved axis ratio satisfies the Hertz relation with K, E by
+    // quadrature, and Hamrock & Brewe's fit a/b ≈ (B/A)^{2/π} holds to its stated few per cent;
+    // the geometric mean radius is close to √(R_e δ).
+    for q in [1.0001, 1.01, 1.3, 2.0, 5.0, 20.0, 100.0] {
+        let (a, b) = hertz_contact_ellipse(delta, [1000.0, 1000.0 * q]);
+        let kp = b / a;
+        let (qq, kk, ee) = ratio_by_quadrature(kp);
+        assert!(rel(qq, q) < 1e-9, "q = {q}: {qq}");
+        let m = 1.0 - kp * kp;
+        assert!(rel(a * a, delta * (kk - ee) / (500.0 * m * kk)) < 1e-6, "q = {q}");
+        assert!(rel(a / b, q.powf(2.0 / PI)) < 0.04, "q = {q}: a/b = {} vs {}", a / b, q.powf(2.0 / PI));
+        let approx = hertz_mean_radius_approx(delta, [1000.0, 1000.0 * q]);
+        println!("Hertz B/A = {q}: b/a = {kp:.6}, √(ab)/√(R_e δ) = {:.4}", (a * b).sqrt() / approx);
+        if q <= 5.0 {
+            assert!(rel((a * b).sqrt(), approx) < 0.03, "q = {q}: {} vs {approx}", (a * b).sqrt());
+        }
+    }
+}
+
+#[test]
+fn stiffness_correction() {
+    let (es, er) = (1e7, 7e10);
+    assert_eq!(StiffnessCorrection::None.radius_factor(es, er), 1.0);
+    assert!(rel(StiffnessCorrection::Impact.radius_factor(es, er), (1.0f64 / 7000.0).powf(0.2)) < 1e-15);
+    // Static: Hertz r_c ∝ (F R / E)^{1/3}: the radius at E_real for the same force.
+    let f = |e: f64| (3.0 * 1.0 * 1e-3 / (4.0 * e)).cbrt();
+    let corrected = f(es) * StiffnessCorrection::Static.radius_factor(es, er);
+    assert!(rel(corrected, f(er)) < 1e-14);
+    assert!(StiffnessCorrection::Static.radius_factor(es, er) < 1.0);
+    assert_eq!(StiffnessCorrection::default(), StiffnessCorrection::None);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Gas gap: spheres
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn lens_worked_example() {
+    // PHYSICS.md §3: R = 0.5 mm glass in air (k_f = 0.026), δ_f = 0.4 R, equal spheres touching.
+    let (r, kf) = (0.5e-3, 0.026);
+    let pair = SpherePair::new(r, r, 2.0 * r, 0.0);
+    let rsf = lens_outer_radius(r, r, 2.0 * r, 0.4 * r);
+    // Shell sphere 1.4 R meets the other sphere at x = (1.96 − 1 + 4)/4 R: r_sf = √0.4224 R.
+    assert!(rel(rsf, 0.4224f64.sqrt() * r) < 1e-14);
+    println!("lens worked example (R = 0.5 mm, k_f = 0.026, δ_f = 0.4 R):");
+    for (l, want) in [(0.4e-9, 5.74e-4), (27.5e-9, 4.02e-4), (1e-6, 2.55e-4)] {
+        let fast = fluid_lens(&pair, kf, 0.4 * r, l);
+        let reference = fluid_lens_reference(&pair, kf, 0.4 * r, l, true);
+        // Independent: ∫ 2πr dr / max(l, 2(R − √(R² − r²))) by Simpson in s = r² on a fine grid,
+        // split where the gap equals l (s_l = l(R − l/4)).
+        // Simpson in τ = ln(s/s_l) (the integrand 1/gap is sharply peaked at s_l).
+        let sl = l * (r - 0.25 * l);
+        let gap = |s: f64| 2.0 * s / (r + (r * r - s).sqrt());
+        let tau = (rsf * rsf / sl).ln();
+        let simp = PI * kf * (sl / l + simpson(|t| sl * t.exp() / gap(sl * t.exp()), 0.0, tau, 200_000));
+        let closed = fluid_lens_equal_closed_form(r, kf, rsf, l);
+        println!(
+            "  l = {l:.1e}: fast {fast:.5e}, reference {reference:.5e}, Simpson {simp:.5e}, PHYSICS.md {want:.3e}, closed form {closed:.4e} ({:+.2} %)",
+            100.0 * (closed / reference - 1.0)
+        );
+        assert!(rel(reference, simp) < 1e-6, "{reference} vs {simp}");
+        assert!(rel(fast, reference) < 1e-6);
+        assert!(rel(fast, want) < 0.01, "l = {l}: {fast} vs {want}");
+        assert!(closed > reference && rel(closed, reference) < 0.02);
+    }
+}
+
+#[test]
+fn voronoi_equal_spheres_formula() {
+    // The equal-sphere formula of PHYSICS.md §3 (D = d/2, r_sf = R r_ij/√(r_ij² + D²)), by Simpson.
+    let (r, ks, kf, eps) = (0.5e-3, 1.0, 0.026, 0.4);
+    let rij = 0.56 * r * (1.0f64 - eps).powf(-1.0 / 3.0);
+    for gap in [1e-9, 1e-6, 1e-5, 1e-4, 2e-4] {
+        let d = 2.0 * r + gap;
+        let dd = 0.5 * d;
+        let rsf = r * rij / (rij * rij + dd * dd).sqrt();
+        let f = |x: f64| {
+            let q = (r * r - x * x).sqrt();
+            2.0 * PI * x / (2.0 * (q - x * dd / rij) / ks + 2.0 * (dd - q) / kf)
+        };
+        let simp = simpson(f, 0.0, rsf, 200_000);
+        let pair = SpherePair::new(r, r, d, 0.0);
+        let fast = voronoi_cone(&pair, ks, ks, kf, eps);
+        let reference = voronoi_cone_reference(&pair, ks, ks, kf, eps);
+        assert!(rel(reference, simp) < 1e-9, "gap {gap}: {reference} vs {simp}");
+        assert!(rel(fast, simp) < 1e-6, "gap {gap}: {fast} vs {simp}");
+    }
+    // Symmetric in the labels for unequal spheres.
+    let p = SpherePair::new(0.3e-3, 0.7e-3, 1.0e-3 + 2e-6, 0.0);
+    let q = SpherePair::new(0.7e-3, 0.3e-3, 1.0e-3 + 2e-6, 0.0);
+    assert!(rel(voronoi_cone(&p, 1.0, 20.0, kf, eps), voronoi_cone(&q, 20.0, 1.0, kf, eps)) < 1e-14);
+    // Unequal spheres apart, independent Simpson of the unequal-radius formula.
+    let (r1, r2, d, k1, k2) = (0.3e-3, 0.7e-3, 1.0e-3 + 2e-5, 1.0, 20.0);
+    let d1 = (r1 * r1 - r2 * r2 + d * d) / (2.0 * d);
+    let d2 = d - d1;
+    let ri = 0.56 * 0.5 * (r1 + r2) * (1.0f64 - eps).powf(-1.0 / 3.0);
+    let rsf = r1 * ri / (ri * ri + d1 * d1).sqrt();
+    let rj = d2 * rsf / (r2 * r2 - rsf * rsf).sqrt();
+    let f = |x: f64| {
+        let (q1, q2) = ((r1 * r1 - x * x).sqrt(), (r2 * r2 - x * x).sqrt());
+        2.0 * PI * x / ((q1 - x * d1 / ri) / k1 + (q2 - x * d2 / rj) / k2 + (d - q1 - q2) / kf)
+    };
+    let simp = simpson(f, 0.0, rsf, 200_000);
+    let p = SpherePair::new(r1, r2, d, 0.0);
+    assert!(rel(voronoi_cone(&p, k1, k2, kf, eps), simp) < 1e-6);
+}
+
+/// Random sphere pairs: fast vs reference for both models; timing.
+#[test]
+fn sphere_fast_vs_reference() {
+    let mut rng = Rng(7);
+    let mut ev = Vec::new();
+    let mut el = Vec::new();
+    let mut pairs = Vec::new();
+    for _ in 0..400 {
+        let r1 = 0.5e-3;
+        let r2 = r1 * rng.range(0.3, 1.0);
+        let rmin = r1.min(r2);
+        let rstar = r1 * r2 / (r1 + r2);
+        let touching = rng.f() < 0.4;
+        let (gap, rc) = if touching {
+            let delta = rmin * 10f64.powf(rng.range(-6.0, -2.0));
+            (-delta, (rstar * delta).sqrt())
+        } else {
+            (rmin * 10f64.powf(rng.range(-7.0, -0.3)), 0.0)
+        };
+        let kappa = 10f64.powf(rng.range(1.0, 3.0));
+        let l = 10f64.powf(rng.range(-9.4, -6.0));
+        let eps = rng.range(0.3, 0.5);
+        let p = SpherePair::new(r1, r2, r1 + r2 + gap, rc);
+        let kf = 0.026;
+        let v = voronoi_cone(&p, kappa * kf, kappa * kf * rng.range(0.5, 2.0), kf, eps);
+        let _ = v;
+        pairs.push((p, kappa, l, eps));
+    }
+    for (p, kappa, l, eps) in &pairs {
+        let (kf, ks) = (0.026, kappa * 0.026);
+        let vf = voronoi_cone(p, ks, 2.0 * ks, kf, *eps);
+        let vr = voronoi_cone_reference(p, ks, 2.0 * ks, kf, *eps);
+        ev.push(rel(vf, vr));
+        let shell = 0.4 * p.r1.max(p.r2);
+        let lf = fluid_lens(p, kf, shell, *l);
+        let lr = fluid_lens_reference(p, kf, shell, *l, p.r1 >= p.r2);
+        if lr > 0.0 {
+            el.push(rel(lf, lr));
+        }
+    }
+    let (m, p95, mx) = stats(ev.clone());
+    println!("spheres, Voronoi fast vs reference ({} pairs): median {m:.1e}, 95% {p95:.1e}, max {mx:.1e}", ev.len());
+    let (m2, p952, mx2) = stats(el.clone());
+    println!("spheres, lens fast vs reference ({} pairs): median {m2:.1e}, 95% {p952:.1e}, max {mx2:.1e}", el.len());
+    // Timing.
+    let reps = 50;
+    let t = Instant::now();
+    let mut acc = 0.0;
+    for _ in 0..reps {
+        for (p, kappa, _, eps) in &pairs {
+            acc += voronoi_cone(std::hint::black_box(p), kappa * 0.026, kappa * 0.026, 0.026, *eps);
+        }
+    }
+    let ns_v = t.elapsed().as_nanos() as f64 / (reps * pairs.len()) as f64;
+    let t = Instant::now();
+    for _ in 0..reps {
+        for (p, _, l, _) in &pairs {
+            acc += fluid_lens(std::hint::black_box(p), 0.026, 0.2e-3, *l);
+        }
+    }
+    let ns_l = t.elapsed().as_nanos() as f64 / (reps * pairs.len()) as f64;
+    println!("fast forms: Voronoi cone {ns_v:.0} ns/call, fluid lens {ns_l:.0} ns/call ({acc:.3e})");
+    assert!(mx < 1e-6 && mx2 < 1e-6);
+}
