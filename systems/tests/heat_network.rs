@@ -473,14 +473,31 @@ fn radiation_lattice_matches_layer_bisection() {
     }
     assert!(s.outer_iterations <= 8);
 
-    // 3×3×10 lattice, radiation dominant (the linear links 100× weaker): no exact root, so check Newton
-    // against Picard-only convergence via the explicit-free reference: the heat balance and positivity.
+    // 3×3×10 lattice, radiation dominant (4wT³ ≈ 20–800 × g): by symmetry every column is the same chain
+    // and lateral links carry nothing; reference profile by shooting: bisection on T(z=1) with each next
+    // layer's temperature from the constant column flux (bisection again), until the cold end matches.
     let (n, m) = (3, 10);
-    let l = lattice(n, m, 1e-5, th, tc);
+    let (w, g) = (SIGMA * 1e-4, 1e-5);
+    let flux = |a: f64, b: f64| w * (a.powi(4) - b.powi(4)) + g * (a - b);
+    let profile = |t1: f64| -> Option<Vec<f64>> {
+        let q = flux(th, t1);
+        let mut t = vec![th, t1];
+        for _ in 2..m {
+            let a = *t.last().unwrap();
+            if flux(a, 0.0) <= q {
+                return None;
+            }
+            t.push(bisect(|b| flux(a, b) - q, 0.0, a));
+        }
+        Some(t)
+    };
+    let end = |t1: f64| profile(t1).map_or(1e9, |t| tc - t[m - 1]);
+    let reference = profile(bisect(end, tc + 1e-9, th - 1e-9)).unwrap();
+    let l = lattice(n, m, g, th, tc);
     let mut rad = LinkSet::new("radiation");
     for set in [&l.vertical, &l.lateral] {
         for k in 0..set.len() {
-            rad.push(set.i[k] as usize, set.j[k] as usize, SIGMA * 1e-4);
+            rad.push(set.i[k] as usize, set.j[k] as usize, w);
         }
     }
     let sets = [l.vertical.clone(), l.lateral.clone()];
@@ -497,9 +514,11 @@ fn radiation_lattice_matches_layer_bisection() {
         assert!(s.temperature.iter().all(|&t| t > 0.0 && t <= th + 1e-9));
         let hb = heat_balance(&p, &s.temperature, None).unwrap();
         assert!(((hb.out_of_hot - hb.into_cold) / hb.out_of_hot).abs() < 1e-9);
-        // Columns are identical: a 1-D chain; T⁴ + (g/w)·T-flux-weighted profile is monotone.
-        for z in 1..m {
-            assert!(s.temperature[node(n, 0, 0, z)] < s.temperature[node(n, 0, 0, z - 1)]);
+        for z in 0..m {
+            for k in 0..n * n {
+                let t = s.temperature[k + n * n * z];
+                assert!((t - reference[z]).abs() < 1e-9 * th, "layer {z}: {t} vs {}", reference[z]);
+            }
         }
     }
 }
@@ -609,6 +628,16 @@ fn results_do_not_depend_on_thread_count() {
         pool.install(|| solve_steady(&p, &SolverOptions::default()).unwrap().temperature)
     };
     assert_eq!(run(1), run(2));
+    // Large enough (≥ 65,536 free rows) for the parallel matrix–vector product and dot products.
+    let l = lattice(40, 43, 1.0, 400.0, 300.0);
+    let sets = [l.vertical, l.lateral];
+    let p = SteadyProblem { n: 40 * 40 * 43, linear: &sets, radiation: None, fixed: &l.fixed, source: None };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let o = SolverOptions { preconditioner: Preconditioner::Jacobi, ..Default::default() };
+        pool.install(|| solve_steady(&p, &o).unwrap().temperature)
+    };
+    assert_eq!(run(1), run(2));
 }
 
 #[test]
@@ -637,18 +666,26 @@ fn bench_solver() {
         for tol in [1e-10, 1e-12] {
             for pre in BOTH {
                 let o = SolverOptions { preconditioner: pre, tolerance: tol, ..Default::default() };
-                let _ = solve_steady(&p, &o).unwrap();
+                // Minimum over repetitions (the machine is shared). `max_iterations: 0` times the setup alone:
+                // validation, connectivity, assembly and the preconditioner.
                 let reps = 10;
-                let t = Instant::now();
+                let (mut best, mut setup) = (f64::INFINITY, f64::INFINITY);
                 let mut s = None;
                 for _ in 0..reps {
+                    let t = Instant::now();
                     s = Some(solve_steady(&p, &o).unwrap());
+                    best = best.min(t.elapsed().as_secs_f64() * 1e3);
+                    let t = Instant::now();
+                    let e = solve_steady(&p, &SolverOptions { max_iterations: 0, ..o.clone() });
+                    assert!(matches!(e, Err(SolveError::NotConverged { .. })));
+                    setup = setup.min(t.elapsed().as_secs_f64() * 1e3);
                 }
-                let ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
+                let ms = best;
                 let s = s.unwrap();
                 let hb = heat_balance(&p, &s.temperature, None).unwrap();
                 println!(
-                    "contrast {contrast:.0e} tol {tol:.0e} {:>10}: {:5} iterations, {ms:7.2} ms, residual {:.2e}, \
+                    "contrast {contrast:.0e} tol {tol:.0e} {:>10}: {:5} iterations, {ms:7.2} ms (setup {setup:.2} ms), \
+                     residual {:.2e}, \
                      Q_hot {:.8e}, (Q_hot - Q_cold)/Q {:.1e}",
                     s.method,
                     s.iterations,
@@ -667,7 +704,8 @@ fn bench_solver() {
         }
         let p = SteadyProblem { n, linear: &bed.sets, radiation: Some(&rad), fixed: &bed.fixed, source: None };
         for pre in BOTH {
-            let o = SolverOptions { preconditioner: pre, tolerance: 1e-10, ..Default::default() };
+            // Jacobi-preconditioned BiCGStab stagnates at 1e6 contrast (1e5 iterations, ~1 min): cap it.
+            let o = SolverOptions { preconditioner: pre, tolerance: 1e-10, max_iterations: 5000, ..Default::default() };
             let t = Instant::now();
             let s = solve_steady(&p, &o).unwrap();
             println!(

@@ -17,10 +17,10 @@
 //! by preconditioned conjugate gradients ([`Preconditioner::Ic0`] or [`Preconditioner::Jacobi`]). With
 //! radiation it is solved by Newton's method ([`solve_steady`] documents the details).
 //!
-//! Measured (`cargo test --release --test heat_network -- --ignored --nocapture bench_solver`, 6,700-node
-//! random geometric graph, ~9 links per node, contact links ~1e4× gas links, 2-diameter layers fixed at
-//! the bottom and the top, tolerance 1e-10): see [`Preconditioner`] for the numbers; IC(0) is the
-//! default.
+//! Measured (`cargo test --release -p thermobed-systems --test heat_network -- --ignored --nocapture
+//! bench_solver`, 6,700-node random geometric graph, 7.7 links per node, contact links ~1e3–1e4× gas
+//! links): IC(0) converges to 1e-10 in 121 iterations against Jacobi's 816, 3× faster; see
+//! [`Preconditioner`] for the table. IC(0) is the default.
 //!
 //! Every result is independent of the number of rayon threads: the matrix–vector product sums each row
 //! in a fixed order and dot products are summed over fixed chunks in a fixed order.
@@ -91,14 +91,27 @@ pub struct SteadyProblem<'a> {
 
 /// Preconditioner of the conjugate-gradient solves.
 ///
-/// Measured on the 6,700-node benchmark network (`bench_solver` in `tests/heat_network.rs`: random
-/// points in a 40×40×60 box, pairs closer than 3.0 linked, ~9 links per node, contact links
-/// 1e4 × (0.5–1.5) and gas links 1/(gap + 0.05) ≈ 0.3–20, 1.7e3 nodes fixed; tolerance 1e-10; 2-core
-/// machine, release build): Jacobi 1,136 iterations, 9.9 ms; IC(0) 378 iterations, 6.8 ms
-/// (factorisation included, 0.25 ms). IC(0) is also ~2× fewer iterations at 1e6 contrast. IC(0) is the
-/// default; on an M-matrix such as these networks it cannot break down in exact arithmetic, and if a
+/// Measured with `bench_solver` in `tests/heat_network.rs` (release build, minimum of 10 runs, on a shared
+/// 2-core machine at load ≈ 4.7, so absolute times are ~2× pessimistic): 6,700 points uniform in a
+/// 40×40×60 box (laterally periodic), pairs closer than 3.0 linked (7.7 links per node; also each point
+/// to its nearest neighbour), "contact" links (centres closer than 2.5) `c × U(0.5, 1.5)` and "gas" links
+/// `1/(gap + 0.05)` ∈ [1.8, 20] W/K, the layers within 5 (two diameters) of the bottom and the top fixed
+/// (~1,070 nodes), solution of the linear problem from `T = 0`:
+///
+/// | contrast `c` | tolerance | Jacobi: iterations, time | IC(0): iterations, time |
+/// |---|---|---|---|
+/// | 1e4 | 1e-10 | 816, 170 ms  | 121, 51 ms  |
+/// | 1e4 | 1e-12 | 858, 161 ms  | 134, 53 ms  |
+/// | 1e6 | 1e-10 | 1607, 376 ms | 188, 108 ms |
+/// | 1e6 | 1e-12 | 1796, 420 ms | 213, 137 ms |
+///
+/// (setup — validation, connectivity, assembly and preconditioner — 4 ms with Jacobi, 6 ms with IC(0)).
+/// IC(0) needs 6.5–8.5× fewer iterations and is 3–3.5× faster, so it is the default. With radiation on
+/// every link (Newton) IC(0) took 2 Newton steps and 185 BiCGStab iterations at c = 1e4, 1 step and 342 at
+/// c = 1e6, while Jacobi-preconditioned BiCGStab stagnated at c = 1e6 (thousands of iterations, Picard
+/// fallback). On an M-matrix such as these networks IC(0) cannot break down in exact arithmetic; if a
 /// pivot is not positive in floating point the factorisation is retried with a diagonal shift and then
-/// replaced by Jacobi.
+/// replaced by Jacobi (reported in [`SteadySolution::method`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Preconditioner {
     /// Diagonal scaling.
