@@ -21,9 +21,27 @@ use crate::scenario::{ParticleSet, Region, Scenario, ShapeSpec};
 
 /// The shape of a particle set.
 pub fn shape_of(spec: &ShapeSpec) -> Shape {
-    match *spec {
-        ShapeSpec::Sphere { radius } => Shape::Sphere { radius },
+    spec.shape()
+}
+
+/// A uniformly distributed random rotation (Shoemake's method).
+pub fn random_rotation(rng: &mut impl Rng) -> DQuat {
+    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+    let tau = std::f64::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    DQuat::from_xyzw(a * (tau * u2).sin(), a * (tau * u2).cos(), b * (tau * u3).sin(), b * (tau * u3).cos()).normalize()
+}
+
+/// Whether two particles overlap (or come closer than `margin` [m]): exact for every shape pair.
+fn too_close(si: &Shape, qi: DQuat, sj: &Shape, qj: DQuat, branch: DVec3, margin: f64) -> bool {
+    let reach = si.bounding_radius() + sj.bounding_radius() + margin;
+    if branch.length_squared() >= reach * reach {
+        return false;
     }
+    if si.is_sphere() && sj.is_sphere() {
+        return true;
+    }
+    thermobed_systems::narrowphase::pair_geometry(si, sj, qi, qj, branch, None, margin, f64::INFINITY).is_some()
 }
 
 fn material_index(s: &Scenario, name: &str) -> u16 {
@@ -52,6 +70,13 @@ pub fn insert_random(
         let shape = shape_of(&p.shape);
         todo.extend(std::iter::repeat_n((k, shape), p.count));
     }
+    let orientation_of = |k: usize, rng: &mut Pcg64Mcg| -> DQuat {
+        match sets[k].orientation {
+            _ if sets[k].shape.shape().is_sphere() => DQuat::IDENTITY,
+            crate::scenario::OrientationSpec::Random => random_rotation(rng),
+            crate::scenario::OrientationSpec::Quaternion([w, x, y, z]) => DQuat::from_xyzw(x, y, z, w).normalize(),
+        }
+    };
     todo.shuffle(&mut rng);
     todo.sort_by(|a, b| b.1.bounding_radius().total_cmp(&a.1.bounding_radius()));
     let rmax = todo.iter().map(|t| t.1.bounding_radius()).fold(0.0, f64::max);
@@ -73,7 +98,7 @@ pub fn insert_random(
         bail!("Pack.region: too large for the particle size ({nx}×{ny}×{nz} cells)");
     }
     let csize = DVec3::new(len.x / nx as f64, len.y / ny as f64, len.z / nz as f64);
-    let mut grid: Vec<Vec<(DVec3, f64)>> = vec![Vec::new(); nx * ny * nz];
+    let mut grid: Vec<Vec<(DVec3, Shape, DQuat)>> = vec![Vec::new(); nx * ny * nz];
     let cell_of = |p: DVec3| -> [usize; 3] {
         let c = ((p - lo) / csize).floor();
         [(c.x.max(0.0) as usize).min(nx - 1), (c.y.max(0.0) as usize).min(ny - 1), (c.z.max(0.0) as usize).min(nz - 1)]
@@ -107,15 +132,19 @@ pub fn insert_random(
             bail!("Pack.region: smaller than a particle of particles[{k}] (radius {r} m)");
         }
         let mut ok = None;
+        // Non-spherical particles are kept a little apart at insertion (0.1% of the bounding radius)
+        // so that none starts in contact.
+        let margin = if shape.is_sphere() { 0.0 } else { 1e-3 * r };
         for _ in 0..20_000 {
             let p = DVec3::new(rng.random_range(a.x..=b.x), rng.random_range(a.y..=b.y), rng.random_range(a.z..=b.z));
+            let q = orientation_of(k, &mut rng);
             let c = cell_of(p);
             let mut free = true;
             'search: for &z in &neighbours(2, c[2], nz) {
                 for &y in &neighbours(1, c[1], ny) {
                     for &x in &neighbours(0, c[0], nx) {
-                        for (q, rq) in &grid[(z * ny + y) * nx + x] {
-                            if domain.min_image(*q - p).length() < r + rq {
+                        for (pq, sq, qq) in &grid[(z * ny + y) * nx + x] {
+                            if too_close(&shape, q, sq, *qq, domain.min_image(*pq - p), margin) {
                                 free = false;
                                 break 'search;
                             }
@@ -124,32 +153,31 @@ pub fn insert_random(
                 }
             }
             if free && any_seam {
-                free = !grid.iter().flatten().any(|(q, rq)| domain.min_image(*q - p).length() < r + rq);
+                free = !grid.iter().flatten().any(|(pq, sq, qq)| too_close(&shape, q, sq, *qq, domain.min_image(*pq - p), margin));
             }
             if free {
-                ok = Some(p);
+                ok = Some((p, q));
                 break;
             }
         }
-        let Some(p) = ok else {
+        let Some((p, q)) = ok else {
             bail!(
                 "Pack: could only insert {placed} of the particles without overlap in the region; \
                  enlarge Pack.region or reduce the particle counts (random insertion jams near a volume fraction of 0.35)"
             );
         };
         let c = cell_of(p);
-        grid[(c[2] * ny + c[1]) * nx + c[0]].push((p, r));
-        placements.push((c, k, shape, p));
+        grid[(c[2] * ny + c[1]) * nx + c[0]].push((p, shape, q));
+        placements.push((c, k, shape, p, q));
         placed += 1;
     }
     // Spawn in cell order (z, then y, then x) so that particles close in space are close in
     // memory: the pair loops then touch fewer cache lines.
     placements.sort_by_key(|(c, ..)| (c[2], c[1], c[0]));
-    for (_, k, shape, p) in placements {
+    for (_, k, shape, p, orientation) in placements {
         let set = &sets[k];
         let mat = material_index(s, &set.material);
         let density = s.materials[mat as usize].density;
-        let orientation = DQuat::IDENTITY;
         spawn_particle(
             world,
             shape,
@@ -168,20 +196,38 @@ pub fn insert_random(
 pub struct PackingRow {
     pub id: i64,
     pub position: DVec3,
+    /// Sphere radius, or the largest semi-axis of an ellipsoid [m].
     pub radius: f64,
+    /// Ellipsoid semi-axes (a, b, c) [m] and orientation (body to world); `None` for a sphere.
+    pub ellipsoid: Option<(DVec3, DQuat)>,
 }
 
-/// Read a packing table `id x y z radius` (whitespace or commas). Lines that do not start with
-/// five numbers are skipped (headers, LIGGGHTS/LAMMPS dump items), and so are `#` comments. A header naming the columns —
-/// `ITEM: ATOMS id type x y z radius` in a dump, or a line like `id,x,y,z,radius` — sets which
+impl PackingRow {
+    /// The particle's shape.
+    pub fn shape(&self) -> Shape {
+        match self.ellipsoid {
+            Some((s, _)) => Shape::Ellipsoid { semi_axes: s },
+            None => Shape::Sphere { radius: self.radius },
+        }
+    }
+}
+
+/// Read a packing table: spheres `id x y z radius`, ellipsoids `id x y z a b c qw qx qy qz`
+/// (semi-axes [m] and the body-to-world unit quaternion), whitespace or commas. Without a header,
+/// rows of 11 numbers are ellipsoids and rows of 5 spheres; other lines are skipped (LIGGGHTS/LAMMPS
+/// dump items), and so are `#` comments. A header naming the columns — `ITEM: ATOMS id type x y z
+/// radius` in a dump, or a line like `id,x,y,z,radius` or `id x y z a b c qw qx qy qz` — sets which
 /// columns are read (`diameter` is accepted in place of `radius`). A file with several snapshots, a
-/// repeated id or a bad radius is an error.
+/// repeated id, a bad size or a quaternion far from unit length is an error.
 pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read packing file {}", path.display()))?;
     let mut rows = Vec::new();
     // Column of id, x, y, z, radius; and whether the size column is a diameter.
     let mut cols = [0usize, 1, 2, 3, 4];
     let mut diameter = false;
+    // Columns of a b c qw qx qy qz when a header names them; `headed` once any header was seen.
+    let mut ell: Option<[usize; 7]> = None;
+    let mut headed = false;
     let mut timesteps = 0;
     for (ln, line) in text.lines().enumerate() {
         if line.trim_start().starts_with('#') {
@@ -211,14 +257,18 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         };
         if !names.is_empty() {
             let find = |want: &[&str]| names.iter().position(|n| want.contains(&n.as_str()));
-            let size = find(&["radius"]).or_else(|| find(&["diameter"]));
+            headed = true;
+            let e: Option<Vec<usize>> = ["a", "b", "c", "qw", "qx", "qy", "qz"].iter().map(|c| find(&[c])).collect();
+            ell = e.map(|v| std::array::from_fn(|k| v[k]));
+            let size = find(&["radius"]).or_else(|| find(&["diameter"])).or(ell.map(|e| e[0]));
             match (find(&["id"]), find(&["x", "xu"]), find(&["y", "yu"]), find(&["z", "zu"]), size) {
                 (Some(i), Some(x), Some(y), Some(z), Some(r)) => {
                     cols = [i, x, y, z, r];
-                    diameter = find(&["radius"]).is_none();
+                    diameter = ell.is_none() && find(&["radius"]).is_none();
                 }
                 _ => bail!(
-                    "{}:{}: the header names columns `{}`, but id, x, y, z and radius (or diameter) are needed",
+                    "{}:{}: the header names columns `{}`, but id, x, y, z and radius (or diameter), or id, x, y, z, \
+                     a, b, c, qw, qx, qy, qz are needed",
                     path.display(),
                     ln + 1,
                     names.join(" ")
@@ -226,7 +276,13 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
             }
             continue;
         }
-        let need = cols.iter().copied().max().unwrap_or(4) + 1;
+        // Headerless: eleven numbers are an ellipsoid row.
+        let row_ell = match ell {
+            Some(e) => Some(e),
+            None if !headed && f.len() == 11 && f.iter().all(|t| t.parse::<f64>().is_ok()) => Some([4, 5, 6, 7, 8, 9, 10]),
+            None => None,
+        };
+        let need = cols.iter().chain(row_ell.iter().flatten()).copied().max().unwrap_or(4) + 1;
         if f.len() < need.max(5) {
             continue;
         }
@@ -238,10 +294,27 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         if diameter {
             v[4] *= 0.5;
         }
+        let mut ellipsoid = None;
+        if let Some(e) = row_ell {
+            let w: Option<Vec<f64>> = e.iter().map(|&c| f[c].parse::<f64>().ok().filter(|x| x.is_finite())).collect();
+            let Some(w) = w else {
+                bail!("{}:{}: an ellipsoid row needs finite numbers for a b c qw qx qy qz", path.display(), ln + 1);
+            };
+            let axes = DVec3::new(w[0], w[1], w[2]);
+            if axes.min_element() <= 0.0 {
+                bail!("{}:{}: semi-axes must be positive, got {:?}", path.display(), ln + 1, axes.to_array());
+            }
+            let q = DQuat::from_xyzw(w[4], w[5], w[6], w[3]);
+            if (q.length() - 1.0).abs() > 1e-6 {
+                bail!("{}:{}: the quaternion (qw qx qy qz) must have unit length, got {}", path.display(), ln + 1, q.length());
+            }
+            v[4] = axes.max_element();
+            ellipsoid = Some((axes, q.normalize()));
+        }
         if v[4] <= 0.0 {
             bail!("{}:{}: radius must be positive, got {}", path.display(), ln + 1, v[4]);
         }
-        rows.push(PackingRow { id: v[0] as i64, position: DVec3::new(v[1], v[2], v[3]), radius: v[4] });
+        rows.push(PackingRow { id: v[0] as i64, position: DVec3::new(v[1], v[2], v[3]), radius: v[4], ellipsoid });
     }
     if rows.is_empty() {
         bail!("{}: no particle rows found (expected lines `id x y z radius`)", path.display());
@@ -287,8 +360,8 @@ pub fn import_packing(
         }
         spawn_particle(
             world,
-            Shape::Sphere { radius: r.radius },
-            Pose { position: domain.wrap(r.position), orientation: DQuat::IDENTITY },
+            r.shape(),
+            Pose { position: domain.wrap(r.position), orientation: r.ellipsoid.map(|e| e.1).unwrap_or(DQuat::IDENTITY) },
             Velocity::default(),
             material,
             density,
@@ -298,19 +371,46 @@ pub fn import_packing(
     Ok(())
 }
 
-/// Write the packing as `id x y z radius` (sphere radius, or the equivalent-volume radius of other
-/// shapes), ids from 1 in index order.
+/// Write the packing: `id x y z radius` if every particle is a sphere, else
+/// `id x y z a b c qw qx qy qz` (semi-axes and body-to-world quaternion; spheres as a = b = c), ids
+/// from 1 in index order. Full precision, so an import reproduces the bed bit for bit.
 pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
-    let mut rows: Vec<(u32, DVec3, f64)> = world
-        .query::<(&ParticleIndex, &Pose, &Shape)>()
-        .iter(world)
-        .map(|(i, p, s)| (i.0, p.position, s.equivalent_radius()))
-        .collect();
+    let mut rows: Vec<(u32, DVec3, DQuat, Shape)> =
+        world.query::<(&ParticleIndex, &Pose, &Shape)>().iter(world).map(|(i, p, s)| (i.0, p.position, p.orientation, *s)).collect();
     rows.sort_by_key(|r| r.0);
-    let mut out = String::with_capacity(rows.len() * 80);
-    out += "# thermobed packing: id x y z radius [m]\n";
-    for (i, p, r) in rows {
-        out += &format!("{} {:.16e} {:.16e} {:.16e} {:.16e}\n", i + 1, p.x, p.y, p.z, r);
+    let spheres = rows.iter().all(|r| r.3.is_sphere());
+    let mut out = String::with_capacity(rows.len() * 160);
+    if spheres {
+        out += "# thermobed packing: id x y z radius [m]\n";
+    } else {
+        out += "# thermobed packing: id x y z a b c qw qx qy qz (position and semi-axes [m], body-to-world quaternion)\n";
+    }
+    for (i, p, q, shape) in rows {
+        match shape {
+            Shape::Sphere { radius } if spheres => {
+                out += &format!("{} {:.16e} {:.16e} {:.16e} {:.16e}\n", i + 1, p.x, p.y, p.z, radius)
+            }
+            _ => {
+                let (a, q) = match shape {
+                    Shape::Sphere { radius } => (DVec3::splat(radius), DQuat::IDENTITY),
+                    Shape::Ellipsoid { semi_axes } => (semi_axes, q),
+                };
+                out += &format!(
+                    "{} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e}\n",
+                    i + 1,
+                    p.x,
+                    p.y,
+                    p.z,
+                    a.x,
+                    a.y,
+                    a.z,
+                    q.w,
+                    q.x,
+                    q.y,
+                    q.z
+                )
+            }
+        }
     }
     let tmp = path.with_extension("tmp");
     let mut f = std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
@@ -337,6 +437,106 @@ pub struct PackingStats {
     pub max_overlap_ratio: f64,
     /// Height of the free surface (99th percentile of particle tops) [m].
     pub bed_height: f64,
+    /// Nematic order parameter S of the non-spherical particles in the region (largest eigenvalue
+    /// of ⟨(3uuᵀ − I)/2⟩, u the symmetry axis of a spheroid or the longest axis of a triaxial
+    /// ellipsoid): 0 isotropic, 1 all parallel. 0 for spheres.
+    pub nematic_order: f64,
+    /// ⟨P₂(u·z)⟩ = ⟨(3(u·z)² − 1)/2⟩ over the same particles: −1/2 all axes horizontal, 1 all vertical.
+    pub vertical_order: f64,
+    /// The same statistics per distinct shape, in order of first appearance.
+    pub per_shape: Vec<ShapeStats>,
+}
+
+/// Statistics of the particles of one shape (central region).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct ShapeStats {
+    /// e.g. `Sphere(radius: 0.001)` or `Ellipsoid(semi_axes: (a, b, c))` [m].
+    pub shape: String,
+    /// Particles of this shape in the whole bed.
+    pub particles: usize,
+    /// Of them, centres in the region.
+    pub region_particles: usize,
+    /// Volume fraction of this shape in the region [-] (they sum to `packing_fraction`).
+    pub packing_fraction: f64,
+    pub coordination_number: f64,
+    pub nematic_order: f64,
+    pub vertical_order: f64,
+}
+
+/// Volume of the body between heights a and b [m³]: a section of an ellipsoid at height t from its
+/// centre has area A₀(1 − t²/h²), h its half-height (support distance along z), A₀ = 3V/(4h).
+fn slab_volume(shape: &Shape, q: DQuat, z: f64, a: f64, b: f64) -> f64 {
+    match *shape {
+        Shape::Sphere { radius } => sphere_slab_volume(z, radius, a, b),
+        Shape::Ellipsoid { semi_axes: s } => {
+            let e = q.inverse() * DVec3::Z;
+            let h = ((s.x * e.x).powi(2) + (s.y * e.y).powi(2) + (s.z * e.z).powi(2)).sqrt();
+            let lo = (a - z).max(-h);
+            let hi = (b - z).min(h);
+            if hi <= lo {
+                return 0.0;
+            }
+            let a0 = 0.75 * shape.volume() / h;
+            let prim = |t: f64| t - t * t * t / (3.0 * h * h);
+            a0 * (prim(hi) - prim(lo))
+        }
+    }
+}
+
+/// The orientation axis of a non-spherical shape in the body frame (the distinct axis of a
+/// spheroid, else the longest).
+fn order_axis(shape: &Shape) -> Option<DVec3> {
+    let Shape::Ellipsoid { semi_axes: s } = *shape else { return None };
+    let v = [s.x, s.y, s.z];
+    let (lo, hi) = (s.min_element(), s.max_element());
+    if hi - lo <= 1e-12 * hi {
+        return None;
+    }
+    let distinct = (0..3).find(|&k| (0..3).filter(|&m| m != k).all(|m| (v[m] - v[k]).abs() > 1e-12 * hi) && {
+        let o: Vec<usize> = (0..3).filter(|&m| m != k).collect();
+        (v[o[0]] - v[o[1]]).abs() <= 1e-12 * hi
+    });
+    let k = distinct.unwrap_or_else(|| (0..3).max_by(|&x, &y| v[x].total_cmp(&v[y])).unwrap_or(0));
+    Some(DVec3::AXES[k])
+}
+
+/// Largest eigenvalue of a symmetric 3×3 matrix (closed form, Smith 1961).
+fn largest_eigenvalue(m: thermobed_systems::prelude::DMat3) -> f64 {
+    let (a, b, c) = (m.x_axis, m.y_axis, m.z_axis);
+    let p1 = a.y * a.y + a.z * a.z + b.z * b.z;
+    let q = (a.x + b.y + c.z) / 3.0;
+    if p1 <= 1e-300 {
+        return a.x.max(b.y).max(c.z);
+    }
+    let p2 = (a.x - q).powi(2) + (b.y - q).powi(2) + (c.z - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    let bm = (m - thermobed_systems::prelude::DMat3::from_diagonal(DVec3::splat(q))) * (1.0 / p);
+    let r = (bm.determinant() / 2.0).clamp(-1.0, 1.0);
+    q + 2.0 * p * (r.acos() / 3.0).cos()
+}
+
+/// (S, ⟨P₂(u·z)⟩) of the axes `u`.
+fn order_parameters(axes: &[DVec3]) -> (f64, f64) {
+    if axes.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mut t = thermobed_systems::prelude::DMat3::ZERO;
+    let mut pz = 0.0;
+    for u in axes {
+        t += thermobed_systems::prelude::DMat3::from_cols(u * u.x, u * u.y, u * u.z);
+        pz += 1.5 * u.z * u.z - 0.5;
+    }
+    let n = axes.len() as f64;
+    let q = t * (1.5 / n) - thermobed_systems::prelude::DMat3::from_diagonal(DVec3::splat(0.5));
+    (largest_eigenvalue(q), pz / n)
+}
+
+/// RON-like name of a shape.
+fn shape_name(shape: &Shape) -> String {
+    match *shape {
+        Shape::Sphere { radius } => format!("Sphere(radius: {radius:e})"),
+        Shape::Ellipsoid { semi_axes: s } => format!("Ellipsoid(semi_axes: ({:e}, {:e}, {:e}))", s.x, s.y, s.z),
+    }
 }
 
 /// Volume of a sphere (centre height z, radius r) between heights a and b [m³].
@@ -395,30 +595,76 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
     for k in 0..2 {
         area *= domain.size[k] - 2.0 * margin[k];
     }
+    // Shape groups, in order of first appearance.
+    let mut shapes: Vec<Shape> = Vec::new();
+    let group: Vec<usize> = bodies
+        .shape
+        .iter()
+        .map(|s| match shapes.iter().position(|t| t == s) {
+            Some(g) => g,
+            None => {
+                shapes.push(*s);
+                shapes.len() - 1
+            }
+        })
+        .collect();
+    let ng = shapes.len();
     let mut solid = 0.0;
+    let mut solid_g = vec![0.0; ng];
     let mut in_region = vec![false; n];
     let mut count = 0;
+    let mut count_g = vec![0usize; ng];
+    let mut axes: Vec<DVec3> = Vec::new();
+    let mut axes_g: Vec<Vec<DVec3>> = vec![Vec::new(); ng];
     for i in 0..n {
         let p = bodies.position[i];
         if !lateral_ok(p) {
             continue;
         }
-        let r = bodies.shape[i].equivalent_radius();
-        solid += sphere_slab_volume(p.z, r, a, b);
+        let v = slab_volume(&bodies.shape[i], bodies.orientation[i], p.z, a, b);
+        solid += v;
+        solid_g[group[i]] += v;
         if p.z >= a && p.z <= b {
             in_region[i] = true;
             count += 1;
+            count_g[group[i]] += 1;
+            if let Some(u) = order_axis(&bodies.shape[i]) {
+                let w = bodies.orientation[i] * u;
+                axes.push(w);
+                axes_g[group[i]].push(w);
+            }
         }
     }
     let mut coord = 0usize;
+    let mut coord_g = vec![0usize; ng];
     let mut max_ratio: f64 = 0.0;
     for c in contacts.iter() {
         if c.touching() {
-            coord += in_region[c.i as usize] as usize + in_region[c.j as usize] as usize;
-            let r = bodies.radius[c.i as usize].min(bodies.radius[c.j as usize]);
+            let (i, j) = (c.i as usize, c.j as usize);
+            coord += in_region[i] as usize + in_region[j] as usize;
+            coord_g[group[i]] += in_region[i] as usize;
+            coord_g[group[j]] += in_region[j] as usize;
+            // Overlap over the smaller of the two smallest semi-axes (the radius for spheres).
+            let r = bodies.shape[i].min_semi_axis().min(bodies.shape[j].min_semi_axis());
             max_ratio = max_ratio.max(c.overlap() / r);
         }
     }
+    let slab = area * (b - a);
+    let (nematic_order, vertical_order) = order_parameters(&axes);
+    let per_shape = (0..ng)
+        .map(|g| {
+            let (s, v) = order_parameters(&axes_g[g]);
+            ShapeStats {
+                shape: shape_name(&shapes[g]),
+                particles: group.iter().filter(|&&x| x == g).count(),
+                region_particles: count_g[g],
+                packing_fraction: if slab > 0.0 { solid_g[g] / slab } else { 0.0 },
+                coordination_number: if count_g[g] > 0 { coord_g[g] as f64 / count_g[g] as f64 } else { 0.0 },
+                nematic_order: s,
+                vertical_order: v,
+            }
+        })
+        .collect();
     PackingStats {
         packing_fraction: if area > 0.0 { solid / (area * (b - a)) } else { 0.0 },
         coordination_number: if count > 0 { coord as f64 / count as f64 } else { 0.0 },
@@ -427,5 +673,8 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
         region_particles: count,
         max_overlap_ratio: max_ratio,
         bed_height: surface,
+        nematic_order,
+        vertical_order,
+        per_shape,
     }
 }

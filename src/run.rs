@@ -152,6 +152,15 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
     results.insert("simulated_time_s".into(), json!(sim.steps as f64 * sim.time_step.time_step_s));
     results.insert("time_step".into(), serde_json::to_value(sim.time_step)?);
     results.insert("neighbor_rebuilds".into(), json!(sim.world.resource::<NeighborList>().builds));
+    let np = *sim.world.resource::<thermobed_systems::narrowphase::NarrowphaseStats>();
+    if np.solves + np.rejected + np.capped > 0 {
+        results.insert(
+            "ellipsoid_contacts".into(),
+            json!({"solves": np.solves, "rejected_by_support_bound": np.rejected, "fallbacks": np.fallbacks,
+                "fallback_fraction": np.fallbacks as f64 / np.solves.max(1) as f64, "unconverged": np.unconverged,
+                "newton_iterations_per_solve": np.iterations as f64 / np.solves.max(1) as f64, "r_eff_capped": np.capped}),
+        );
+    }
     results.insert("phases".into(), Value::Array(phases_out));
     results.insert("wall_time_s".into(), json!(wall));
     if opts.timings {

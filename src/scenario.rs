@@ -90,6 +90,15 @@ pub struct ContactSpec {
     /// Van der Waals attraction for fine particles: `Some((hamaker: 1e-19, cutoff: 1e-7))`. Default None.
     #[serde(default)]
     pub van_der_waals: Option<VanDerWaals>,
+    /// Cap of the curvature-based effective radius of ellipsoid contacts, as a multiple of the
+    /// pair's equivalent-sphere value R_eq,i R_eq,j/(R_eq,i + R_eq,j) (nearly flat faces otherwise
+    /// give unbounded radii). Default 10. Spheres never reach it.
+    #[serde(default = "default_r_eff_cap")]
+    pub r_eff_cap: f64,
+}
+
+fn default_r_eff_cap() -> f64 {
+    10.0
 }
 
 fn one() -> f64 {
@@ -149,6 +158,64 @@ impl Default for NeighborSpec {
 pub enum ShapeSpec {
     /// A sphere of radius [m].
     Sphere { radius: f64 },
+    /// An ellipsoid with semi-axes (a, b, c) [m] along its body x, y, z axes.
+    Ellipsoid { semi_axes: [f64; 3] },
+    /// A spheroid given by its equivalent-volume diameter [m] and aspect ratio α = a/b (b = c;
+    /// α > 1 prolate, α < 1 oblate, α = 1 a sphere): a = α b, b = (d/2) α^(−1/3). The symmetry axis
+    /// is the body x axis.
+    Spheroid { diameter: f64, aspect_ratio: f64 },
+}
+
+impl ShapeSpec {
+    /// Semi-axes (a, b, c) [m].
+    pub fn semi_axes(&self) -> [f64; 3] {
+        match *self {
+            ShapeSpec::Sphere { radius } => [radius; 3],
+            ShapeSpec::Ellipsoid { semi_axes } => semi_axes,
+            ShapeSpec::Spheroid { diameter, aspect_ratio } => {
+                let b = 0.5 * diameter * aspect_ratio.powf(-1.0 / 3.0);
+                [aspect_ratio * b, b, b]
+            }
+        }
+    }
+
+    /// The engine's shape (an ellipsoid even when its axes are equal, so the sphere limit of the
+    /// ellipsoid path can be tested; `Sphere` is the sphere path).
+    pub fn shape(&self) -> thermobed_systems::shape::Shape {
+        use thermobed_systems::shape::Shape;
+        match *self {
+            ShapeSpec::Sphere { radius } => Shape::Sphere { radius },
+            _ => Shape::Ellipsoid { semi_axes: thermobed_systems::glam::DVec3::from_array(self.semi_axes()) },
+        }
+    }
+
+    /// Radius of the bounding sphere [m].
+    pub fn bounding_radius(&self) -> f64 {
+        self.semi_axes().into_iter().fold(0.0, f64::max)
+    }
+
+    /// Volume [m³].
+    pub fn volume(&self) -> f64 {
+        let [a, b, c] = self.semi_axes();
+        4.0 / 3.0 * std::f64::consts::PI * a * b * c
+    }
+
+    /// Diameter of the sphere of equal volume [m].
+    pub fn equivalent_diameter(&self) -> f64 {
+        let [a, b, c] = self.semi_axes();
+        2.0 * (a * b * c).cbrt()
+    }
+}
+
+/// Orientation of the particles of a set when they are inserted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum OrientationSpec {
+    /// Uniformly random rotations (from the scenario's seed).
+    #[default]
+    Random,
+    /// Every particle with this unit quaternion (w, x, y, z) from body to world frame; e.g.
+    /// (1, 0, 0, 0) leaves the body axes along the world axes.
+    Quaternion([f64; 4]),
 }
 
 /// A set of identical particles for the `Pack` phase.
@@ -162,6 +229,9 @@ pub struct ParticleSet {
     /// Initial temperature [K]. Default 300.
     #[serde(default = "default_temperature")]
     pub temperature: f64,
+    /// Orientation at insertion (non-spherical shapes). Default `Random`.
+    #[serde(default)]
+    pub orientation: OrientationSpec,
 }
 
 fn default_temperature() -> f64 {
@@ -411,6 +481,9 @@ fn non_negative(v: f64, field: &str) -> Checked {
 const AXES: [&str; 3] = ["x", "y", "z"];
 
 /// Densest packing of equal spheres, π/√18: no region holds spheres of a larger total volume.
+/// Largest ratio of the longest to the shortest semi-axis accepted.
+pub const MAX_ASPECT: f64 = 10.0;
+
 const DENSEST_PACKING: f64 = 0.740_48;
 
 /// Check values that the RON types cannot: ranges, names, consistency. Errors read
@@ -497,6 +570,11 @@ fn validate_fields(s: &Scenario) -> Checked {
         )?,
         TimeStepSpec::Fixed(dt) => positive(dt, "time_step.Fixed")?,
     }
+    check(
+        s.contact.r_eff_cap.is_finite() && s.contact.r_eff_cap >= 1.0,
+        "contact.r_eff_cap",
+        format_args!("must be at least 1 (a multiple of the equivalent-sphere radius), got {}", s.contact.r_eff_cap),
+    )?;
     positive(s.neighbor.skin, "neighbor.skin")?;
     non_negative(s.neighbor.record_gap, "neighbor.record_gap")?;
     for (k, p) in s.particles.iter().enumerate() {
@@ -504,6 +582,34 @@ fn validate_fields(s: &Scenario) -> Checked {
         known(&p.material, &format!("{f}.material"))?;
         match p.shape {
             ShapeSpec::Sphere { radius } => positive(radius, &format!("{f}.shape.Sphere.radius"))?,
+            ShapeSpec::Ellipsoid { semi_axes } => {
+                for (a, v) in semi_axes.iter().enumerate() {
+                    positive(*v, &format!("{f}.shape.Ellipsoid.semi_axes[{a}]"))?;
+                }
+                let (lo, hi) = (semi_axes.iter().copied().fold(f64::INFINITY, f64::min), semi_axes.iter().copied().fold(0.0, f64::max));
+                check(
+                    hi / lo <= MAX_ASPECT,
+                    &format!("{f}.shape.Ellipsoid.semi_axes"),
+                    format_args!("the longest semi-axis is {:.3}× the shortest; at most {MAX_ASPECT} is supported", hi / lo),
+                )?;
+            }
+            ShapeSpec::Spheroid { diameter, aspect_ratio } => {
+                positive(diameter, &format!("{f}.shape.Spheroid.diameter"))?;
+                positive(aspect_ratio, &format!("{f}.shape.Spheroid.aspect_ratio"))?;
+                check(
+                    (1.0 / MAX_ASPECT..=MAX_ASPECT).contains(&aspect_ratio),
+                    &format!("{f}.shape.Spheroid.aspect_ratio"),
+                    format_args!("must be between {} and {MAX_ASPECT}, got {aspect_ratio}", 1.0 / MAX_ASPECT),
+                )?;
+            }
+        }
+        if let OrientationSpec::Quaternion(q) = p.orientation {
+            let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+            check(
+                q.iter().all(|v| v.is_finite()) && (norm - 1.0).abs() < 1e-6,
+                &format!("{f}.orientation.Quaternion"),
+                format_args!("must be a unit quaternion (w, x, y, z), got one of norm {norm}"),
+            )?;
         }
         positive(p.temperature, &format!("{f}.temperature"))?;
     }
@@ -606,7 +712,7 @@ fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Check
     };
     let mut solid = 0.0;
     for (k, p) in s.particles.iter().enumerate().filter(|(_, p)| p.count > 0) {
-        let ShapeSpec::Sphere { radius } = p.shape;
+        let radius = p.shape.bounding_radius();
         for a in 0..3 {
             let inset = if full(a) { 0.0 } else { radius };
             check(
@@ -620,17 +726,18 @@ fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Check
                 ),
             )?;
         }
-        solid += p.count as f64 * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+        solid += p.count as f64 * p.shape.volume();
     }
     let volume = (r.max[0] - r.min[0]) * (r.max[1] - r.min[1]) * (r.max[2] - r.min[2]);
     // Mixtures of sizes can pack denser than equal spheres; for them only the volume itself bounds.
-    let mut radii = s.particles.iter().filter(|p| p.count > 0).map(|p| match p.shape {
-        ShapeSpec::Sphere { radius } => radius,
-    });
+    let mut radii = s.particles.iter().filter(|p| p.count > 0).map(|p| p.shape.semi_axes());
     let first = radii.next();
     let equal = radii.all(|r| Some(r) == first);
-    let (bound, limit) = if equal {
+    let spheres = s.particles.iter().all(|p| matches!(p.shape, ShapeSpec::Sphere { .. }));
+    let (bound, limit) = if equal && spheres {
         (DENSEST_PACKING, "no packing of equal spheres fills more than 74%")
+    } else if equal {
+        (0.7707, "no packing of equal ellipsoids is known to fill more than 77% (Donev et al. 2004)")
     } else {
         (1.0, "that is more than all of it")
     };
@@ -651,12 +758,10 @@ fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Check
 /// bound `Simulation::set_time_step` applies once the particles exist.
 fn check_periodic_range(s: &Scenario) -> Checked {
     let sets = || {
-        s.particles.iter().filter(|p| p.count > 0).map(|p| match p.shape {
-            ShapeSpec::Sphere { radius } => radius,
-        })
+        s.particles.iter().filter(|p| p.count > 0).map(|p| (p.shape.bounding_radius(), p.shape.equivalent_diameter()))
     };
-    let rmax = sets().fold(0.0, f64::max);
-    let dmin = sets().map(|r| 2.0 * r).fold(f64::INFINITY, f64::min);
+    let rmax = sets().map(|r| r.0).fold(0.0, f64::max);
+    let dmin = sets().map(|r| r.1).fold(f64::INFINITY, f64::min);
     if !dmin.is_finite() {
         return Ok(());
     }

@@ -12,6 +12,7 @@ use thermobed_systems::broadphase::NeighborList;
 use thermobed_systems::components::*;
 use thermobed_systems::contacts::{ContactList, WallContactList};
 use thermobed_systems::material::{ContactLaw, Material, MaterialTable};
+use thermobed_systems::narrowphase::{NarrowphaseSettings, NarrowphaseStats};
 use thermobed_systems::observe::BedStats;
 use thermobed_systems::prelude::DVec3;
 use thermobed_systems::schedule::{build_step_schedule, StepOptions};
@@ -89,6 +90,8 @@ impl Simulation {
         world.insert_resource(BedStats::new(s.output.observe_every));
         world.insert_resource(StageTimings::default());
         world.insert_resource(ParticleCount::default());
+        world.insert_resource(NarrowphaseSettings { r_eff_cap: s.contact.r_eff_cap });
+        world.insert_resource(NarrowphaseStats::default());
         let schedule = build_step_schedule(StepOptions { mechanics: true, timings });
         Simulation { world, schedule, time_step: TimeStepInfo::default(), steps: 0 }
     }
@@ -102,22 +105,51 @@ impl Simulation {
     pub fn set_time_step(&mut self, s: &Scenario, v_ref: f64) -> Result<()> {
         let v_ref = v_ref.max(MIN_REFERENCE_SPEED);
         let table = self.world.resource::<MaterialTable>().clone();
-        // Smallest particle of each material (radius of curvature, mass, rotational factor).
+        // Per material: the lightest particle, the smallest semi-axis (Rayleigh time), the largest
+        // contact radius (stiffest contact; ellipsoids' curvature radius up to the narrowphase cap)
+        // and the longest lever arm. For spheres these are all the smallest sphere.
+        let cap = self.world.resource::<NarrowphaseSettings>().r_eff_cap;
         let nmat = table.materials.len();
-        let mut smallest: Vec<Option<(f64, MassProps)>> = vec![None; nmat];
+        #[derive(Clone, Copy)]
+        struct Extreme {
+            mass: MassProps,
+            r_min: f64,
+            r_contact: f64,
+            /// Mobility factors (normal, tangential) of its contacts; see `Shape::mobility_factors`.
+            mob: (f64, f64),
+        }
+        let mut ext: Vec<Option<Extreme>> = vec![None; nmat];
         let mut q = self.world.query::<(&Shape, &MassProps, &MaterialId)>();
         let mut dmin = f64::INFINITY;
+        let mut non_spherical = false;
+        let mut mob_cache: Vec<(Shape, (f64, f64))> = Vec::new();
         for (shape, mass, mat) in q.iter(&self.world) {
-            let r = shape.min_curvature_radius();
+            non_spherical |= !shape.is_sphere();
+            let mob = match mob_cache.iter().find(|(s, _)| s == shape) {
+                Some(&(_, m)) => m,
+                None => {
+                    let m = shape.mobility_factors();
+                    mob_cache.push((*shape, m));
+                    m
+                }
+            };
             dmin = dmin.min(2.0 * shape.equivalent_radius());
-            let e = &mut smallest[mat.0 as usize];
-            if e.map(|(r0, _)| r < r0).unwrap_or(true) {
-                *e = Some((r, *mass));
-            }
+            let rc = shape.max_contact_radius().min(cap * shape.equivalent_radius());
+            let e = &mut ext[mat.0 as usize];
+            *e = Some(match *e {
+                None => Extreme { mass: *mass, r_min: shape.min_semi_axis(), r_contact: rc, mob },
+                Some(x) => Extreme {
+                    mass: if mass.mass < x.mass.mass { *mass } else { x.mass },
+                    r_min: x.r_min.min(shape.min_semi_axis()),
+                    r_contact: x.r_contact.max(rc),
+                    mob: (x.mob.0.max(mob.0), x.mob.1.max(mob.1)),
+                },
+            });
         }
         if !dmin.is_finite() {
             bail!("the bed has no particles");
         }
+        self.world.resource_mut::<NeighborList>().track_normals = non_spherical;
         let mut rayleigh = f64::INFINITY;
         let mut stable = f64::INFINITY;
         let c_t = table.c_n * table.law.tangential_damping_ratio;
@@ -127,33 +159,31 @@ impl Simulation {
                 thermobed_systems::kernels::restitution::restitution_of(c)
             }
         };
-        let rot = |m: &MassProps, r: f64| 1.0 + m.mass * r * r * m.inv_inertia.max_element();
+        // A contact's normal and tangential modes see the inverse masses f_n/m and f_t/m of each
+        // body (mobility factors: 1 and 3.5 for spheres); the step bound takes the effective mass of
+        // the normal mode and the ratio of the two (PHYSICS.md §1, `stable_step`).
         for a in 0..nmat {
-            let Some((ra, ma)) = smallest[a] else { continue };
+            let Some(xa) = ext[a] else { continue };
+            let (ma, ra) = (xa.mass.mass, xa.r_contact);
             let mat = &table.materials[a];
-            rayleigh = rayleigh.min(rayleigh_time(ra, mat.density, mat.youngs_modulus, mat.poisson_ratio));
+            rayleigh = rayleigh.min(rayleigh_time(xa.r_min, mat.density, mat.youngs_modulus, mat.poisson_ratio));
             // Against the wall (infinite mass, flat).
             let pw = table.wall(a as u16);
             let nu = 0.5 * (mat.poisson_ratio + table.materials[table.wall_material as usize].poisson_ratio);
-            stable = stable.min(stable_step(ma.mass, ra, pw.e_star, nu, table.c_n, c_t, rot(&ma, ra), v_ref));
+            let (fa_n, fa_t) = xa.mob;
+            stable = stable.min(stable_step(ma / fa_n, ra, pw.e_star, nu, table.c_n, c_t, fa_t / fa_n, v_ref));
             for b in 0..nmat {
-                let Some((rb, mb)) = smallest[b] else { continue };
+                let Some(xb) = ext[b] else { continue };
+                let (mb, rb) = (xb.mass.mass, xb.r_contact);
+                let (fb_n, fb_t) = xb.mob;
                 let p = table.pair(a as u16, b as u16);
-                let m_eff = ma.mass * mb.mass / (ma.mass + mb.mass);
+                let inv_n = fa_n / ma + fb_n / mb;
+                let inv_t = fa_t / ma + fb_t / mb;
                 let r_eff = ra * rb / (ra + rb);
                 let nu = 0.5 * (mat.poisson_ratio + table.materials[b].poisson_ratio);
                 // Two particles can meet head on: one falling at v_ref onto one rebounding at e·v_ref.
                 let v_pair = v_ref * (1.0 + rebound);
-                stable = stable.min(stable_step(
-                    m_eff,
-                    r_eff,
-                    p.e_star,
-                    nu,
-                    table.c_n,
-                    c_t,
-                    rot(&ma, ra).max(rot(&mb, rb)),
-                    v_pair,
-                ));
+                stable = stable.min(stable_step(1.0 / inv_n, r_eff, p.e_star, nu, table.c_n, c_t, inv_t / inv_n, v_pair));
             }
         }
         let dt = match s.time_step {

@@ -40,6 +40,12 @@ pub struct NeighborList {
     pub builds: u64,
     /// Force a rebuild at the next step.
     pub dirty: bool,
+    /// Last common normal of each slot (world frame, i to j; zero if none yet), kept only when
+    /// `track_normals` is set (some particle is not a sphere): the warm start of the iterative
+    /// ellipsoid contact solve. Stored in single precision: it only seeds a Newton iteration.
+    pub warm: Vec<[f32; 3]>,
+    /// Keep `warm` (set by the simulation when the bed has non-spherical particles).
+    pub track_normals: bool,
 }
 
 impl NeighborList {
@@ -70,10 +76,12 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
     let n = bodies.len();
     list.dirty = false;
     list.builds += 1;
+    list.track_normals |= bodies.shape.iter().any(|s| !s.is_sphere());
     list.reference.clear();
     list.reference.extend_from_slice(&bodies.position);
     if n == 0 {
         list.slots.clear();
+        list.warm.clear();
         return;
     }
     let rmax = bodies.max_radius();
@@ -185,5 +193,23 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
             s.stamp = o.stamp;
         },
     );
+    if list.track_normals {
+        let old_warm = std::mem::take(&mut list.warm);
+        let mut warm = vec![[0.0f32; 3]; slots.len()];
+        if old_warm.len() == old.len() {
+            let mut k = 0;
+            for (s, w) in slots.iter().zip(warm.iter_mut()) {
+                while k < old.len() && (old[k].i, old[k].j) < (s.i, s.j) {
+                    k += 1;
+                }
+                if k < old.len() && (old[k].i, old[k].j) == (s.i, s.j) {
+                    *w = old_warm[k];
+                }
+            }
+        }
+        list.warm = warm;
+    } else {
+        list.warm.clear();
+    }
     list.slots = slots;
 }

@@ -1,13 +1,23 @@
 //! Narrowphase: exact geometry of every candidate pair within the recorded range, and of every
 //! particle near a wall. Writes [`ContactList`] and [`WallContactList`].
+//!
+//! Spheres take closed forms. A pair with an ellipsoid goes through three stages:
+//! 1. bounding spheres farther apart than the recorded gap: dropped (exact for spheres);
+//! 2. exact cheap reject: for any unit vector n the signed support distance
+//!    g(n) = n·d − h_i(n) − h_j(n) is a lower bound of the true separation (the separation is the
+//!    maximum of g over n), so g(n) ≥ recorded gap along last step's normal (or the centre line)
+//!    proves the pair is out of range with two support evaluations and no iteration;
+//! 3. the common-normal Newton solve of [`crate::geometry::ellipsoid`], warm-started from last step's
+//!    normal, with its multi-start / Perram–Wertheim fallback (counted in [`NarrowphaseStats`]).
 
 use bevy_ecs::prelude::*;
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
 use crate::bodies::Bodies;
 use crate::broadphase::NeighborList;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
+use crate::geometry::{ellipsoid_ellipsoid_branch, ellipsoid_wall, Ellipsoid};
 use crate::shape::Shape;
 use crate::walls::{Domain, Wall};
 
@@ -19,6 +29,51 @@ pub struct PairGeometry {
     pub lever_i: DVec3,
     pub r_eff: f64,
     pub relative_curvature: [f64; 2],
+}
+
+/// Narrowphase settings (resource).
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct NarrowphaseSettings {
+    /// Cap of the curvature-based effective radius, as a multiple of the equivalent-sphere value
+    /// R_eq,i R_eq,j / (R_eq,i + R_eq,j) of the pair (R_eq,i for a wall contact). Nearly flat faces
+    /// (disc faces, needle sides) otherwise give radii that grow without bound. Spheres never reach
+    /// it for caps ≥ 1.
+    pub r_eff_cap: f64,
+}
+
+impl Default for NarrowphaseSettings {
+    fn default() -> Self {
+        NarrowphaseSettings { r_eff_cap: 10.0 }
+    }
+}
+
+/// Counters of the iterative ellipsoid contact solve, cumulative over the run (resource).
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
+pub struct NarrowphaseStats {
+    /// Pairs rejected by the support-distance bound without iterating.
+    pub rejected: u64,
+    /// Iterative solves.
+    pub solves: u64,
+    /// Newton iterations, all solves.
+    pub iterations: u64,
+    /// Solves whose warm-started Newton did not give a certified answer, so the robust fallback ran.
+    pub fallbacks: u64,
+    /// Solves that ended without a converged stationary point even after the fallback (their
+    /// answer is the best found; touching is then decided by Perram–Wertheim).
+    pub unconverged: u64,
+    /// Pairs or wall contacts with the effective radius at its cap.
+    pub capped: u64,
+}
+
+impl NarrowphaseStats {
+    fn add(&mut self, o: &NarrowphaseStats) {
+        self.rejected += o.rejected;
+        self.solves += o.solves;
+        self.iterations += o.iterations;
+        self.fallbacks += o.fallbacks;
+        self.unconverged += o.unconverged;
+        self.capped += o.capped;
+    }
 }
 
 /// Sphere–sphere geometry for radii `ri`, `rj` and branch vector `branch` = x_j − x_i.
@@ -41,60 +96,161 @@ pub fn sphere_wall(r: f64, x: DVec3, wall: &Wall) -> PairGeometry {
     PairGeometry { normal, gap, lever_i: (r + 0.5 * gap) * normal, r_eff: r, relative_curvature: [1.0 / r, 1.0 / r] }
 }
 
-/// Geometry of bodies i and j; `None` if the pair's shapes have no contact model yet.
+/// The shape as an [`Ellipsoid`] centred at `center` with orientation `q`.
 #[inline]
-pub fn pair_geometry(si: &Shape, sj: &Shape, branch: DVec3) -> Option<PairGeometry> {
-    match (si, sj) {
-        (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) => Some(sphere_sphere(*ri, *rj, branch)),
-        _ => None,
+pub fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Ellipsoid {
+    match *shape {
+        Shape::Sphere { radius } => Ellipsoid::sphere(center, radius),
+        Shape::Ellipsoid { semi_axes } => Ellipsoid::new(center, q, semi_axes),
     }
 }
 
-fn unsupported(si: &Shape, sj: &Shape) -> ! {
-    panic!("no contact model for the pair {si:?} / {sj:?} (ellipsoid contacts are not implemented yet; scenarios are checked for this before they run)")
+/// Support distance h(n) of the shape with orientation `q` along unit `n` (centre to the tangent
+/// plane of outward normal n) [m].
+#[inline]
+fn support(shape: &Shape, q: DQuat, n: DVec3) -> f64 {
+    match *shape {
+        Shape::Sphere { radius } => radius,
+        Shape::Ellipsoid { semi_axes: s } => {
+            let b = q.inverse() * n;
+            ((s.x * b.x).powi(2) + (s.y * b.y).powi(2) + (s.z * b.z).powi(2)).sqrt()
+        }
+    }
+}
+
+/// Equivalent-sphere effective radius of a pair [m].
+#[inline]
+fn r_eq_pair(si: &Shape, sj: &Shape) -> f64 {
+    let (a, b) = (si.equivalent_radius(), sj.equivalent_radius());
+    a * b / (a + b)
+}
+
+/// Outcome of one candidate pair.
+enum PairOutcome {
+    /// Out of range; `Some(n)`: the solved normal, to seed the next step.
+    Far(Option<DVec3>),
+    Near(PairGeometry),
+}
+
+/// Geometry of bodies i and j (shapes, orientations, branch vector x_j − x_i) if their surfaces are
+/// closer than `near`; `warm` is last step's normal. Spheres take the closed form.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn pair_outcome(
+    si: &Shape,
+    sj: &Shape,
+    qi: DQuat,
+    qj: DQuat,
+    branch: DVec3,
+    warm: Option<DVec3>,
+    near: f64,
+    cap: f64,
+    stats: &mut NarrowphaseStats,
+) -> PairOutcome {
+    if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (si, sj) {
+        return PairOutcome::Near(sphere_sphere(*ri, *rj, branch));
+    }
+    let dl = branch.length();
+    let n0 = match warm {
+        Some(w) => w,
+        None if dl > 0.0 => branch / dl,
+        None => DVec3::Z,
+    };
+    // Exact lower bound of the separation along n0.
+    let bound = n0.dot(branch) - support(si, qi, n0) - support(sj, qj, n0);
+    if bound >= near.max(0.0) {
+        stats.rejected += 1;
+        return PairOutcome::Far(None);
+    }
+    let ei = as_ellipsoid(si, DVec3::ZERO, qi);
+    let ej = as_ellipsoid(sj, branch, qj);
+    let c = ellipsoid_ellipsoid_branch(&ei, &ej, branch, warm);
+    stats.solves += 1;
+    stats.iterations += c.iterations as u64;
+    stats.fallbacks += c.fallback as u64;
+    stats.unconverged += (!c.converged) as u64;
+    // The sign of the gap follows the certified touching test.
+    let gap = if c.touching { c.gap.min(0.0) } else { c.gap.max(0.0) };
+    if !c.touching && gap >= near {
+        return PairOutcome::Far(Some(c.normal));
+    }
+    let cap_r = cap * r_eq_pair(si, sj);
+    if c.r_eff > cap_r {
+        stats.capped += 1;
+    }
+    let mut g = c.pair_geometry(cap_r);
+    g.gap = gap;
+    PairOutcome::Near(g)
+}
+
+/// Geometry of bodies i and j (public form of the narrowphase's pair dispatch, for tests and tools):
+/// `None` if the surfaces are at least `near` apart.
+#[allow(clippy::too_many_arguments)]
+pub fn pair_geometry(
+    si: &Shape,
+    sj: &Shape,
+    qi: DQuat,
+    qj: DQuat,
+    branch: DVec3,
+    warm: Option<DVec3>,
+    near: f64,
+    r_eff_cap: f64,
+) -> Option<PairGeometry> {
+    let mut stats = NarrowphaseStats::default();
+    match pair_outcome(si, sj, qi, qj, branch, warm, near, r_eff_cap, &mut stats) {
+        PairOutcome::Near(g) => Some(g),
+        PairOutcome::Far(_) => None,
+    }
+}
+
+/// Geometry of a particle and a wall.
+#[inline]
+pub fn wall_geometry(shape: &Shape, x: DVec3, q: DQuat, wall: &Wall, r_eff_cap: f64) -> (PairGeometry, bool) {
+    match *shape {
+        Shape::Sphere { radius } => (sphere_wall(radius, x, wall), false),
+        Shape::Ellipsoid { .. } => {
+            let e = as_ellipsoid(shape, x, q);
+            let c = ellipsoid_wall(&e, wall);
+            let cap = r_eff_cap * shape.equivalent_radius();
+            (c.pair_geometry(cap), c.r_eff > cap)
+        }
+    }
+}
+
+#[inline]
+fn to_f32(n: DVec3) -> [f32; 3] {
+    [n.x as f32, n.y as f32, n.z as f32]
+}
+
+#[inline]
+fn from_f32(w: [f32; 3]) -> Option<DVec3> {
+    let v = DVec3::new(w[0] as f64, w[1] as f64, w[2] as f64);
+    (v.length_squared() > 0.25).then(|| v.normalize())
 }
 
 /// Compute the contact list from the neighbour list.
 pub fn narrowphase(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
-    list: Res<NeighborList>,
+    settings: Res<NarrowphaseSettings>,
+    mut stats: ResMut<NarrowphaseStats>,
+    mut list: ResMut<NeighborList>,
     mut contacts: ResMut<ContactList>,
     mut wall_contacts: ResMut<WallContactList>,
 ) {
     let contacts = contacts.bypass_change_detection();
+    let list = list.bypass_change_detection();
+    let stats = stats.bypass_change_detection();
     let near = list.near_gap;
+    let cap = settings.r_eff_cap;
     let pos = &bodies.position;
+    let orient = &bodies.orientation;
     let shape = &bodies.shape;
-    // Fixed chunks of slots, filled in parallel, each into its own vector (no copies, slot order).
-    let slots = &list.slots;
     let radius = &bodies.radius;
-    // A pair is recorded when its bounding spheres are closer than the recorded gap (exact for
-    // spheres).
-    let branch_if_near = |k: usize| -> Option<DVec3> {
-        let s = &slots[k];
-        let (i, j) = (s.i as usize, s.j as usize);
-        let branch = domain.min_image(pos[j] - pos[i]);
-        let reach = radius[i] + radius[j] + near;
-        (branch.length_squared() < reach * reach).then_some(branch)
-    };
-    let record = |k: usize, branch: DVec3| -> Contact {
-        let s = &slots[k];
-        let (i, j) = (s.i as usize, s.j as usize);
-        let g = pair_geometry(&shape[i], &shape[j], branch).unwrap_or_else(|| unsupported(&shape[i], &shape[j]));
-        Contact {
-            i: s.i,
-            j: s.j,
-            slot: k as u32, // < u32::MAX: the broadphase refuses larger lists
-            branch,
-            normal: g.normal,
-            gap: g.gap,
-            lever_i: g.lever_i,
-            r_eff: g.r_eff,
-            relative_curvature: g.relative_curvature,
-            normal_force: 0.0,
-        }
-    };
+    let slots = &list.slots;
+    if list.track_normals && list.warm.len() != slots.len() {
+        list.warm.resize(slots.len(), [0.0; 3]);
+    }
     // Walls first (sequential, O(N)), so the parallel pair loop below follows straight on into the
     // parallel force loop. History is kept by merging with last step's sorted list.
     let wall_contacts = wall_contacts.bypass_change_detection();
@@ -102,16 +258,14 @@ pub fn narrowphase(
     let mut new: Vec<WallContact> = Vec::with_capacity(old.len() + 16);
     for i in 0..bodies.len() {
         let x = pos[i];
-        let r = bodies.radius[i];
+        let r = radius[i];
         for (w, wall) in domain.walls.iter().enumerate() {
             // Bounding-sphere reject.
             if wall.distance(x) - r >= near.max(0.0) {
                 continue;
             }
-            let g = match shape[i] {
-                Shape::Sphere { radius } => sphere_wall(radius, x, wall),
-                _ => unsupported(&shape[i], &shape[i]),
-            };
+            let (g, capped) = wall_geometry(&shape[i], x, orient[i], wall, cap);
+            stats.capped += capped as u64;
             if g.gap >= near && g.gap >= 0.0 {
                 continue;
             }
@@ -129,14 +283,65 @@ pub fn narrowphase(
     crate::contacts::carry_over(&mut new, &old, |c| (c.particle, c.wall), |c, o| c.history = o.history);
     wall_contacts.contacts = new;
 
+    // Fixed chunks of slots, filled in parallel, each into its own vector (no copies, slot order).
     let nchunks = slots.len().div_ceil(SLOT_CHUNK);
     contacts.chunks.resize_with(nchunks, Vec::new);
-    contacts.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+    let chunk = |c: usize, out: &mut Vec<Contact>, mut warm: Option<&mut [[f32; 3]]>| -> NarrowphaseStats {
+        let mut st = NarrowphaseStats::default();
         out.clear();
         for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
-            if let Some(branch) = branch_if_near(k) {
-                out.push(record(k, branch));
+            let s = &slots[k];
+            let (i, j) = (s.i as usize, s.j as usize);
+            let branch = domain.min_image(pos[j] - pos[i]);
+            // Bounding spheres closer than the recorded gap (exact for spheres).
+            let reach = radius[i] + radius[j] + near;
+            if branch.length_squared() >= reach * reach {
+                continue;
             }
+            let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK]));
+            let g = match pair_outcome(&shape[i], &shape[j], orient[i], orient[j], branch, w, near, cap, &mut st) {
+                PairOutcome::Near(g) => g,
+                PairOutcome::Far(n) => {
+                    if let (Some(n), Some(wv)) = (n, warm.as_deref_mut()) {
+                        wv[k - c * SLOT_CHUNK] = to_f32(n);
+                    }
+                    continue;
+                }
+            };
+            if let Some(wv) = warm.as_deref_mut() {
+                wv[k - c * SLOT_CHUNK] = to_f32(g.normal);
+            }
+            out.push(Contact {
+                i: s.i,
+                j: s.j,
+                slot: k as u32, // < u32::MAX: the broadphase refuses larger lists
+                branch,
+                normal: g.normal,
+                gap: g.gap,
+                lever_i: g.lever_i,
+                r_eff: g.r_eff,
+                relative_curvature: g.relative_curvature,
+                normal_force: 0.0,
+            });
         }
-    });
+        st
+    };
+    let total = if list.track_normals {
+        contacts
+            .chunks
+            .par_iter_mut()
+            .zip(list.warm.par_chunks_mut(SLOT_CHUNK))
+            .enumerate()
+            .map(|(c, (out, w))| chunk(c, out, Some(w)))
+            .reduce(NarrowphaseStats::default, |mut a, b| {
+                a.add(&b);
+                a
+            })
+    } else {
+        contacts.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+            chunk(c, out, None);
+        });
+        NarrowphaseStats::default()
+    };
+    stats.add(&total);
 }

@@ -68,6 +68,67 @@ impl Shape {
         }
     }
 
+    /// Smallest semi-axis [m] (the radius for a sphere): sets the Rayleigh wave time.
+    pub fn min_semi_axis(&self) -> f64 {
+        match *self {
+            Shape::Sphere { radius } => radius,
+            Shape::Ellipsoid { semi_axes: s } => s.min_element(),
+        }
+    }
+
+    /// Largest Gaussian radius of curvature √(R₁R₂) anywhere on the surface [m]: the stiffest Hertz
+    /// contact against a flat wall. For an ellipsoid it sits at the tip of the shortest axis
+    /// (√(R₁R₂) = (product of the other two axes) / that axis).
+    pub fn max_contact_radius(&self) -> f64 {
+        match *self {
+            Shape::Sphere { radius } => radius,
+            Shape::Ellipsoid { semi_axes: s } => (s.y * s.z / s.x).max(s.x * s.z / s.y).max(s.x * s.y / s.z),
+        }
+    }
+
+    /// Mobility factors (f_n, f_t) of a contact on this body: the largest, over surface points r
+    /// with outward normal n and tangents t, of 1 + m (r×n)ᵀ I⁻¹ (r×n) and 1 + m (r×t)ᵀ I⁻¹ (r×t)
+    /// (body frame). A contact force along that direction accelerates the contact point f/m times
+    /// faster than it would a point mass, which shortens the stable step. Spheres: exactly (1, 3.5);
+    /// ellipsoids: sampled on 2,000 normals × 12 tangents (a few per cent below the true maximum at
+    /// worst, which the safety factor of the automatic step covers).
+    pub fn mobility_factors(&self) -> (f64, f64) {
+        let Shape::Ellipsoid { semi_axes: s } = *self else { return (1.0, 3.5) };
+        let ipm = self.inertia_per_mass();
+        let w = |v: DVec3| (v * v / ipm).element_sum();
+        let n_dirs = 2000;
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let (mut f_n, mut f_t) = (1.0f64, 1.0f64);
+        for k in 0..n_dirs {
+            let z = 1.0 - (2.0 * k as f64 + 1.0) / n_dirs as f64;
+            let rho = (1.0 - z * z).sqrt();
+            let phi = golden * k as f64;
+            let n = DVec3::new(rho * phi.cos(), rho * phi.sin(), z);
+            // Support point of outward normal n: r = S² n / |S n|.
+            let r = s * s * n / (s * n).length();
+            f_n = f_n.max(1.0 + w(r.cross(n)));
+            let (t1, t2) = n.any_orthonormal_pair();
+            for m in 0..12 {
+                let a = std::f64::consts::PI * m as f64 / 12.0;
+                f_t = f_t.max(1.0 + w(r.cross(a.cos() * t1 + a.sin() * t2)));
+            }
+        }
+        (f_n, f_t)
+    }
+
+    /// Surface area [m²]: exact for spheres, Knud Thomsen's approximation (p = 1.6075, within about
+    /// 1.1%) for ellipsoids.
+    pub fn surface_area(&self) -> f64 {
+        match *self {
+            Shape::Sphere { radius } => 4.0 * std::f64::consts::PI * radius * radius,
+            Shape::Ellipsoid { semi_axes: s } => {
+                let p = 1.6075;
+                let (a, b, c) = (s.x.powf(p), s.y.powf(p), s.z.powf(p));
+                4.0 * std::f64::consts::PI * ((a * b + a * c + b * c) / 3.0).powf(1.0 / p)
+            }
+        }
+    }
+
     /// The sphere radius, or `None` for other shapes.
     pub fn sphere_radius(&self) -> Option<f64> {
         match *self {
