@@ -1,6 +1,8 @@
 //! Conductance network and steady-state solver (PHYSICS.md §4): exact series/parallel solutions, dense
 //! elimination, radiation against bisection roots, explicit integration, error cases, and a benchmark.
 
+#![allow(clippy::needless_range_loop)]
+
 use std::time::Instant;
 use thermobed_systems::heat::network::*;
 

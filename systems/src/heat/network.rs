@@ -25,6 +25,9 @@
 //! Every result is independent of the number of rayon threads: the matrix–vector product sums each row
 //! in a fixed order and dot products are summed over fixed chunks in a fixed order.
 
+// `!(x > 0.0)` is deliberate: it also rejects NaN. Index loops mirror the CSR formulas.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 use rayon::prelude::*;
 use std::fmt;
 
