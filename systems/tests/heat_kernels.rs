@@ -297,3 +297,179 @@ fn sphere_fast_vs_reference() {
     println!("fast forms: Voronoi cone {ns_v:.0} ns/call, fluid lens {ns_l:.0} ns/call ({acc:.3e})");
     assert!(mx < 1e-6 && mx2 < 1e-6);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Correlations
+// ---------------------------------------------------------------------------------------------
+
+use thermobed_systems::heat::correlations::*;
+
+use thermobed_systems::heat::library;
+use thermobed_systems::heat::radiation::*;
+
+#[test]
+fn correlations_table() {
+    // PHYSICS.md §5, ε = 0.40: (κ, Maxwell, ZS, ZBS φ = 0.0077, Kunii–Smith), 3 significant figures.
+    let table = [
+        (10.0, 3.46, 3.64, 3.68, 3.51),
+        (38.0, 4.74, 6.43, 6.61, 6.14),
+        (100.0, 5.18, 8.89, 9.42, 8.35),
+        (1000.0, 5.47, 15.5, 21.3, 13.9),
+    ];
+    // Within the rounding of 3 significant figures (0.5 in the last digit), except that the table's
+    // Maxwell value at κ = 10 is 3.4545… (exact: 1 + 0.6/(1/9 + 0.4/3) = 3.454545), printed as 3.46
+    // by double rounding: allow 0.6 in the last digit.
+    let sig3 = |x: f64, want: f64| (x - want).abs() <= 0.6 * 10f64.powi(want.abs().log10().floor() as i32 - 2);
+    for (kappa, mx, zs, zbs, ks) in table {
+        let got = [
+            maxwell(0.4, kappa),
+            zehner_schlunder(0.4, kappa),
+            zehner_bauer_schlunder(0.4, kappa, 0.0077),
+            kunii_smith(0.4, kappa),
+        ];
+        println!("κ = {kappa}: Maxwell {:.4}, ZS {:.4}, ZBS {:.4}, Kunii–Smith {:.4}", got[0], got[1], got[2], got[3]);
+        for (g, w) in got.iter().zip([mx, zs, zbs, ks]) {
+            assert!(sig3(*g, w), "κ = {kappa}: {g} vs {w}");
+        }
+    }
+    // Limit κ = 1: the gas itself (Maxwell, ZS; Kunii–Smith is not built to be exact there).
+    for f in [maxwell, zehner_schlunder] {
+        assert!((f(0.4, 1.0 + 1e-9) - 1.0).abs() < 1e-6);
+    }
+    // Hashin–Shtrikman lower bound: below every other model.
+    for kappa in [3.0, 30.0, 300.0] {
+        assert!(maxwell(0.4, kappa) < zehner_schlunder(0.4, kappa));
+    }
+}
+
+#[test]
+fn zbs_radiation_glass() {
+    // PHYSICS.md §5: glass k_s = 1.0, ε_r = 0.9, ε = 0.4, φ = 0.0077 (the values are reproduced
+    // with the air law k_f = 0.0261 (T/300)^0.8; with the Incropera/Kadoya table they are 0.3 %, 1.3 %,
+    // 0.6 %, 0.6 % off, with a constant k_f = 0.026 the hot ones are 25 %/7 %/3 % low).
+    let cases = [(1e-3, 300.0, 0.178), (1e-3, 700.0, 0.311), (10e-3, 700.0, 0.637), (10e-3, 1100.0, 1.11)];
+    let air = library::gas("air").unwrap();
+    for (d, t, want) in cases {
+        let kf = 0.0261 * (t / 300.0f64).powf(0.8);
+        let k = zbs_with_radiation(0.4, 1.0, kf, 0.0077, t, d, 0.9);
+        let kt = zbs_with_radiation(0.4, 1.0, air.conductivity.at(t), 0.0077, t, d, 0.9);
+        println!("ZBS+radiation d = {d} m, T = {t} K: {k:.4} W/mK with 0.0261(T/300)^0.8, {kt:.4} with the air table; PHYSICS.md {want}");
+        assert!(
+            rel(k, want) < 0.005 / want * 1.0 + 1e-12
+                && (k - want).abs() <= 0.5 * 10f64.powi(want.log10().floor() as i32 - 2)
+        );
+        assert!(rel(kt, want) < 0.02);
+    }
+    // The radiative conductivity 4σT³d/(2/ε − 1).
+    assert!(rel(zbs_radiative_conductivity(1000.0, 1e-3, 1.0), 4.0 * 5.670374419e-8 * 1e9 * 1e-3) < 1e-15);
+}
+
+#[test]
+fn library_values() {
+    for n in library::gas_names() {
+        let g = library::gas(n).unwrap();
+        let k300 = g.conductivity.at(300.0);
+        assert!(k300 > 0.02 && k300 < 0.2, "{n}");
+        assert!(g.conductivity.at(1000.0) > k300);
+    }
+    assert!(library::gas("argon").is_none() && library::solid("wood").is_none());
+    // Table interpolation: midway between 300 K (0.0263) and 350 K (0.0300).
+    assert!(rel(library::gas("air").unwrap().conductivity.at(325.0), 0.02815) < 1e-12);
+    let pl = library::GasConductivity::PowerLaw { k0: 0.1, t0: 300.0, exponent: 0.5 };
+    assert!(rel(pl.at(1200.0), 0.2) < 1e-15);
+    assert_eq!(library::GasConductivity::Constant(0.03).at(900.0), 0.03);
+    for n in library::solid_names() {
+        let s = library::solid(n).unwrap();
+        assert!(s.density > 1000.0 && s.conductivity > 0.5 && s.heat_capacity > 300.0);
+        assert!(s.youngs_modulus > 1e10 && s.poisson_ratio > 0.1 && s.poisson_ratio < 0.5);
+        assert!(s.emissivity > 0.0 && s.emissivity <= 1.0);
+    }
+    // Glass/air at 300 K: κ ≈ 38 as in PHYSICS.md §5.
+    let kappa = library::solid("glass").unwrap().conductivity / library::gas("air").unwrap().conductivity.at(300.0);
+    assert!((kappa - 38.0).abs() < 1.0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Radiation
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn ellipsoid_area() {
+    // Sphere: exact.
+    assert!(rel(ellipsoid_area_numerical(0.7, 0.7, 0.7, 64), 4.0 * PI * 0.49) < 1e-14);
+    assert_eq!(ellipsoid_area_thomsen(0.7, 0.7, 0.7), 4.0 * PI * 0.49);
+    // Spheroids against their closed forms.
+    let prolate = |a: f64, b: f64| {
+        let e = (1.0 - b * b / (a * a)).sqrt();
+        2.0 * PI * b * b * (1.0 + a / (b * e) * e.asin())
+    };
+    let oblate = |a: f64, c: f64| {
+        let e = (1.0 - c * c / (a * a)).sqrt();
+        2.0 * PI * a * a * (1.0 + (1.0 - e * e) / e * e.atanh())
+    };
+    let mut worst: f64 = 0.0;
+    for alpha in [0.2, 0.25, 0.5, 0.8, 1.25, 2.0, 4.0, 5.0] {
+        let (a, b) = (alpha, 1.0);
+        let exact = if alpha > 1.0 { prolate(a, b) } else { oblate(b, a) };
+        let num = ellipsoid_area_numerical(a, b, b, 128);
+        assert!(rel(num, exact) < 1e-12, "α = {alpha}: {num} vs {exact}");
+        let th = ellipsoid_area_thomsen(a, b, b);
+        worst = worst.max(rel(th, exact));
+        assert!(rel(th, exact) < 0.0107, "α = {alpha}");
+    }
+    // Triaxial: numerical vs a much finer numerical run and Thomsen's bound.
+    let fine = ellipsoid_area_numerical(3.0, 2.0, 0.5, 256);
+    assert!(rel(ellipsoid_area_numerical(3.0, 2.0, 0.5, 128), fine) < 1e-12);
+    assert!(rel(ellipsoid_area_thomsen(3.0, 2.0, 0.5), fine) < 0.0107);
+    println!("Thomsen p = 1.6075 worst error over spheroids α = 0.2–5: {:.3} %", 100.0 * worst);
+}
+
+#[test]
+fn radiation_pairs_conserve_and_reduce() {
+    let mut rng = Rng(11);
+    // A random cluster: pairs within a neighbourhood, unequal areas and emissivities.
+    let n = 40;
+    let t: Vec<f64> = (0..n).map(|_| rng.range(300.0, 1200.0)).collect();
+    let eps: Vec<f64> = (0..n).map(|_| rng.range(0.3, 0.95)).collect();
+    let area: Vec<f64> = (0..n).map(|_| rng.range(1e-6, 4e-6)).collect();
+    let mut nb = vec![Vec::new(); n];
+    for i in 0..n {
+        for j in i + 1..n {
+            if rng.f() < 0.2 {
+                nb[i].push(j);
+                nb[j].push(i);
+            }
+        }
+    }
+    let mut q = vec![0.0; n];
+    for i in 0..n {
+        for &j in &nb[i] {
+            if j > i {
+                let w = pair_weight(eps[i], area[i], nb[i].len(), eps[j], area[j], nb[j].len());
+                let w2 = pair_weight(eps[j], area[j], nb[j].len(), eps[i], area[i], nb[i].len());
+                assert_eq!(w, w2);
+                let qij = exchange(w, t[i], t[j]);
+                assert_eq!(qij, -exchange(w, t[j], t[i]));
+                q[i] += qij;
+                q[j] -= qij;
+            }
+        }
+    }
+    let total: f64 = q.iter().sum();
+    let scale: f64 = q.iter().map(|x| x.abs()).sum();
+    assert!(total.abs() < 1e-13 * scale, "energy balance {total} of {scale}");
+    // Uniform bed (same ε A / n): Σ_j Q_ij = σ ε A (mean T_j⁴ − T_i⁴) exactly.
+    let (e0, a0, k) = (0.9, 3e-6, 6usize);
+    let tj: Vec<f64> = (0..k).map(|_| rng.range(300.0, 900.0)).collect();
+    let ti = 650.0;
+    let w = pair_weight(e0, a0, k, e0, a0, k);
+    let sum: f64 = tj.iter().map(|&x| exchange(w, ti, x)).sum();
+    let mean4: f64 = tj.iter().map(|&x| x.powi(4)).sum::<f64>() / k as f64;
+    let model = 5.670374419e-8 * e0 * a0 * (mean4 - ti.powi(4));
+    assert!(rel(sum, model) < 1e-12);
+    // Linearisation against a central difference.
+    let h = 1e-3;
+    let fd = (exchange(w, ti, 800.0 + h) - exchange(w, ti, 800.0 - h)) / (2.0 * h);
+    assert!(rel(exchange_derivative(w, 800.0), fd) < 1e-8);
+    assert_eq!(STEFAN_BOLTZMANN, 5.670374419e-8);
+}

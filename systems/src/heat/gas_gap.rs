@@ -184,7 +184,7 @@ fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
 }
 
 /// Points per fast panel.
-const GL_N: usize = 16;
+const GL_N: usize = 12;
 
 fn gl16() -> &'static [(f64, f64)] {
     static T: OnceLock<Vec<(f64, f64)>> = OnceLock::new();
