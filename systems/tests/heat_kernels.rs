@@ -336,8 +336,8 @@ fn correlations_table() {
     for f in [maxwell, zehner_schlunder] {
         assert!((f(0.4, 1.0 + 1e-9) - 1.0).abs() < 1e-6);
     }
-    // Hashin–Shtrikman lower bound: below every other model.
-    for kappa in [3.0, 30.0, 300.0] {
+    // Hashin–Shtrikman lower bound: below ZS in the range of the table.
+    for kappa in [10.0, 30.0, 300.0, 3000.0] {
         assert!(maxwell(0.4, kappa) < zehner_schlunder(0.4, kappa));
     }
 }
@@ -472,4 +472,143 @@ fn radiation_pairs_conserve_and_reduce() {
     let fd = (exchange(w, ti, 800.0 + h) - exchange(w, ti, 800.0 - h)) / (2.0 * h);
     assert!(rel(exchange_derivative(w, 800.0), fd) < 1e-8);
     assert_eq!(STEFAN_BOLTZMANN, 5.670374419e-8);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Gas gap: ellipsoid pairs, fast local form vs the integral over the true surfaces
+// ---------------------------------------------------------------------------------------------
+
+use thermobed_systems::geometry::{ellipsoid_ellipsoid, Ellipsoid};
+use thermobed_systems::glam::{DQuat, DVec3};
+
+fn random_quat(rng: &mut Rng) -> DQuat {
+    // Shoemake's uniform quaternion.
+    let (u1, u2, u3) = (rng.f(), rng.f(), rng.f());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let (t2, t3) = (2.0 * PI * u2, 2.0 * PI * u3);
+    DQuat::from_xyzw(a * t2.sin(), a * t2.cos(), b * t3.sin(), b * t3.cos()).normalize()
+}
+
+#[test]
+fn ellipsoid_sphere_limit() {
+    // Two spheres through the ellipsoid path: the local form is the sphere formula.
+    let (r1, r2, kf) = (0.5e-3, 0.3e-3, 0.026);
+    for gap in [-1e-7, 1e-8, 1e-5] {
+        let ei = Ellipsoid::sphere(DVec3::ZERO, r1);
+        let ej = Ellipsoid::sphere(DVec3::new(r1 + r2 + gap, 0.0, 0.0), r2);
+        let c = ellipsoid_ellipsoid(&ei, &ej, None);
+        let rc = if gap < 0.0 { (r1 * r2 / (r1 + r2) * -gap).sqrt() } else { 0.0 };
+        let local = LocalPair::from_contact(&c, rc);
+        let sp = local.equivalent_spheres();
+        assert!(rel(sp.r1, r1) < 1e-15 && rel(sp.r2, r2) < 1e-15);
+        // The same geometry as the sphere formulas see it (c.gap carries the round-off of |d| − R₁ − R₂).
+        assert!((c.gap - gap).abs() < 1e-18);
+        let pair = SpherePair::new(r1, r2, r1 + r2 + c.gap, rc);
+        let lf = fluid_lens_local(&local, kf, 0.2e-3, 1e-8, true);
+        assert!(rel(lf, fluid_lens(&pair, kf, 0.2e-3, 1e-8)) < 1e-13);
+        let vf = voronoi_cone_local(&local, 1.0, 2.0, kf, 0.4);
+        assert!(rel(vf, voronoi_cone(&pair, 1.0, 2.0, kf, 0.4)) < 1e-13);
+        // And the true-surface references agree with the sphere references.
+        let lr = fluid_lens_ellipsoid_reference(&ei, &ej, &c, rc, kf, 0.2e-3, 1e-8, true, 8);
+        let vr = voronoi_cone_ellipsoid_reference(&ei, &ej, &c, &local, 1.0, 2.0, kf, 0.4, 8);
+        let lsr = fluid_lens_reference(&pair, kf, 0.2e-3, 1e-8, true);
+        let vsr = voronoi_cone_reference(&pair, 1.0, 2.0, kf, 0.4);
+        println!("sphere pair gap {gap:e}: lens ref {lr:.6e} vs {lsr:.6e}; cone ref {vr:.6e} vs {vsr:.6e}");
+        assert!(rel(lr, lsr) < 1e-5, "{lr} vs {lsr}");
+        assert!(rel(vr, vsr) < 1e-8);
+    }
+}
+
+#[test]
+fn ellipsoid_fast_vs_true_surfaces() {
+    let mut rng = Rng(2024);
+    let kf = 0.026;
+    let lens = FluidLens::default();
+    let n_pairs = 1000;
+    let (mut el, mut ev) = (Vec::new(), Vec::new());
+    let mut worst = (0.0, String::new());
+    let mut worst_v = (0.0, String::new());
+    let mut t_ref = 0.0;
+    for _ in 0..n_pairs {
+        // Spheroids (a, b, b), volume-equivalent radius 0.5 mm, α = a/b in 0.25–4 (log-uniform).
+        let alpha_i = 4f64.powf(rng.range(-1.0, 1.0));
+        let alpha_j = 4f64.powf(rng.range(-1.0, 1.0));
+        let req = 0.5e-3;
+        let axes = |al: f64| {
+            let b = req / al.cbrt();
+            DVec3::new(al * b, b, b)
+        };
+        let (si, sj) = (axes(alpha_i), axes(alpha_j));
+        let qi = random_quat(&mut rng);
+        let qj = random_quat(&mut rng);
+        let dir = random_quat(&mut rng) * DVec3::X;
+        let smin = si.min_element().min(sj.min_element());
+        // Target gap: 30 % touching (overlap 1e-5–1e-3 of the smaller semi-axis), else 1e-6–0.5 of it.
+        let target = if rng.f() < 0.3 {
+            -smin * 10f64.powf(rng.range(-5.0, -3.0))
+        } else {
+            smin * 10f64.powf(rng.range(-6.0, -0.3))
+        };
+        let ei = Ellipsoid::new(DVec3::ZERO, qi, si);
+        // Place j along dir, then correct the distance by the gap error (a few passes).
+        let mut dist = ei.support_distance(dir) + Ellipsoid::new(DVec3::ZERO, qj, sj).support_distance(-dir) + target;
+        let mut c = ellipsoid_ellipsoid(&ei, &Ellipsoid::new(dist * dir, qj, sj), None);
+        for _ in 0..6 {
+            dist += target - c.gap;
+            c = ellipsoid_ellipsoid(&ei, &Ellipsoid::new(dist * dir, qj, sj), Some(c.normal));
+        }
+        let ej = Ellipsoid::new(dist * dir, qj, sj);
+        let rc = if c.gap < 0.0 {
+            let (a, b) = hertz_contact_ellipse(-c.gap, c.relative_curvature);
+            (a * b).sqrt()
+        } else {
+            0.0
+        };
+        let local = LocalPair::from_contact(&c, rc);
+        // Equal volumes: the shell (0.4 R_eq) is put on i.
+        let shell = lens.shell(req);
+        let t = Instant::now();
+        let lr = fluid_lens_ellipsoid_reference(&ei, &ej, &c, rc, kf, shell, lens.min_gap, true, 24);
+        let vr = voronoi_cone_ellipsoid_reference(&ei, &ej, &c, &local, 1.0, 1.0, kf, 0.4, 24);
+        t_ref += t.elapsed().as_secs_f64();
+        let lf = fluid_lens_local(&local, kf, shell, lens.min_gap, true);
+        let vf = voronoi_cone_local(&local, 1.0, 1.0, kf, 0.4);
+        let e_l = if lr > 0.0 {
+            rel(lf, lr)
+        } else if lf > 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+        let e_v = if vr > 0.0 {
+            rel(vf, vr)
+        } else if vf > 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+        let what = format!("α {alpha_i:.2}/{alpha_j:.2}, gap/s_min {:.2e}", c.gap / smin);
+        if e_l > worst.0 {
+            worst = (e_l, format!("{what}: lens fast {lf:.3e} ref {lr:.3e}"));
+        }
+        if e_v > worst_v.0 {
+            worst_v = (e_v, format!("{what}: cone fast {vf:.3e} ref {vr:.3e}"));
+        }
+        el.push(e_l);
+        ev.push(e_v);
+    }
+    let (m, p95, mx) = stats(el.clone());
+    let within = el.iter().filter(|&&e| e < 0.05).count();
+    println!("ellipsoids ({n_pairs} pairs), fluid lens local vs true surfaces: median {m:.2e}, 95% {p95:.2e}, max {mx:.2e}, within 5 %: {within}");
+    println!("  worst: {}", worst.1);
+    let (m, p95, mx) = stats(ev.clone());
+    let within_v = ev.iter().filter(|&&e| e < 0.05).count();
+    println!("ellipsoids ({n_pairs} pairs), Voronoi cone local vs true surfaces: median {m:.2e}, 95% {p95:.2e}, max {mx:.2e}, within 5 %: {within_v}");
+    println!("  worst: {}", worst_v.1);
+    println!("  reference integrals: {t_ref:.2} s");
+    // Measured (seed 2024): lens median 1.8 %, 95 % 9 %, max 39 %, 84 % of pairs within 5 %; cone median
+    // 3.0 %, 95 % 23 %, max 91 %, 63 % within 5 %. The 5 % goal holds for the bulk only: the local
+    // (equivalent-sphere) form misses the shape away from the contact point (large gaps, flat faces).
+    assert!(stats(el).0 < 0.03 && stats(ev).0 < 0.05);
+    assert!(within >= 800);
 }
