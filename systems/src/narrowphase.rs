@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use crate::bodies::Bodies;
 use crate::broadphase::NeighborList;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
-use crate::geometry::{ellipsoid_ellipsoid_branch, ellipsoid_wall, Ellipsoid};
+use crate::geometry::{ellipsoid_ellipsoid_with, ellipsoid_wall, Ellipsoid, ShapeMatrices};
 use crate::shape::Shape;
 use crate::walls::{Domain, Wall};
 
@@ -105,24 +105,18 @@ pub fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Ellipsoid {
     }
 }
 
-/// Support distance h(n) of the shape with orientation `q` along unit `n` (centre to the tangent
-/// plane of outward normal n) [m].
-#[inline]
-fn support(shape: &Shape, q: DQuat, n: DVec3) -> f64 {
-    match *shape {
-        Shape::Sphere { radius } => radius,
-        Shape::Ellipsoid { semi_axes: s } => {
-            let b = q.inverse() * n;
-            ((s.x * b.x).powi(2) + (s.y * b.y).powi(2) + (s.z * b.z).powi(2)).sqrt()
-        }
-    }
+/// Per-body data of a non-spherical bed, computed once per step: world-frame shape matrices and the
+/// equivalent-sphere radius.
+#[derive(Clone, Copy, Debug)]
+pub struct BodyShape {
+    pub matrices: ShapeMatrices,
+    pub r_eq: f64,
 }
 
-/// Equivalent-sphere effective radius of a pair [m].
-#[inline]
-fn r_eq_pair(si: &Shape, sj: &Shape) -> f64 {
-    let (a, b) = (si.equivalent_radius(), sj.equivalent_radius());
-    a * b / (a + b)
+impl BodyShape {
+    pub fn of(shape: &Shape, q: DQuat) -> Self {
+        BodyShape { matrices: ShapeMatrices::of(&as_ellipsoid(shape, DVec3::ZERO, q)), r_eq: shape.equivalent_radius() }
+    }
 }
 
 /// Outcome of one candidate pair.
@@ -141,6 +135,8 @@ fn pair_outcome(
     sj: &Shape,
     qi: DQuat,
     qj: DQuat,
+    bi: &BodyShape,
+    bj: &BodyShape,
     branch: DVec3,
     warm: Option<DVec3>,
     near: f64,
@@ -157,14 +153,14 @@ fn pair_outcome(
         None => DVec3::Z,
     };
     // Exact lower bound of the separation along n0.
-    let bound = n0.dot(branch) - support(si, qi, n0) - support(sj, qj, n0);
+    let bound = n0.dot(branch) - bi.matrices.support_distance(n0) - bj.matrices.support_distance(n0);
     if bound >= near.max(0.0) {
         stats.rejected += 1;
         return PairOutcome::Far(None);
     }
     let ei = as_ellipsoid(si, DVec3::ZERO, qi);
     let ej = as_ellipsoid(sj, branch, qj);
-    let c = ellipsoid_ellipsoid_branch(&ei, &ej, branch, warm);
+    let c = ellipsoid_ellipsoid_with(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm);
     stats.solves += 1;
     stats.iterations += c.iterations as u64;
     stats.fallbacks += c.fallback as u64;
@@ -174,7 +170,7 @@ fn pair_outcome(
     if !c.touching && gap >= near {
         return PairOutcome::Far(Some(c.normal));
     }
-    let cap_r = cap * r_eq_pair(si, sj);
+    let cap_r = cap * bi.r_eq * bj.r_eq / (bi.r_eq + bj.r_eq);
     if c.r_eff > cap_r {
         stats.capped += 1;
     }
@@ -197,7 +193,12 @@ pub fn pair_geometry(
     r_eff_cap: f64,
 ) -> Option<PairGeometry> {
     let mut stats = NarrowphaseStats::default();
-    match pair_outcome(si, sj, qi, qj, branch, warm, near, r_eff_cap, &mut stats) {
+    if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (si, sj) {
+        let g = sphere_sphere(*ri, *rj, branch);
+        return (g.gap < near).then_some(g);
+    }
+    let (bi, bj) = (BodyShape::of(si, qi), BodyShape::of(sj, qj));
+    match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, near, r_eff_cap, &mut stats) {
         PairOutcome::Near(g) => Some(g),
         PairOutcome::Far(_) => None,
     }
@@ -237,6 +238,7 @@ pub fn narrowphase(
     mut list: ResMut<NeighborList>,
     mut contacts: ResMut<ContactList>,
     mut wall_contacts: ResMut<WallContactList>,
+    mut cache: Local<Vec<BodyShape>>,
 ) {
     let contacts = contacts.bypass_change_detection();
     let list = list.bypass_change_detection();
@@ -251,6 +253,17 @@ pub fn narrowphase(
     if list.track_normals && list.warm.len() != slots.len() {
         list.warm.resize(slots.len(), [0.0; 3]);
     }
+    // Shape matrices of every body, once per step (only in beds with non-spherical particles).
+    let sphere_stub = BodyShape { matrices: ShapeMatrices { q: Default::default(), m: Default::default(), sphere: Some(0.0) }, r_eq: 0.0 };
+    cache.clear();
+    if list.track_normals {
+        cache.extend((0..bodies.len()).map(|i| match shape[i] {
+            Shape::Sphere { radius } => BodyShape { matrices: ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices }, r_eq: radius },
+            s => BodyShape::of(&s, orient[i]),
+        }));
+    }
+    let cache = &*cache;
+    let body = |i: usize| cache.get(i).unwrap_or(&sphere_stub);
     // Walls first (sequential, O(N)), so the parallel pair loop below follows straight on into the
     // parallel force loop. History is kept by merging with last step's sorted list.
     let wall_contacts = wall_contacts.bypass_change_detection();
@@ -299,7 +312,8 @@ pub fn narrowphase(
                 continue;
             }
             let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK]));
-            let g = match pair_outcome(&shape[i], &shape[j], orient[i], orient[j], branch, w, near, cap, &mut st) {
+            let g = match pair_outcome(&shape[i], &shape[j], orient[i], orient[j], body(i), body(j), branch, w, near, cap, &mut st)
+            {
                 PairOutcome::Near(g) => g,
                 PairOutcome::Far(n) => {
                     if let (Some(n), Some(wv)) = (n, warm.as_deref_mut()) {

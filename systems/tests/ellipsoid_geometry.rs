@@ -625,7 +625,7 @@ fn random_pairs_against_brute_force() {
             c.relative_curvature[0],
             c.relative_curvature[1],
             c.r_eff,
-            c.angle,
+            c.cos_angle.acos(),
         ];
         assert!(fields.iter().all(|v| v.is_finite()), "non-finite result {c:?}");
         assert!((c.normal.length() - 1.0).abs() < 1e-14);

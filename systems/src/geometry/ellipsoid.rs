@@ -328,8 +328,9 @@ pub struct EllipsoidContact {
     pub lever_i: DVec3,
     pub curvature_i: PrincipalCurvatures,
     pub curvature_j: PrincipalCurvatures,
-    /// Angle θ ∈ [0, π/2] between the principal directions of the smaller curvatures of i and j.
-    pub angle: f64,
+    /// cos θ, θ ∈ [0, π/2] the angle between the principal directions of the smaller curvatures of
+    /// i and j.
+    pub cos_angle: f64,
     /// Relative curvatures (k₁, k₂) of the gap, ascending (Johnson's formula).
     pub relative_curvature: [f64; 2],
     /// 1/√(k₁k₂), uncapped.
@@ -355,6 +356,39 @@ impl EllipsoidContact {
     }
 }
 
+/// World-frame matrices of an oriented ellipsoid: the support matrix Q = R S² Rᵀ and the shape
+/// matrix M = R S⁻² Rᵀ (zero for a sphere, whose radius is kept instead). Computed once per body and
+/// step by the narrowphase and shared by all its pairs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShapeMatrices {
+    pub q: DMat3,
+    pub m: DMat3,
+    pub sphere: Option<f64>,
+}
+
+impl ShapeMatrices {
+    pub fn of(e: &Ellipsoid) -> Self {
+        let sphere = e.is_sphere().then_some(e.semi_axes.x);
+        if sphere.is_some() {
+            return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere };
+        }
+        // Q = Σ s_k² r_k r_kᵀ, M = Σ r_k r_kᵀ / s_k² over the body axes r_k (columns of R).
+        let r = DMat3::from_quat(e.orientation);
+        let s2 = e.semi_axes * e.semi_axes;
+        let (q, m) = (r * DMat3::from_diagonal(s2), r * DMat3::from_diagonal(s2.recip()));
+        ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere }
+    }
+
+    /// Support distance h(n) = √(nᵀQn) along unit `n` [m].
+    #[inline]
+    pub fn support_distance(&self, n: DVec3) -> f64 {
+        match self.sphere {
+            Some(r) => r,
+            None => n.dot(self.q * n).sqrt(),
+        }
+    }
+}
+
 /// A body in the frame of centre i: support matrix, shape matrix, centre offset.
 struct Body {
     q: DMat3,
@@ -364,16 +398,9 @@ struct Body {
 }
 
 impl Body {
-    fn new(e: &Ellipsoid, c: DVec3) -> Self {
-        let sphere = e.is_sphere().then_some(e.semi_axes.x);
-        if sphere.is_some() {
-            return Body { q: DMat3::ZERO, m: DMat3::ZERO, c, sphere };
-        }
-        // Q = Σ s_k² r_k r_kᵀ, M = Σ r_k r_kᵀ / s_k² over the body axes r_k (columns of R).
-        let r = DMat3::from_quat(e.orientation);
-        let s2 = e.semi_axes * e.semi_axes;
-        let (q, m) = (r * DMat3::from_diagonal(s2), r * DMat3::from_diagonal(s2.recip()));
-        Body { q: q * r.transpose(), m: m * r.transpose(), c, sphere }
+    #[inline]
+    fn with(m: &ShapeMatrices, c: DVec3) -> Self {
+        Body { q: m.q, m: m.m, c, sphere: m.sphere }
     }
     /// (H(n), Q n / H).
     #[inline]
@@ -573,11 +600,24 @@ pub fn ellipsoid_ellipsoid(ei: &Ellipsoid, ej: &Ellipsoid, warm: Option<DVec3>) 
 /// (`point_j` = `ei.center` + offset), so with the engine's branch vector the sphere limit is
 /// `sphere_sphere` to the bit.
 pub fn ellipsoid_ellipsoid_branch(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3, warm: Option<DVec3>) -> EllipsoidContact {
+    ellipsoid_ellipsoid_with(ei, &ShapeMatrices::of(ei), ej, &ShapeMatrices::of(ej), d, warm)
+}
+
+/// [`ellipsoid_ellipsoid_branch`] with the bodies' matrices given (`mi` = `ShapeMatrices::of(ei)`,
+/// likewise `mj`), as the narrowphase caches them per body.
+pub fn ellipsoid_ellipsoid_with(
+    ei: &Ellipsoid,
+    mi: &ShapeMatrices,
+    ej: &Ellipsoid,
+    mj: &ShapeMatrices,
+    d: DVec3,
+    warm: Option<DVec3>,
+) -> EllipsoidContact {
     if ei.is_sphere() && ej.is_sphere() {
         return sphere_pair(ei, ej, d);
     }
-    let bi = Body::new(ei, DVec3::ZERO);
-    let bj = Body::new(ej, d);
+    let bi = Body::with(mi, DVec3::ZERO);
+    let bj = Body::with(mj, d);
     let scale = d.length() + ei.bounding_radius() + ej.bounding_radius();
     let dl = d.length();
     let default_n = if dl > 0.0 { d / dl } else { ei.orientation * DVec3::Z };
@@ -651,7 +691,6 @@ fn finish(
     let curvature_i = bi.curvature(n, e.hi);
     let curvature_j = bj.curvature(-n, e.hj);
     let c = curvature_i.dirs[0].dot(curvature_j.dirs[0]).abs().min(1.0);
-    let angle = c.acos();
     let relative_curvature = johnson_cos(curvature_i.k, curvature_j.k, c);
     // Midway between the surface points along the common normal (x_j − x_i = g n at convergence).
     let lever_i = e.xi + 0.5 * e.g * n;
@@ -665,7 +704,7 @@ fn finish(
         lever_i,
         curvature_i,
         curvature_j,
-        angle,
+        cos_angle: c,
         relative_curvature,
         r_eff: 1.0 / (relative_curvature[0] * relative_curvature[1]).sqrt(),
         iterations,
@@ -694,7 +733,7 @@ fn sphere_pair(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3) -> EllipsoidContact {
         lever_i,
         curvature_i,
         curvature_j,
-        angle: 0.0,
+        cos_angle: 1.0,
         relative_curvature: [k, k],
         r_eff: ri * rj / (ri + rj),
         iterations: 0,
