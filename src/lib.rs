@@ -7,5 +7,6 @@ pub mod packing;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod thermal;
 
 pub use thermobed_systems as systems;

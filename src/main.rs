@@ -102,6 +102,14 @@ fn real_main(cli: Cli) -> Result<()> {
                     Phase::Import { file, .. } => format!("Import {}", ls.resolve(file).display()),
                     Phase::Run { steps } => format!("Run {steps} steps"),
                     Phase::Export { file } => format!("Export {}", file.display()),
+                    Phase::Thermal { hot, cold, layers, method } => format!(
+                        "Thermal: frozen bed, hot layer {hot} K, cold layer {cold} K ({layers} diameters each), {}",
+                        match method {
+                            scenario::ThermalMethod::Steady => "steady-state network solve".to_string(),
+                            scenario::ThermalMethod::Transient { steps, .. } =>
+                                format!("explicit integration (at most {steps} thermal steps)"),
+                        }
+                    ),
                 };
                 say!("phase {k}: {d}");
             }
@@ -111,6 +119,17 @@ fn real_main(cli: Cli) -> Result<()> {
                 systems.join(", "),
                 if s.contact.van_der_waals.is_some() { " (contact_force includes van der Waals)" } else { "" }
             );
+            if s.phases.iter().any(|p| matches!(p, Phase::Thermal { .. })) {
+                let mut sim = thermobed::sim::Simulation::new(s, false);
+                let paths = thermobed::thermal::install_heat(&mut sim, s, 0.4)?;
+                let mut sch = thermobed_systems::schedule::build_step_schedule(thermobed_systems::schedule::StepOptions {
+                    mechanics: false,
+                    timings: false,
+                });
+                thermobed_systems::schedule::add_heat_systems(&mut sch, paths);
+                let names = thermobed::sim::system_names(&mut sch, &mut sim.world);
+                say!("thermal-phase systems, in order: {}", names.join(", "));
+            }
             Ok(())
         }
         Command::Run { scenario, out, threads: t, timings } => {

@@ -127,6 +127,43 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 let done = sim.run("run", *steps, 100, |_| false)?;
                 phases_out.push(json!({"phase": "Run", "steps": done}));
             }
+            Phase::Thermal { hot, cold, layers, method } => {
+                // Porosity of the frozen bed (central region) for the Voronoi cone.
+                refresh_contacts(&mut sim.world);
+                let st = packing_stats(&mut sim.world);
+                let profile = opts.out_dir.join("profile.csv");
+                let r = crate::thermal::run_thermal(
+                    &mut sim,
+                    s,
+                    *hot,
+                    *cold,
+                    *layers,
+                    method,
+                    1.0 - st.packing_fraction,
+                    Some(&profile),
+                )
+                .map_err(|e| anyhow::anyhow!("phases[{k}].{e:#}"))?;
+                let v = serde_json::to_value(&r)?;
+                if let Value::Object(m) = &v {
+                    for key in ["etc_w_per_m_k", "etc_gradient_w_per_m_k", "etc_over_k_fluid", "path_fractions", "energy_imbalance"] {
+                        if let Some(x) = m.get(key) {
+                            results.insert(key.into(), x.clone());
+                        }
+                    }
+                    results.insert("solver".into(), json!(r.solver));
+                    results.insert("solver_iterations".into(), json!(r.iterations));
+                }
+                results.insert("thermal".into(), v.clone());
+                let mut ph = json!({"phase": "Thermal"});
+                if let (Value::Object(p), Value::Object(m)) = (&mut ph, &v) {
+                    for (key, x) in m {
+                        if key != "layers" {
+                            p.insert(key.clone(), x.clone());
+                        }
+                    }
+                }
+                phases_out.push(ph);
+            }
             Phase::Export { file } => {
                 let path = if file.is_absolute() { file.clone() } else { opts.out_dir.join(file) };
                 export_packing(&mut sim.world, &path)?;

@@ -33,8 +33,48 @@ pub struct Scenario {
     #[serde(default)]
     pub particles: Vec<ParticleSet>,
     pub phases: Vec<Phase>,
+    /// Heat transfer: the gas and the enabled paths. Needed by a `Thermal` phase. Default none.
+    #[serde(default)]
+    pub heat: Option<HeatSpec>,
     #[serde(default)]
     pub output: OutputSpec,
+}
+
+/// Heat transfer settings (PHYSICS.md §3).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeatSpec {
+    /// Interstitial gas, by library name: "air", "nitrogen" or "helium". Default "air".
+    #[serde(default = "default_gas")]
+    pub gas: String,
+    /// Override of the gas conductivity law [W/(m K)]: `Constant(0.026)`,
+    /// `PowerLaw(k0: 0.0261, t0: 300, exponent: 0.8)` or `Table([(300, 0.0263), (600, 0.0469)])`.
+    #[serde(default)]
+    pub gas_conductivity: Option<thermobed_systems::heat::library::GasConductivity>,
+    /// Contact conduction (Batchelor–O'Brien): `Some((stiffness_correction: None))` (the default;
+    /// `Impact` or `Static` correct a softened E), or `None` to turn it off.
+    #[serde(default = "default_contact_conduction")]
+    pub contact_conduction: Option<thermobed_systems::thermal::ContactConduction>,
+    /// Gas-gap conduction: `Some(VoronoiCone())` (the default; fields `porosity: Some(0.4)` to fix
+    /// the porosity, `cutoff_gap: 0.4` in mean radii) or `Some(FluidLens())` (fields
+    /// `shell_thickness: 0.4` in radii, `min_gap: 27.5e-9` [m]), or `None`.
+    #[serde(default = "default_gas_gap")]
+    pub gas_gap: Option<thermobed_systems::thermal::GasGapModel>,
+    /// Radiation: `Some((neighbourhood: 1.5))` (in equivalent diameters), or `None` (the default).
+    #[serde(default)]
+    pub radiation: Option<thermobed_systems::thermal::Radiation>,
+}
+
+fn default_gas() -> String {
+    "air".to_string()
+}
+
+fn default_contact_conduction() -> Option<thermobed_systems::thermal::ContactConduction> {
+    Some(Default::default())
+}
+
+fn default_gas_gap() -> Option<thermobed_systems::thermal::GasGapModel> {
+    Some(Default::default())
 }
 
 fn default_gravity() -> [f64; 3] {
@@ -70,6 +110,30 @@ pub struct MaterialSpec {
     pub youngs_modulus: f64,
     /// Poisson's ratio ν [-], in [0, 0.5).
     pub poisson_ratio: f64,
+    /// Thermal conductivity k_s [W/(m K)]. Default: from the library solid named by `library`
+    /// (or by `name`, if it is one: glass, alumina, steel, aluminium).
+    #[serde(default)]
+    pub conductivity: Option<f64>,
+    /// Specific heat capacity c_p [J/(kg K)]. Default: from the library.
+    #[serde(default)]
+    pub heat_capacity: Option<f64>,
+    /// Emissivity [-] (radiation). Default: from the library.
+    #[serde(default)]
+    pub emissivity: Option<f64>,
+    /// The real Young's modulus [Pa] when `youngs_modulus` is softened (for the contact-radius
+    /// correction). Default: `youngs_modulus`, or the library value when a correction is asked for.
+    #[serde(default)]
+    pub real_youngs_modulus: Option<f64>,
+    /// Library solid to take the thermal properties from. Default: `name`.
+    #[serde(default)]
+    pub library: Option<String>,
+}
+
+impl MaterialSpec {
+    /// The library solid this material refers to, if any.
+    pub fn library_solid(&self) -> Option<thermobed_systems::heat::library::Solid> {
+        thermobed_systems::heat::library::solid(self.library.as_deref().unwrap_or(&self.name))
+    }
 }
 
 /// The contact law, shared by all particle–particle and particle–wall contacts.
@@ -299,8 +363,60 @@ pub enum Phase {
     },
     /// Run the current bed for a number of steps (e.g. after an import).
     Run { steps: u64 },
-    /// Write the packing as `id x y z radius` into the output folder.
+    /// Write the packing into the output folder: `id x y z radius` for spheres, else
+    /// `id x y z a b c qw qx qy qz`.
     Export { file: PathBuf },
+    /// Heat transfer through the frozen bed: the bottom layer held at `hot`, the top layer at `cold`
+    /// [K] (each `layers` equivalent diameters thick, measured from the lowest particle bottom and
+    /// the highest particle top), lateral boundaries periodic; measures the effective thermal
+    /// conductivity and each path's share. Needs `heat`.
+    Thermal {
+        #[serde(default = "default_hot")]
+        hot: f64,
+        #[serde(default = "default_cold")]
+        cold: f64,
+        #[serde(default = "default_layers")]
+        layers: f64,
+        /// `Steady` (solve the conductance network; the default) or
+        /// `Transient(steps: 100000, fraction: 0.9, tolerance: 1e-4)` (explicit integration).
+        #[serde(default)]
+        method: ThermalMethod,
+    },
+}
+
+fn default_hot() -> f64 {
+    310.0
+}
+fn default_cold() -> f64 {
+    300.0
+}
+fn default_layers() -> f64 {
+    2.0
+}
+
+/// How a `Thermal` phase reaches its state.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ThermalMethod {
+    /// Solve the steady state of the conductance network directly (PCG; Newton with radiation).
+    #[default]
+    Steady,
+    /// Integrate in time with the explicit thermal step, from the free particles at `cold`.
+    Transient {
+        /// At most this many thermal steps.
+        steps: u64,
+        /// Fraction of the stability bound min C_i/ΣG_ij used as the step. Default 0.9.
+        #[serde(default = "default_thermal_fraction")]
+        fraction: f64,
+        /// Stop when the mid-plane ETC changes by less than this (relative) over 1,000 steps; 0 runs
+        /// all `steps`. Default 0.
+        #[serde(default)]
+        tolerance: f64,
+    },
+}
+
+fn default_thermal_fraction() -> f64 {
+    0.9
 }
 
 /// Output settings.
@@ -688,6 +804,39 @@ fn validate_fields(s: &Scenario) -> Checked {
             Phase::Run { .. } => {
                 check(has_bed, &f, "Run needs a bed: put a Pack or Import phase before it")?;
             }
+            Phase::Thermal { hot, cold, layers, method } => {
+                check(has_bed, &f, "Thermal needs a bed: put a Pack or Import phase before it")?;
+                check(
+                    s.heat.is_some(),
+                    &f,
+                    "Thermal needs heat-transfer settings: add `heat: Some((gas: \"air\"))` to the scenario",
+                )?;
+                positive(*hot, &format!("{f}.Thermal.hot"))?;
+                positive(*cold, &format!("{f}.Thermal.cold"))?;
+                check(
+                    hot > cold,
+                    &format!("{f}.Thermal.hot"),
+                    format_args!("the hot layer ({hot} K) must be hotter than the cold one ({cold} K)"),
+                )?;
+                check(
+                    layers.is_finite() && *layers > 0.0 && *layers <= 20.0,
+                    &format!("{f}.Thermal.layers"),
+                    format_args!("layer thickness in equivalent diameters must be in (0, 20], got {layers}"),
+                )?;
+                if let ThermalMethod::Transient { steps, fraction, tolerance } = method {
+                    check(*steps > 0, &format!("{f}.Thermal.method.Transient.steps"), "must be at least 1")?;
+                    check(
+                        fraction.is_finite() && *fraction > 0.0 && *fraction <= 1.0,
+                        &format!("{f}.Thermal.method.Transient.fraction"),
+                        format_args!("the fraction of the stability bound must be in (0, 1], got {fraction}"),
+                    )?;
+                    check(
+                        tolerance.is_finite() && *tolerance >= 0.0,
+                        &format!("{f}.Thermal.method.Transient.tolerance"),
+                        format_args!("must be ≥ 0, got {tolerance}"),
+                    )?;
+                }
+            }
             Phase::Export { file } => {
                 check(has_bed, &f, "Export needs a bed: put a Pack or Import phase before it")?;
                 check(
@@ -699,6 +848,106 @@ fn validate_fields(s: &Scenario) -> Checked {
         }
     }
     check(s.output.observe_every > 0, "output.observe_every", "must be at least 1")?;
+    if let Some(h) = &s.heat {
+        validate_heat(s, h)?;
+    }
+    Ok(())
+}
+
+fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
+    use thermobed_systems::heat::library;
+    use thermobed_systems::thermal::GasGapModel;
+    let gases = library::gas_names();
+    check(
+        h.gas_conductivity.is_some() || library::gas(&h.gas).is_some(),
+        "heat.gas",
+        format_args!(
+            "unknown gas \"{}\"{}; the library has {} (or give `gas_conductivity`)",
+            h.gas,
+            did_you_mean(&h.gas, gases),
+            alternatives(gases)
+        ),
+    )?;
+    if let Some(k) = &h.gas_conductivity {
+        use thermobed_systems::heat::library::GasConductivity as G;
+        let ok = match k {
+            G::Constant(v) => v.is_finite() && *v > 0.0,
+            G::PowerLaw { k0, t0, exponent } => k0.is_finite() && *k0 > 0.0 && t0.is_finite() && *t0 > 0.0 && exponent.is_finite(),
+            G::Table(t) => !t.is_empty() && t.iter().all(|(a, b)| a.is_finite() && *a > 0.0 && b.is_finite() && *b > 0.0) && t.windows(2).all(|w| w[0].0 < w[1].0),
+        };
+        check(ok, "heat.gas_conductivity", "conductivities and temperatures must be positive (a table by increasing temperature)")?;
+    }
+    match &h.gas_gap {
+        Some(GasGapModel::VoronoiCone { porosity, cutoff_gap }) => {
+            if let Some(e) = *porosity {
+                check(e > 0.0 && e < 1.0, "heat.gas_gap.VoronoiCone.porosity", format_args!("must be in (0, 1), got {e}"))?;
+            }
+            check(
+                cutoff_gap.is_finite() && *cutoff_gap >= 0.0 && *cutoff_gap <= 2.0,
+                "heat.gas_gap.VoronoiCone.cutoff_gap",
+                format_args!("the cut-off gap in mean radii must be in [0, 2], got {cutoff_gap}"),
+            )?;
+        }
+        Some(GasGapModel::FluidLens { shell_thickness, min_gap }) => {
+            check(
+                shell_thickness.is_finite() && *shell_thickness > 0.0 && *shell_thickness <= 2.0,
+                "heat.gas_gap.FluidLens.shell_thickness",
+                format_args!("the shell thickness in radii must be in (0, 2], got {shell_thickness}"),
+            )?;
+            positive(*min_gap, "heat.gas_gap.FluidLens.min_gap")?;
+        }
+        None => {}
+    }
+    if let Some(r) = &h.radiation {
+        check(
+            r.neighbourhood.is_finite() && r.neighbourhood >= 1.0 && r.neighbourhood <= 5.0,
+            "heat.radiation.neighbourhood",
+            format_args!("the neighbourhood radius in diameters must be in [1, 5], got {}", r.neighbourhood),
+        )?;
+    }
+    let correction = h.contact_conduction.map(|c| c.stiffness_correction != Default::default()).unwrap_or(false);
+    for (k, m) in s.materials.iter().enumerate() {
+        let f = format!("materials[{k}]");
+        let lib = m.library_solid();
+        if let Some(l) = &m.library {
+            check(
+                lib.is_some(),
+                &format!("{f}.library"),
+                format_args!(
+                    "unknown library solid \"{l}\"{}; the library has {}",
+                    did_you_mean(l, library::solid_names()),
+                    alternatives(library::solid_names())
+                ),
+            )?;
+        }
+        let need = |v: Option<f64>, field: &str, what: &str| -> Checked {
+            check(
+                v.is_some() || lib.is_some(),
+                &format!("{f}.{field}"),
+                format_args!(
+                    "heat transfer needs the {what} of material \"{}\": give `{field}` or name a library solid with `library` ({})",
+                    m.name,
+                    alternatives(library::solid_names())
+                ),
+            )
+        };
+        need(m.conductivity, "conductivity", "conductivity [W/(m K)]")?;
+        need(m.heat_capacity, "heat_capacity", "heat capacity [J/(kg K)]")?;
+        if h.radiation.is_some() {
+            need(m.emissivity, "emissivity", "emissivity")?;
+        }
+        if correction {
+            need(m.real_youngs_modulus, "real_youngs_modulus", "real Young's modulus [Pa] (stiffness correction)")?;
+        }
+        for (v, field) in [(m.conductivity, "conductivity"), (m.heat_capacity, "heat_capacity"), (m.real_youngs_modulus, "real_youngs_modulus")] {
+            if let Some(v) = v {
+                positive(v, &format!("{f}.{field}"))?;
+            }
+        }
+        if let Some(e) = m.emissivity {
+            check(e > 0.0 && e <= 1.0, &format!("{f}.emissivity"), format_args!("must be in (0, 1], got {e}"))?;
+        }
+    }
     Ok(())
 }
 

@@ -242,18 +242,7 @@ impl Simulation {
 
     /// Names of the systems in the step schedule, in execution order.
     pub fn scheduled_systems(&mut self) -> Vec<String> {
-        if self.schedule.initialize(&mut self.world).is_err() {
-            return Vec::new();
-        }
-        let Ok(systems) = self.schedule.systems() else { return Vec::new() };
-        systems
-            .map(|(_, sys)| {
-                let name = format!("{}", sys.name());
-                // Closures (the timing stamps) and paths: keep the last path segment of the function.
-                name.rsplit("::").find(|p| !p.starts_with('{')).unwrap_or(&name).to_string()
-            })
-            .filter(|n| !n.starts_with("end_stage") && !n.starts_with("begin_step"))
-            .collect()
+        system_names(&mut self.schedule, &mut self.world)
     }
 
     /// Run one step.
@@ -397,4 +386,20 @@ impl Progress {
             eprintln!("{}: {done} steps in {:.1} s", self.label, self.start.elapsed().as_secs_f64());
         }
     }
+}
+
+/// Names of the systems in `schedule`, in execution order (last path segment of each function).
+pub fn system_names(schedule: &mut Schedule, world: &mut World) -> Vec<String> {
+    if schedule.initialize(world).is_err() {
+        return Vec::new();
+    }
+    let Ok(systems) = schedule.systems() else { return Vec::new() };
+        systems
+            .map(|(_, sys)| {
+                let name = format!("{}", sys.name());
+                // Closures (the timing stamps) and paths: keep the last path segment of the function.
+                name.rsplit("::").find(|p| !p.starts_with('{')).unwrap_or(&name).to_string()
+            })
+            .filter(|n| !n.starts_with("end_stage") && !n.starts_with("begin_step"))
+            .collect()
 }

@@ -30,6 +30,9 @@ pub struct Contact {
     /// surface separation is h(x, y) ≈ gap + (k₁x² + k₂y²)/2 in the principal directions (Johnson's
     /// A = k₁/2, B = k₂/2, so R_eff = 1/√(k₁k₂) before capping). Spheres: k₁ = k₂ = 1/R_i + 1/R_j.
     pub relative_curvature: [f64; 2],
+    /// √(Gaussian curvature) [1/m] of surface i and of surface j at the contact point (1/R for
+    /// spheres): with `relative_curvature` it sets the equivalent spheres of the gas-gap models.
+    pub surface_curvature: [f64; 2],
     /// Normal force on the pair [N] (elastic + damping, ≥ 0; minus the van der Waals pull if
     /// enabled), filled by the contact force stage. The tangential history lives in the pair's
     /// neighbour slot; the full force vector goes straight into the per-particle sums. The record is

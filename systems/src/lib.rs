@@ -22,6 +22,7 @@ pub mod narrowphase;
 pub mod observe;
 pub mod schedule;
 pub mod shape;
+pub mod thermal;
 pub mod timestep;
 pub mod timings;
 pub mod walls;

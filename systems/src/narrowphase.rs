@@ -29,6 +29,8 @@ pub struct PairGeometry {
     pub lever_i: DVec3,
     pub r_eff: f64,
     pub relative_curvature: [f64; 2],
+    /// √(Gaussian curvature) of surface i and of surface j (0 for a plane) [1/m].
+    pub surface_curvature: [f64; 2],
 }
 
 /// Narrowphase settings (resource).
@@ -84,7 +86,14 @@ pub fn sphere_sphere(ri: f64, rj: f64, branch: DVec3) -> PairGeometry {
     let gap = dist - ri - rj;
     let r_eff = ri * rj / (ri + rj);
     let k = 1.0 / r_eff;
-    PairGeometry { normal, gap, lever_i: (ri + 0.5 * gap) * normal, r_eff, relative_curvature: [k, k] }
+    PairGeometry {
+        normal,
+        gap,
+        lever_i: (ri + 0.5 * gap) * normal,
+        r_eff,
+        relative_curvature: [k, k],
+        surface_curvature: [1.0 / ri, 1.0 / rj],
+    }
 }
 
 /// Sphere–plane geometry for a sphere of radius `r` at `x`.
@@ -93,7 +102,14 @@ pub fn sphere_wall(r: f64, x: DVec3, wall: &Wall) -> PairGeometry {
     let dist = wall.distance(x);
     let normal = -wall.normal;
     let gap = dist - r;
-    PairGeometry { normal, gap, lever_i: (r + 0.5 * gap) * normal, r_eff: r, relative_curvature: [1.0 / r, 1.0 / r] }
+    PairGeometry {
+        normal,
+        gap,
+        lever_i: (r + 0.5 * gap) * normal,
+        r_eff: r,
+        relative_curvature: [1.0 / r, 1.0 / r],
+        surface_curvature: [1.0 / r, 0.0],
+    }
 }
 
 /// The shape as an [`Ellipsoid`] centred at `center` with orientation `q`.
@@ -335,6 +351,7 @@ pub fn narrowphase(
                 lever_i: g.lever_i,
                 r_eff: g.r_eff,
                 relative_curvature: g.relative_curvature,
+                surface_curvature: g.surface_curvature,
                 normal_force: 0.0,
             });
         }

@@ -5,8 +5,9 @@
 //! Broadphase   snapshot_bodies → broadphase            (Verlet list from a cell grid)
 //! Narrowphase  narrowphase                             (ContactList, WallContactList)
 //! ContactForce contact_force → gather_forces           (Accumulators: force, torque)
-//! Heat         (heat paths and plug-ins; empty in a mechanics-only scene)
-//! Integrate    integrate_motion → advance_clock
+//! Heat         Paths: contact_conduction, gas_gap_conduction, radiation_exchange, plug-ins
+//!              Sum:   heat_rates                       (only the enabled paths; see add_heat_systems)
+//! Integrate    integrate_motion → advance_clock, integrate_temperature
 //! Observe      observe_bed                             (BedStats every k steps)
 //! Record       (recorders, e.g. rerun; added by the application)
 //! ```
@@ -36,6 +37,42 @@ pub enum StepSet {
     Integrate,
     Observe,
     Record,
+}
+
+/// Inside [`StepSet::Heat`]: the path systems (each writes its links into
+/// [`crate::thermal::HeatLinks`]; plug-ins join `HeatStage::Paths`), then the per-particle sum.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum HeatStage {
+    Paths,
+    Sum,
+}
+
+/// Which built-in heat paths a scene has; a path that is off is not scheduled at all.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HeatPaths {
+    pub contact: bool,
+    pub gas_gap: bool,
+    pub radiation: bool,
+}
+
+/// Add heat transfer to a step schedule: the enabled path systems in `HeatStage::Paths`,
+/// `heat_rates` in `HeatStage::Sum` and `integrate_temperature` in `StepSet::Integrate`. The world
+/// needs `ThermalTable`, `HeatLinks`, `HeatRates`, `FixedTemperatures`, `ThermalClock` and the
+/// parameter resource of each enabled path.
+pub fn add_heat_systems(s: &mut Schedule, paths: HeatPaths) {
+    use crate::thermal::*;
+    s.configure_sets((HeatStage::Paths, HeatStage::Sum).chain().in_set(StepSet::Heat));
+    if paths.contact {
+        s.add_systems(contact_conduction.in_set(HeatStage::Paths));
+    }
+    if paths.gas_gap {
+        s.add_systems(gas_gap_conduction.in_set(HeatStage::Paths));
+    }
+    if paths.radiation {
+        s.add_systems(radiation_exchange.in_set(HeatStage::Paths));
+    }
+    s.add_systems(heat_rates.in_set(HeatStage::Sum));
+    s.add_systems(integrate_temperature.in_set(StepSet::Integrate));
 }
 
 /// Timing stamps between the stages (only populated with `StepOptions::timings`).

@@ -276,6 +276,7 @@ impl PlaneContact {
             lever_i: self.lever,
             r_eff: self.r_eff.min(r_eff_cap),
             relative_curvature: self.relative_curvature,
+            surface_curvature: [self.curvature.gaussian().sqrt(), 0.0],
         }
     }
 }
@@ -352,6 +353,7 @@ impl EllipsoidContact {
             lever_i: self.lever_i,
             r_eff: self.r_eff.min(r_eff_cap),
             relative_curvature: self.relative_curvature,
+            surface_curvature: [self.curvature_i.gaussian().sqrt(), self.curvature_j.gaussian().sqrt()],
         }
     }
 }

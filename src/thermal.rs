@@ -1,0 +1,541 @@
+//! The `Thermal` phase: freeze the bed, hold a hot bottom layer and a cold top layer, reach the
+//! steady state (network solve or explicit integration) and measure the effective thermal
+//! conductivity and each path's share (PHYSICS.md §4).
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use bevy_ecs::prelude::{DetectChangesMut, Schedule, World};
+use serde::Serialize;
+
+use thermobed_systems::bodies::Bodies;
+use thermobed_systems::broadphase::NeighborList;
+use thermobed_systems::components::{ParticleIndex, Temperature};
+use thermobed_systems::heat::library;
+use thermobed_systems::heat::network::{solve_steady, SolverOptions, SteadyProblem};
+use thermobed_systems::material::MaterialTable;
+use thermobed_systems::schedule::{add_heat_systems, build_step_schedule, HeatPaths, StepOptions};
+use thermobed_systems::thermal::*;
+use thermobed_systems::walls::Domain;
+
+use crate::scenario::{HeatSpec, Scenario, ThermalMethod};
+use crate::sim::Simulation;
+
+/// Which particles are held fixed, and the geometry of the measurement.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Layers {
+    /// Lowest particle bottom and highest particle top [m].
+    pub z_min: f64,
+    pub z_max: f64,
+    /// Inner faces of the hot and the cold layer [m]; H = z_cold − z_hot.
+    pub z_hot: f64,
+    pub z_cold: f64,
+    /// Median equivalent diameter [m].
+    pub diameter: f64,
+    pub hot_particles: usize,
+    pub cold_particles: usize,
+}
+
+/// Results of a thermal phase.
+#[derive(Clone, Debug, Serialize)]
+pub struct ThermalResults {
+    pub etc_w_per_m_k: f64,
+    pub etc_gradient_w_per_m_k: f64,
+    /// From the heat leaving the hot layer (the LAMMPS etc.sh definition) [W/(m K)].
+    pub etc_hot_layer_w_per_m_k: f64,
+    pub etc_over_k_fluid: f64,
+    /// Gas conductivity at the mean of the hot and cold temperatures [W/(m K)].
+    pub k_fluid_w_per_m_k: f64,
+    /// Share of the mid-plane heat flow by path.
+    pub path_fractions: serde_json::Map<String, serde_json::Value>,
+    /// Heat flow through the mid-plane [W].
+    pub heat_flow_w: f64,
+    /// (max − min)/mean of the heat flow over 21 planes between the layers.
+    pub energy_imbalance: f64,
+    /// Heat leaving the hot layer and entering the cold layer [W].
+    pub heat_out_of_hot_w: f64,
+    pub heat_into_cold_w: f64,
+    pub solver: String,
+    pub iterations: usize,
+    pub outer_iterations: usize,
+    pub residual: f64,
+    pub thermal_steps: u64,
+    pub thermal_time_step_s: f64,
+    pub thermal_step_bound_s: f64,
+    pub links: serde_json::Map<String, serde_json::Value>,
+    pub layers: Layers,
+    pub solve_time_s: f64,
+    pub link_time_s: f64,
+    /// Porosity used by the Voronoi cone [-].
+    pub porosity: f64,
+}
+
+/// The thermal table of a scenario's materials and gas.
+pub fn thermal_table(s: &Scenario, h: &HeatSpec, table: &MaterialTable) -> Result<ThermalTable> {
+    let n = s.materials.len();
+    let mut conductivity = Vec::with_capacity(n);
+    let mut heat_capacity = Vec::with_capacity(n);
+    let mut emissivity = Vec::with_capacity(n);
+    let mut e_real = Vec::with_capacity(n);
+    for m in &s.materials {
+        let lib = m.library_solid();
+        let get = |v: Option<f64>, l: Option<f64>, what: &str| -> Result<f64> {
+            v.or(l).with_context(|| format!("material \"{}\": no {what} given and no library solid", m.name))
+        };
+        conductivity.push(get(m.conductivity, lib.as_ref().map(|l| l.conductivity), "conductivity")?);
+        heat_capacity.push(get(m.heat_capacity, lib.as_ref().map(|l| l.heat_capacity), "heat_capacity")?);
+        emissivity.push(m.emissivity.or(lib.as_ref().map(|l| l.emissivity)).unwrap_or(0.0));
+        let corr = h.contact_conduction.map(|c| c.stiffness_correction != Default::default()).unwrap_or(false);
+        let real = match m.real_youngs_modulus {
+            Some(e) => e,
+            None if corr => lib.as_ref().map(|l| l.youngs_modulus).unwrap_or(m.youngs_modulus),
+            None => m.youngs_modulus,
+        };
+        e_real.push(real);
+    }
+    let mut e_star_sim = vec![0.0; n * n];
+    let mut e_star_real = vec![0.0; n * n];
+    for a in 0..n {
+        for b in 0..n {
+            let (ma, mb) = (&s.materials[a], &s.materials[b]);
+            let es = |ea: f64, eb: f64| {
+                1.0 / ((1.0 - ma.poisson_ratio.powi(2)) / ea + (1.0 - mb.poisson_ratio.powi(2)) / eb)
+            };
+            e_star_sim[a * n + b] = es(ma.youngs_modulus, mb.youngs_modulus);
+            e_star_real[a * n + b] = es(e_real[a], e_real[b]);
+        }
+    }
+    let _ = table;
+    let gas = match &h.gas_conductivity {
+        Some(g) => g.clone(),
+        None => library::gas(&h.gas).with_context(|| format!("heat.gas: unknown gas \"{}\"", h.gas))?.conductivity,
+    };
+    Ok(ThermalTable { conductivity, heat_capacity, emissivity, e_star_sim, e_star_real, gas })
+}
+
+/// Hot and cold layers as LAMMPS' etc.sh defines them: centres below z_min + L·d are hot, above
+/// z_max − L·d cold; z_min/z_max the lowest bottom and the highest top; d the median diameter.
+pub fn layers(bodies: &Bodies, layers_d: f64) -> Layers {
+    let n = bodies.len();
+    let half_height = |i: usize| -> f64 {
+        match bodies.shape[i] {
+            thermobed_systems::shape::Shape::Sphere { radius } => radius,
+            thermobed_systems::shape::Shape::Ellipsoid { semi_axes: s } => {
+                let e = bodies.orientation[i].inverse() * glam_z();
+                ((s.x * e.x).powi(2) + (s.y * e.y).powi(2) + (s.z * e.z).powi(2)).sqrt()
+            }
+        }
+    };
+    let z_min = (0..n).map(|i| bodies.position[i].z - half_height(i)).fold(f64::INFINITY, f64::min);
+    let z_max = (0..n).map(|i| bodies.position[i].z + half_height(i)).fold(f64::NEG_INFINITY, f64::max);
+    let mut d: Vec<f64> = bodies.shape.iter().map(|s| 2.0 * s.equivalent_radius()).collect();
+    d.sort_by(f64::total_cmp);
+    // Median as Python's statistics.median (mean of the middle two for an even count).
+    let diameter = if n % 2 == 1 { d[n / 2] } else { 0.5 * (d[n / 2 - 1] + d[n / 2]) };
+    let z_hot = z_min + layers_d * diameter;
+    let z_cold = z_max - layers_d * diameter;
+    let hot_particles = bodies.position.iter().filter(|p| p.z < z_hot).count();
+    let cold_particles = bodies.position.iter().filter(|p| p.z > z_cold).count();
+    Layers { z_min, z_max, z_hot, z_cold, diameter, hot_particles, cold_particles }
+}
+
+fn glam_z() -> thermobed_systems::prelude::DVec3 {
+    thermobed_systems::prelude::DVec3::Z
+}
+
+/// Heat flow upwards [W] through the plane z = `z` by each link set (radiation last).
+fn plane_flows(bodies: &Bodies, links: &HeatLinks, t: &[f64], z: f64) -> Vec<f64> {
+    let pz = |i: usize| bodies.position[i].z;
+    let cross = |i: usize, j: usize| -> f64 {
+        let (zi, zj) = (pz(i), pz(j));
+        if zi < z && zj >= z {
+            1.0
+        } else if zj < z && zi >= z {
+            -1.0
+        } else {
+            0.0
+        }
+    };
+    let mut out = Vec::new();
+    for s in &links.sets {
+        let mut q = 0.0;
+        for k in 0..s.len() {
+            let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+            let c = cross(i, j);
+            if c != 0.0 {
+                // Heat from i to j, counted upward when j is above.
+                q += c * s.g[k] * (t[i] - t[j]);
+            }
+        }
+        out.push(q);
+    }
+    if let Some(s) = &links.radiation {
+        let mut q = 0.0;
+        for k in 0..s.len() {
+            let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+            let c = cross(i, j);
+            if c != 0.0 {
+                q += c * s.g[k] * (t[i].powi(4) - t[j].powi(4));
+            }
+        }
+        out.push(q);
+    }
+    out
+}
+
+fn set_names(links: &HeatLinks) -> Vec<String> {
+    let mut v: Vec<String> = links.sets.iter().map(|s| s.name.clone()).collect();
+    if links.radiation.is_some() {
+        v.push(RADIATION.to_string());
+    }
+    v
+}
+
+/// Set up heat transfer on the simulation's world (resources) for scenario `s`; returns the paths.
+pub fn install_heat(sim: &mut Simulation, s: &Scenario, porosity: f64) -> Result<HeatPaths> {
+    let h = s.heat.as_ref().context("heat: the scenario has no heat settings")?;
+    let table = thermal_table(s, h, sim.world.resource::<MaterialTable>())?;
+    let paths =
+        HeatPaths { contact: h.contact_conduction.is_some(), gas_gap: h.gas_gap.is_some(), radiation: h.radiation.is_some() };
+    let w = &mut sim.world;
+    w.insert_resource(table);
+    if let Some(c) = h.contact_conduction {
+        w.insert_resource(c);
+    }
+    if let Some(g) = h.gas_gap {
+        w.insert_resource(GasGap { model: g, bed_porosity: porosity });
+    }
+    if let Some(r) = h.radiation {
+        w.insert_resource(r);
+    }
+    w.insert_resource(HeatLinks::default());
+    w.insert_resource(HeatRates::default());
+    w.insert_resource(FixedTemperatures::default());
+    w.insert_resource(ThermalClock::default());
+    Ok(paths)
+}
+
+/// The surface gap out to which pairs must be recorded for the enabled heat paths [m].
+pub fn heat_record_gap(s: &Scenario, bodies: &Bodies) -> f64 {
+    let Some(h) = &s.heat else { return 0.0 };
+    let r_max = bodies.shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);
+    let b_max = bodies.radius.iter().copied().fold(0.0, f64::max);
+    let mut gap: f64 = 0.0;
+    if let Some(g) = &h.gas_gap {
+        let gg = GasGap { model: *g, bed_porosity: 0.4 };
+        gap = gap.max(gg.cutoff(r_max) * 1.000_001);
+    }
+    if let Some(r) = &h.radiation {
+        // Centre distance up to neighbourhood × (sum of equivalent radii); bounding spheres are at
+        // most that far apart minus two bounding radii... record generously: the whole reach.
+        gap = gap.max(r.neighbourhood * 2.0 * r_max - 0.0 * b_max);
+    }
+    gap
+}
+
+/// Run a thermal phase on the frozen bed.
+#[allow(clippy::too_many_arguments)]
+pub fn run_thermal(
+    sim: &mut Simulation,
+    s: &Scenario,
+    hot: f64,
+    cold: f64,
+    layers_d: f64,
+    method: &ThermalMethod,
+    porosity: f64,
+    profile: Option<&Path>,
+) -> Result<ThermalResults> {
+    let paths = install_heat(sim, s, porosity)?;
+    // Record every pair the heat paths need, then freeze.
+    crate::run::refresh_contacts(&mut sim.world);
+    let gap = heat_record_gap(s, sim.world.resource::<Bodies>());
+    {
+        let mut list = sim.world.resource_mut::<NeighborList>();
+        list.near_gap = list.near_gap.max(gap);
+    }
+    crate::run::refresh_contacts(&mut sim.world);
+    let bodies = sim.world.resource::<Bodies>().clone();
+    let n = bodies.len();
+    let lay = layers(&bodies, layers_d);
+    if lay.z_cold <= lay.z_hot {
+        bail!(
+            "Thermal: the bed ({:.4e} m high) is too shallow for two layers of {layers_d} diameters ({:.4e} m each)",
+            lay.z_max - lay.z_min,
+            layers_d * lay.diameter
+        );
+    }
+    if lay.hot_particles == 0 || lay.cold_particles == 0 {
+        bail!("Thermal: the hot or the cold layer holds no particle");
+    }
+    let fixed: Vec<Option<f64>> = bodies
+        .position
+        .iter()
+        .map(|p| {
+            if p.z < lay.z_hot {
+                Some(hot)
+            } else if p.z > lay.z_cold {
+                Some(cold)
+            } else {
+                None
+            }
+        })
+        .collect();
+    // Initial state: the layers at their temperatures, the rest at the cold temperature (as the
+    // LAMMPS protocol); the steady solve does not depend on it.
+    let initial: Vec<f64> = fixed.iter().map(|f| f.unwrap_or(cold)).collect();
+    set_temperatures(&mut sim.world, &initial);
+    sim.world.resource_mut::<FixedTemperatures>().value = fixed.clone();
+    let mut schedule = build_step_schedule(StepOptions { mechanics: false, timings: false });
+    add_heat_systems(&mut schedule, paths);
+    // Build the links once (temperatures as set).
+    sim.world.resource_mut::<ThermalClock>().dt = 0.0;
+    let t_links = Instant::now();
+    schedule.run(&mut sim.world);
+    let link_time = t_links.elapsed().as_secs_f64();
+    let gas_t_dependent = paths.gas_gap && !matches!(sim.world.resource::<ThermalTable>().gas, library::GasConductivity::Constant(_));
+    sim.world.resource_mut::<HeatLinks>().frozen = true;
+    let bound = {
+        let w = &sim.world;
+        thermal_step_bound(w.resource::<Bodies>(), w.resource::<ThermalTable>(), w.resource::<HeatLinks>(), w.resource::<FixedTemperatures>())
+    };
+    let start = Instant::now();
+    let mut res_solver = String::new();
+    let (mut iterations, mut outer, mut residual, mut steps, mut dt_th) = (0usize, 0usize, 0.0, 0u64, 0.0);
+    match method {
+        ThermalMethod::Steady => {
+            let mut t_prev: Option<Vec<f64>> = None;
+            for picard in 0..20 {
+                let links = sim.world.resource::<HeatLinks>().clone();
+                let p = SteadyProblem { n, linear: &links.sets, radiation: links.radiation.as_ref(), fixed: &fixed, source: None };
+                let opts = SolverOptions { initial: t_prev.clone(), ..Default::default() };
+                let sol = solve_steady(&p, &opts).map_err(|e| anyhow::anyhow!("Thermal: steady solve failed: {e}"))?;
+                iterations += sol.iterations;
+                outer += sol.outer_iterations.max(1);
+                residual = sol.residual;
+                res_solver = sol.method.to_string();
+                set_temperatures(&mut sim.world, &sol.temperature);
+                let change = t_prev
+                    .as_ref()
+                    .map(|tp| tp.iter().zip(&sol.temperature).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max))
+                    .unwrap_or(f64::INFINITY);
+                t_prev = Some(sol.temperature);
+                if !gas_t_dependent || change < 1e-9 * (hot - cold) {
+                    break;
+                }
+                // k_f(T): rebuild the gas links at the new temperatures (Picard).
+                if picard == 19 {
+                    eprintln!("warning: Thermal: the k_f(T) iteration did not settle in 20 passes (last change {change:.3e} K)");
+                }
+                rebuild_links(sim, &mut schedule);
+                res_solver = format!("{res_solver}+picard-kf(T)");
+            }
+        }
+        ThermalMethod::Transient { steps: max_steps, fraction, tolerance } => {
+            dt_th = fraction * bound;
+            sim.world.resource_mut::<ThermalClock>().dt = dt_th;
+            res_solver = "explicit-euler".to_string();
+            let pb = crate::sim::Progress::new("thermal", *max_steps);
+            let mut last_q = f64::NAN;
+            let z_mid = 0.5 * (lay.z_hot + lay.z_cold);
+            while steps < *max_steps {
+                schedule.run(&mut sim.world);
+                steps += 1;
+                if gas_t_dependent && steps % 1000 == 0 {
+                    rebuild_links(sim, &mut schedule);
+                }
+                if steps % 1000 == 0 {
+                    pb.set(steps);
+                    if *tolerance > 0.0 {
+                        let b = sim.world.resource::<Bodies>();
+                        let q: f64 = plane_flows(b, sim.world.resource::<HeatLinks>(), &b.temperature, z_mid).iter().sum();
+                        if (q - last_q).abs() <= tolerance * q.abs() {
+                            break;
+                        }
+                        last_q = q;
+                    }
+                }
+            }
+            pb.finish(steps);
+            // Refresh the snapshot so the measurement sees the final temperatures.
+            schedule.run(&mut sim.world);
+            steps += 1;
+        }
+    }
+    let solve_time = start.elapsed().as_secs_f64();
+    // Measurement at the final temperatures.
+    crate::run::refresh_contacts(&mut sim.world);
+    let b = sim.world.resource::<Bodies>().clone();
+    let links = sim.world.resource::<HeatLinks>().clone();
+    let t = &b.temperature;
+    let names = set_names(&links);
+    let z_mid = 0.5 * (lay.z_hot + lay.z_cold);
+    let mid = plane_flows(&b, &links, t, z_mid);
+    let q_mid: f64 = mid.iter().sum();
+    let mut path_fractions = serde_json::Map::new();
+    for name in [CONTACT, GAS_GAP, RADIATION] {
+        path_fractions.insert(name.to_string(), serde_json::json!(0.0));
+    }
+    for (name, q) in names.iter().zip(&mid) {
+        path_fractions.insert(name.clone(), serde_json::json!(if q_mid != 0.0 { q / q_mid } else { 0.0 }));
+    }
+    let planes: Vec<f64> =
+        (0..=20).map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0).map(|z| plane_flows(&b, &links, t, z).iter().sum()).collect();
+    let (qmin, qmax) = planes.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &q| (a.min(q), c.max(q)));
+    let qmean = planes.iter().sum::<f64>() / planes.len() as f64;
+    let energy_imbalance = if qmean != 0.0 { (qmax - qmin) / qmean.abs() } else { 0.0 };
+    // Heat out of the hot layer / into the cold layer: flows across the layer boundaries (links
+    // between a fixed and a free or other-layer particle).
+    let (out_hot, into_cold) = layer_flows(&links, t, &fixed, hot, cold);
+    let domain = sim.world.resource::<Domain>().clone();
+    let area = domain.size.x * domain.size.y;
+    let h_span = lay.z_max - lay.z_min - 2.0 * layers_d * lay.diameter;
+    let etc = q_mid * h_span / (area * (hot - cold));
+    // Gradient in the central half of the free region.
+    let (za, zb) = (lay.z_hot + 0.25 * (lay.z_cold - lay.z_hot), lay.z_cold - 0.25 * (lay.z_cold - lay.z_hot));
+    let pts: Vec<(f64, f64)> =
+        (0..n).filter(|&i| fixed[i].is_none() && b.position[i].z >= za && b.position[i].z <= zb).map(|i| (b.position[i].z, t[i])).collect();
+    let slope = linear_slope(&pts);
+    let etc_grad = if slope != 0.0 { -q_mid / area / slope } else { f64::NAN };
+    let kf = sim.world.resource::<ThermalTable>().gas.at(0.5 * (hot + cold));
+    let mut link_info = serde_json::Map::new();
+    for s in links.sets.iter().chain(links.radiation.iter()) {
+        link_info.insert(s.name.clone(), serde_json::json!(s.len()));
+    }
+    if let Some(path) = profile {
+        write_profile(path, &b, &links, &fixed, &lay)?;
+    }
+    Ok(ThermalResults {
+        etc_w_per_m_k: etc,
+        etc_gradient_w_per_m_k: etc_grad,
+        etc_hot_layer_w_per_m_k: out_hot * h_span / (area * (hot - cold)),
+        etc_over_k_fluid: etc / kf,
+        k_fluid_w_per_m_k: kf,
+        path_fractions,
+        heat_flow_w: q_mid,
+        energy_imbalance,
+        heat_out_of_hot_w: out_hot,
+        heat_into_cold_w: into_cold,
+        solver: res_solver,
+        iterations,
+        outer_iterations: outer,
+        residual,
+        thermal_steps: steps,
+        thermal_time_step_s: dt_th,
+        thermal_step_bound_s: bound,
+        links: link_info,
+        layers: lay,
+        solve_time_s: solve_time,
+        link_time_s: link_time,
+        porosity,
+    })
+}
+
+/// Rebuild every link set at the current temperatures (k_f(T)).
+fn rebuild_links(sim: &mut Simulation, schedule: &mut Schedule) {
+    let dt = sim.world.resource::<ThermalClock>().dt;
+    {
+        let mut l = sim.world.resource_mut::<HeatLinks>();
+        l.frozen = false;
+    }
+    sim.world.resource_mut::<ThermalClock>().dt = 0.0;
+    // Fixed particles keep their values; a zero step leaves the free ones as they are.
+    schedule.run(&mut sim.world);
+    sim.world.resource_mut::<ThermalClock>().dt = dt;
+    sim.world.resource_mut::<HeatLinks>().frozen = true;
+}
+
+fn layer_flows(links: &HeatLinks, t: &[f64], fixed: &[Option<f64>], hot: f64, cold: f64) -> (f64, f64) {
+    let is = |i: usize, v: f64| fixed[i] == Some(v);
+    let (mut out_hot, mut into_cold) = (0.0, 0.0);
+    let mut add = |i: usize, j: usize, q_ij: f64| {
+        // q_ij: heat from i to j.
+        if is(i, hot) && !is(j, hot) {
+            out_hot += q_ij;
+        }
+        if is(j, hot) && !is(i, hot) {
+            out_hot -= q_ij;
+        }
+        if is(j, cold) && !is(i, cold) {
+            into_cold += q_ij;
+        }
+        if is(i, cold) && !is(j, cold) {
+            into_cold -= q_ij;
+        }
+    };
+    for s in &links.sets {
+        for k in 0..s.len() {
+            let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+            add(i, j, s.g[k] * (t[i] - t[j]));
+        }
+    }
+    if let Some(s) = &links.radiation {
+        for k in 0..s.len() {
+            let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+            add(i, j, s.g[k] * (t[i].powi(4) - t[j].powi(4)));
+        }
+    }
+    (out_hot, into_cold)
+}
+
+fn linear_slope(pts: &[(f64, f64)]) -> f64 {
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return 0.0;
+    }
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    if sxx > 0.0 {
+        sxy / sxx
+    } else {
+        0.0
+    }
+}
+
+/// Write each particle's temperature (ECS components) from `t` (by particle index).
+pub fn set_temperatures(world: &mut World, t: &[f64]) {
+    let mut q = world.query::<(&ParticleIndex, &mut Temperature)>();
+    for (idx, mut temp) in q.iter_mut(world) {
+        if let Some(v) = t.get(idx.0 as usize) {
+            temp.0 = *v;
+        }
+    }
+    if let Some(mut b) = world.get_resource_mut::<Bodies>() {
+        let b = b.bypass_change_detection();
+        for (bt, v) in b.temperature.iter_mut().zip(t) {
+            *bt = *v;
+        }
+    }
+}
+
+/// `profile.csv`: by height bins of half a diameter, the mean temperature of the particles with
+/// centres in the bin and the heat flow through the bin's mid-plane, per path and in total.
+fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64>], lay: &Layers) -> Result<()> {
+    let dz = 0.5 * lay.diameter;
+    let nb = (((lay.z_max - lay.z_min) / dz).ceil() as usize).max(1);
+    let names = set_names(links);
+    let mut out = String::new();
+    write!(out, "z_m,particles,fixed,mean_temperature_k,heat_flow_w").ok();
+    for nm in &names {
+        write!(out, ",heat_flow_{nm}_w").ok();
+    }
+    out.push('\n');
+    for k in 0..nb {
+        let (z0, z1) = (lay.z_min + k as f64 * dz, lay.z_min + (k + 1) as f64 * dz);
+        let zc = 0.5 * (z0 + z1);
+        let idx: Vec<usize> = (0..b.len()).filter(|&i| b.position[i].z >= z0 && b.position[i].z < z1).collect();
+        let nfix = idx.iter().filter(|&&i| fixed[i].is_some()).count();
+        let mean = if idx.is_empty() { f64::NAN } else { idx.iter().map(|&i| b.temperature[i]).sum::<f64>() / idx.len() as f64 };
+        let flows = plane_flows(b, links, &b.temperature, zc);
+        write!(out, "{zc:.6e},{},{nfix},{mean:.10e},{:.10e}", idx.len(), flows.iter().sum::<f64>()).ok();
+        for q in &flows {
+            write!(out, ",{q:.10e}").ok();
+        }
+        out.push('\n');
+    }
+    std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,492 @@
+//! Heat-transfer systems (PHYSICS.md §3): each path is its own system in [`StepSet::Heat`], reads
+//! the shared contact list and writes its conductance links into [`HeatLinks`]; [`heat_rates`] turns
+//! the links into per-particle heat flows and [`integrate_temperature`] advances the temperatures
+//! with the thermal step. The steady-state solve of a frozen bed reads the same links
+//! ([`crate::heat::network`]).
+//!
+//! Link conventions: a linear link (i, j, G) carries G (T_j − T_i) [W] into i; a radiation link
+//! (i, j, w) carries w (T_j⁴ − T_i⁴). Sums are sequential in link order, so results do not depend on
+//! the thread count.
+//!
+//! [`StepSet::Heat`]: crate::schedule::StepSet::Heat
+
+use bevy_ecs::prelude::*;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::bodies::Bodies;
+use crate::components::{MaterialId, ParticleIndex, Temperature};
+use crate::contacts::{Contact, ContactList};
+use crate::heat::conduction::{contact_conductance, contact_conductance_ellipse, hertz_contact_ellipse, StiffnessCorrection};
+use crate::heat::gas_gap::{FluidLens, LocalPair, SpherePair, VoronoiCone};
+use crate::heat::library::GasConductivity;
+use crate::heat::network::LinkSet;
+use crate::heat::radiation::{pair_weight, STEFAN_BOLTZMANN};
+use crate::shape::Shape;
+
+/// Thermal properties of the materials and of the gas (resource).
+#[derive(Resource, Clone, Debug)]
+pub struct ThermalTable {
+    /// Solid conductivity k_s per material [W/(m K)].
+    pub conductivity: Vec<f64>,
+    /// Specific heat capacity c_p per material [J/(kg K)].
+    pub heat_capacity: Vec<f64>,
+    /// Total hemispherical emissivity per material [-].
+    pub emissivity: Vec<f64>,
+    /// Effective contact modulus E* of each material pair as simulated and as real [Pa], row-major
+    /// n × n (for the softened-stiffness correction of the contact radius).
+    pub e_star_sim: Vec<f64>,
+    pub e_star_real: Vec<f64>,
+    /// Interstitial gas conductivity k_f(T).
+    pub gas: GasConductivity,
+}
+
+impl ThermalTable {
+    fn nmat(&self) -> usize {
+        self.conductivity.len()
+    }
+    /// (E*_sim, E*_real) of materials a and b [Pa].
+    pub fn e_star(&self, a: u16, b: u16) -> (f64, f64) {
+        let k = a as usize * self.nmat() + b as usize;
+        (self.e_star_sim[k], self.e_star_real[k])
+    }
+    /// Gas conductivity [W/(m K)] at the mean temperature of a pair.
+    #[inline]
+    pub fn gas_conductivity(&self, t_i: f64, t_j: f64) -> f64 {
+        self.gas.at(0.5 * (t_i + t_j))
+    }
+}
+
+/// Contact conduction (Batchelor–O'Brien; the exact elliptical-contact form for ellipsoids).
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContactConduction {
+    /// Correction of the contact radius for a softened Young's modulus: `None` (default), `Impact`
+    /// ((E_sim/E_real)^(1/5)) or `Static` ((E_sim/E_real)^(1/3)).
+    pub stiffness_correction: StiffnessCorrection,
+}
+
+/// Gas-gap (particle–fluid–particle) conduction model. In RON: `VoronoiCone()` or
+/// `VoronoiCone(porosity: Some(0.4), cutoff_gap: 0.4)`; `FluidLens()` or
+/// `FluidLens(shell_thickness: 0.4, min_gap: 27.5e-9)`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GasGapModel {
+    /// Voronoi double cone, solid and gas in series (Cheng, Yu, Zulli 1999; the default).
+    VoronoiCone {
+        /// Porosity ε [-] of the Voronoi face radius 0.56 R̄ (1 − ε)^(−1/3); `None` (default): the
+        /// measured porosity of the bed.
+        #[serde(default)]
+        porosity: Option<f64>,
+        /// Largest surface gap, in mean radii of the pair [-]. Default 0.4.
+        #[serde(default = "default_cutoff_gap")]
+        cutoff_gap: f64,
+    },
+    /// Fluid lens between isothermal particles (Rong & Horio 1999; Zhou, Yu, Zulli 2009).
+    FluidLens {
+        /// Fluid shell around the larger particle, in its (equivalent) radii [-]. Default 0.4.
+        #[serde(default = "default_shell")]
+        shell_thickness: f64,
+        /// Minimum gap l [m]. Default 27.5e-9.
+        #[serde(default = "default_min_gap")]
+        min_gap: f64,
+    },
+}
+
+fn default_cutoff_gap() -> f64 {
+    VoronoiCone::default().cutoff_gap
+}
+fn default_shell() -> f64 {
+    FluidLens::default().shell_thickness
+}
+fn default_min_gap() -> f64 {
+    FluidLens::default().min_gap
+}
+
+impl Default for GasGapModel {
+    fn default() -> Self {
+        GasGapModel::VoronoiCone { porosity: None, cutoff_gap: default_cutoff_gap() }
+    }
+}
+
+impl GasGapModel {
+    /// Name of the model in scenarios and results.
+    pub fn name(&self) -> &'static str {
+        match self {
+            GasGapModel::VoronoiCone { .. } => "VoronoiCone",
+            GasGapModel::FluidLens { .. } => "FluidLens",
+        }
+    }
+}
+
+/// Gas-gap conduction settings (resource).
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct GasGap {
+    pub model: GasGapModel,
+    /// Measured bed porosity ε [-] (the Voronoi face radius uses it unless the model gives one).
+    pub bed_porosity: f64,
+}
+
+impl GasGap {
+    /// Largest surface gap [m] the model conducts across, for a pair of mean equivalent radius
+    /// `r_mean` (the fluid lens: up to where the shell meets the other particle).
+    pub fn cutoff(&self, r_mean: f64) -> f64 {
+        match self.model {
+            GasGapModel::VoronoiCone { cutoff_gap, .. } => cutoff_gap * r_mean,
+            GasGapModel::FluidLens { shell_thickness, .. } => shell_thickness * r_mean,
+        }
+    }
+}
+
+/// Radiation: the local-environment model of Zhou et al. (2009) as a pairwise exchange (resource).
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Radiation {
+    /// Radius of the neighbourhood that sets T_local, as a multiple of the particle's
+    /// equivalent-volume diameter (centre distance). Default 1.5.
+    pub neighbourhood: f64,
+}
+
+impl Default for Radiation {
+    fn default() -> Self {
+        Radiation { neighbourhood: 1.5 }
+    }
+}
+
+/// Names of the built-in link sets.
+pub const CONTACT: &str = "contact";
+pub const GAS_GAP: &str = "gas_gap";
+pub const RADIATION: &str = "radiation";
+
+/// The conductance links of every heat path (resource). Each path system owns one named set.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct HeatLinks {
+    /// Linear paths, in the order their systems run.
+    pub sets: Vec<LinkSet>,
+    /// Radiation links (w [W/K⁴]).
+    pub radiation: Option<LinkSet>,
+    /// Heat sources per particle [W] (plug-ins), indexed by particle; empty = none.
+    pub source: Vec<f64>,
+    /// The bed is frozen: links, once built, stay valid (set by the thermal phase).
+    pub frozen: bool,
+}
+
+impl HeatLinks {
+    /// The linear set `name`, created empty if absent. Returns `None` if the bed is frozen and the
+    /// set was already built (the caller then has nothing to do).
+    pub fn rebuild(&mut self, name: &str) -> Option<&mut LinkSet> {
+        let k = match self.sets.iter().position(|s| s.name == name) {
+            Some(k) if self.frozen => {
+                let _ = k;
+                return None;
+            }
+            Some(k) => k,
+            None => {
+                self.sets.push(LinkSet::new(name));
+                self.sets.len() - 1
+            }
+        };
+        let s = &mut self.sets[k];
+        s.i.clear();
+        s.j.clear();
+        s.g.clear();
+        Some(s)
+    }
+
+    /// The linear set `name`, if built.
+    pub fn set(&self, name: &str) -> Option<&LinkSet> {
+        self.sets.iter().find(|s| s.name == name)
+    }
+}
+
+/// Per-particle heat flow of the current temperatures (resource), filled by [`heat_rates`].
+#[derive(Resource, Clone, Debug, Default)]
+pub struct HeatRates {
+    /// Net heat flow into each particle [W].
+    pub rate: Vec<f64>,
+}
+
+/// Temperatures held fixed (hot and cold layers), by particle index (resource). Empty: none.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct FixedTemperatures {
+    pub value: Vec<Option<f64>>,
+}
+
+/// The thermal time step [s] (resource).
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct ThermalClock {
+    pub dt: f64,
+    pub steps: u64,
+}
+
+/// Contact radius [m] of a touching contact from the mechanics: √(R* δ) for a circular contact,
+/// else √(a_c b_c) of the Hertz ellipse; `factor` the stiffness correction.
+#[inline]
+fn contact_ellipse(c: &Contact, factor: f64) -> (f64, f64) {
+    let delta = c.overlap();
+    let [k1, k2] = c.relative_curvature;
+    if k1 == k2 {
+        let r = (c.r_eff * delta).sqrt() * factor;
+        (r, r)
+    } else {
+        // The narrowphase may have capped R_eff: scale the curvatures to match it.
+        let g = (k1 * k2).sqrt();
+        let s = (1.0 / (c.r_eff * g)).max(1.0);
+        let (a, b) = hertz_contact_ellipse(delta, [k1 * s, k2 * s]);
+        (a * factor, b * factor)
+    }
+}
+
+/// Contact conductance [W/K] of one contact (0 if not touching).
+#[inline]
+pub fn contact_link(c: &Contact, k_i: f64, k_j: f64, factor: f64) -> f64 {
+    if !c.touching() {
+        return 0.0;
+    }
+    let (a, b) = contact_ellipse(c, factor);
+    if a == b {
+        contact_conductance(a, k_i, k_j)
+    } else {
+        contact_conductance_ellipse(a.max(b), a.min(b), k_i, k_j)
+    }
+}
+
+/// Contact conduction system: one link per touching pair.
+pub fn contact_conduction(
+    bodies: Res<Bodies>,
+    contacts: Res<ContactList>,
+    table: Res<ThermalTable>,
+    params: Res<ContactConduction>,
+    mut links: ResMut<HeatLinks>,
+) {
+    let Some(set) = links.bypass_change_detection().rebuild(CONTACT) else { return };
+    for c in contacts.iter().filter(|c| c.touching()) {
+        let (mi, mj) = (bodies.material[c.i as usize], bodies.material[c.j as usize]);
+        let (e_sim, e_real) = table.e_star(mi, mj);
+        let factor = params.stiffness_correction.radius_factor(e_sim, e_real);
+        let g = contact_link(c, table.conductivity[mi as usize], table.conductivity[mj as usize], factor);
+        if g > 0.0 {
+            set.push(c.i as usize, c.j as usize, g);
+        }
+    }
+}
+
+/// The two spheres a contact stands for in the gas-gap models: the spheres themselves, or the
+/// equivalent spheres of the local geometry (ellipsoids).
+#[inline]
+pub fn gas_gap_pair(c: &Contact, si: &Shape, sj: &Shape, contact_radius: f64) -> SpherePair {
+    match (si, sj) {
+        (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) => {
+            SpherePair::new(*ri, *rj, c.branch.length(), contact_radius)
+        }
+        _ => {
+            let [gi, gj] = c.surface_curvature;
+            LocalPair {
+                gap: c.gap,
+                contact_radius,
+                relative_curvature: c.relative_curvature,
+                curvature_i: [gi, gi],
+                curvature_j: [gj, gj],
+            }
+            .equivalent_spheres()
+        }
+    }
+}
+
+/// Gas-gap conductance [W/K] of one contact record.
+#[inline]
+pub fn gas_gap_link(c: &Contact, si: &Shape, sj: &Shape, k_i: f64, k_j: f64, k_f: f64, model: &GasGap) -> f64 {
+    let r_mean = 0.5 * (si.equivalent_radius() + sj.equivalent_radius());
+    if c.gap > model.cutoff(r_mean) {
+        return 0.0;
+    }
+    let r_c = if c.touching() { contact_ellipse(c, 1.0) } else { (0.0, 0.0) };
+    let pair = gas_gap_pair(c, si, sj, (r_c.0 * r_c.1).sqrt());
+    match model.model {
+        GasGapModel::VoronoiCone { porosity, cutoff_gap } => {
+            VoronoiCone { porosity, cutoff_gap }.conductance(&pair, k_i, k_j, k_f, model.bed_porosity)
+        }
+        GasGapModel::FluidLens { shell_thickness, min_gap } => {
+            let l = FluidLens { shell_thickness, min_gap };
+            // Shell around the larger particle (by equivalent radius), thickness in its units.
+            let larger_i = si.equivalent_radius() >= sj.equivalent_radius();
+            let r_large = si.equivalent_radius().max(sj.equivalent_radius());
+            crate::heat::gas_gap::fluid_lens_shell(&pair, k_f, l.shell(r_large), l.min_gap, larger_i)
+        }
+    }
+}
+
+/// Gas-gap conduction system: one link per recorded pair within the model's cut-off.
+pub fn gas_gap_conduction(
+    bodies: Res<Bodies>,
+    contacts: Res<ContactList>,
+    table: Res<ThermalTable>,
+    params: Res<GasGap>,
+    mut links: ResMut<HeatLinks>,
+) {
+    let Some(set) = links.bypass_change_detection().rebuild(GAS_GAP) else { return };
+    // Each pair costs a quadrature (~0.5 µs): parallel over the contact-list chunks, then appended
+    // in chunk order (deterministic).
+    let b = &*bodies;
+    let per_chunk: Vec<Vec<(u32, u32, f64)>> = contacts
+        .chunks
+        .par_iter()
+        .map(|chunk| {
+            chunk
+                .iter()
+                .filter_map(|c| {
+                    let (i, j) = (c.i as usize, c.j as usize);
+                    let (mi, mj) = (b.material[i] as usize, b.material[j] as usize);
+                    let kf = table.gas_conductivity(b.temperature[i], b.temperature[j]);
+                    let g = gas_gap_link(
+                        c,
+                        &b.shape[i],
+                        &b.shape[j],
+                        table.conductivity[mi],
+                        table.conductivity[mj],
+                        kf,
+                        &params,
+                    );
+                    (g > 0.0).then_some((c.i, c.j, g))
+                })
+                .collect()
+        })
+        .collect();
+    for (i, j, g) in per_chunk.into_iter().flatten() {
+        set.push(i as usize, j as usize, g);
+    }
+}
+
+/// Surface area of a particle [m²] (Knud Thomsen's approximation for ellipsoids).
+pub fn surface_area(shape: &Shape) -> f64 {
+    match *shape {
+        Shape::Sphere { radius } => 4.0 * std::f64::consts::PI * radius * radius,
+        Shape::Ellipsoid { semi_axes: s } => crate::heat::radiation::ellipsoid_area_thomsen(s.x, s.y, s.z),
+    }
+}
+
+/// Radiation system: pairs within the neighbourhood of either particle exchange
+/// w_ij (T_j⁴ − T_i⁴), w_ij = σ ½(ε_i A_i/n_i + ε_j A_j/n_j), n_i the number of neighbours of i —
+/// the local-environment model Q_i = σ ε_i A_i (T_local⁴ − T_i⁴) made pairwise, so energy is
+/// conserved exactly.
+pub fn radiation_exchange(
+    bodies: Res<Bodies>,
+    contacts: Res<ContactList>,
+    table: Res<ThermalTable>,
+    params: Res<Radiation>,
+    mut links: ResMut<HeatLinks>,
+) {
+    let links = links.bypass_change_detection();
+    if links.frozen && links.radiation.is_some() {
+        return;
+    }
+    let n = bodies.len();
+    let within = |c: &Contact| -> bool {
+        let (i, j) = (c.i as usize, c.j as usize);
+        let d = bodies.shape[i].equivalent_radius() + bodies.shape[j].equivalent_radius();
+        c.branch.length_squared() <= (params.neighbourhood * d).powi(2)
+    };
+    let mut count = vec![0usize; n];
+    for c in contacts.iter().filter(|c| within(c)) {
+        count[c.i as usize] += 1;
+        count[c.j as usize] += 1;
+    }
+    let mut set = LinkSet::new(RADIATION);
+    for c in contacts.iter().filter(|c| within(c)) {
+        let (i, j) = (c.i as usize, c.j as usize);
+        let (mi, mj) = (bodies.material[i] as usize, bodies.material[j] as usize);
+        let w = pair_weight(
+            table.emissivity[mi],
+            surface_area(&bodies.shape[i]),
+            count[i],
+            table.emissivity[mj],
+            surface_area(&bodies.shape[j]),
+            count[j],
+        );
+        debug_assert!(w.is_finite() && STEFAN_BOLTZMANN > 0.0);
+        if w > 0.0 {
+            set.push(i, j, w);
+        }
+    }
+    links.radiation = Some(set);
+}
+
+/// Net heat flow into every particle from all links and sources at the current temperatures.
+pub fn heat_rates(bodies: Res<Bodies>, links: Res<HeatLinks>, mut rates: ResMut<HeatRates>) {
+    let rates = rates.bypass_change_detection();
+    let t = &bodies.temperature;
+    rates.rate.clear();
+    rates.rate.resize(bodies.len(), 0.0);
+    let r = &mut rates.rate;
+    for s in &links.sets {
+        for k in 0..s.len() {
+            let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+            let q = s.g[k] * (t[j] - t[i]);
+            r[i] += q;
+            r[j] -= q;
+        }
+    }
+    if let Some(s) = &links.radiation {
+        for k in 0..s.len() {
+            let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+            let q = s.g[k] * (t[j].powi(4) - t[i].powi(4));
+            r[i] += q;
+            r[j] -= q;
+        }
+    }
+    for (ri, q) in r.iter_mut().zip(links.source.iter()) {
+        *ri += q;
+    }
+}
+
+/// Explicit (forward Euler) temperature step: T_i += Δt_th Q_i / (m_i c_p,i), except for particles
+/// whose temperature is held fixed.
+pub fn integrate_temperature(
+    clock: Res<ThermalClock>,
+    bodies: Res<Bodies>,
+    table: Res<ThermalTable>,
+    rates: Res<HeatRates>,
+    fixed: Res<FixedTemperatures>,
+    mut q: Query<(&ParticleIndex, &MaterialId, &mut Temperature)>,
+) {
+    let dt = clock.dt;
+    for (idx, mat, mut t) in q.iter_mut() {
+        let i = idx.0 as usize;
+        if let Some(Some(v)) = fixed.value.get(i) {
+            t.bypass_change_detection().0 = *v;
+            continue;
+        }
+        let c = bodies.mass[i] * table.heat_capacity[mat.0 as usize];
+        t.bypass_change_detection().0 += dt * rates.rate.get(i).copied().unwrap_or(0.0) / c;
+    }
+}
+
+/// Stability bound of the explicit thermal step [s]: min_i C_i / Σ_j G_ij over free particles, with
+/// radiation linearised as 4 w T_max³ (PHYSICS.md §3).
+pub fn thermal_step_bound(bodies: &Bodies, table: &ThermalTable, links: &HeatLinks, fixed: &FixedTemperatures) -> f64 {
+    let n = bodies.len();
+    let mut sum = vec![0.0; n];
+    for s in &links.sets {
+        for k in 0..s.len() {
+            sum[s.i[k] as usize] += s.g[k];
+            sum[s.j[k] as usize] += s.g[k];
+        }
+    }
+    if let Some(s) = &links.radiation {
+        let tmax = bodies.temperature.iter().copied().fold(0.0, f64::max);
+        for k in 0..s.len() {
+            let g = 4.0 * s.g[k] * tmax.powi(3);
+            sum[s.i[k] as usize] += g;
+            sum[s.j[k] as usize] += g;
+        }
+    }
+    let mut bound = f64::INFINITY;
+    for i in 0..n {
+        if matches!(fixed.value.get(i), Some(Some(_))) || sum[i] <= 0.0 {
+            continue;
+        }
+        let c = bodies.mass[i] * table.heat_capacity[bodies.material[i] as usize];
+        bound = bound.min(c / sum[i]);
+    }
+    bound
+}
