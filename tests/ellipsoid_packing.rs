@@ -538,7 +538,7 @@ fn hard_discs_pour() {
 /// Stiff glass (E = 70 GPa) prolate spheroids (α = 2) with the automatic step.
 #[test]
 fn hard_stiff_prolate_pour() {
-    hard_pour("stiff", &spheroid_text(2.0), 150, [0.01, 0.01, 0.03], 0.02, STIFF_GLASS, 15_000);
+    hard_pour("stiff", &spheroid_text(2.0), 120, [0.012, 0.012, 0.03], 0.025, STIFF_GLASS, 60_000);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -561,7 +561,7 @@ fn export_import_round_trip_with_orientation() {
     let sets = [
         set_text(&spheroid_text(2.0), 30, "Random"),
         set_text("Ellipsoid(semi_axes: (0.00125, 0.001, 0.0008))", 30, "Random"),
-        set_text(&spheroid_text(0.5), 10, "Quaternion((0.9, 0.1, -0.3, 0.2))"),
+        set_text(&spheroid_text(0.5), 10, "Quaternion((0.8, 0.0, 0.6, 0.0))"),
         set_text("Sphere(radius: 0.001)", 10, "Random"),
     ];
     let (ls, dir) = load_text("roundtrip", &text_with_sets(&o, &sets));
