@@ -3,6 +3,8 @@
 //! Scenario files → ECS world → phases → results. The physics model (components, systems,
 //! kernels) is the crate `thermobed-systems`, re-exported here as [`systems`].
 
+pub mod cli;
+pub mod models;
 pub mod packing;
 pub mod run;
 pub mod scenario;

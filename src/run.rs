@@ -45,8 +45,17 @@ pub fn refresh_contacts(world: &mut World) {
     s.run(world);
 }
 
-/// Run every phase of the scenario.
+/// Run every phase of the scenario (built-in heat models).
 pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome> {
+    run_scenario_with(ls, opts, &crate::models::ModelRegistry::builtin())
+}
+
+/// Run every phase of the scenario with the heat models of `registry`.
+pub fn run_scenario_with(
+    ls: &LoadedScenario,
+    opts: &RunOptions,
+    registry: &crate::models::ModelRegistry,
+) -> Result<RunOutcome> {
     let s = &ls.scenario;
     let start = Instant::now();
     let mut sim = Simulation::new(s, opts.timings);
@@ -132,7 +141,7 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                 refresh_contacts(&mut sim.world);
                 let st = packing_stats(&mut sim.world);
                 let profile = opts.out_dir.join("profile.csv");
-                let r = crate::thermal::run_thermal(
+                let r = crate::thermal::run_thermal_with(
                     &mut sim,
                     s,
                     *hot,
@@ -141,6 +150,7 @@ pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome
                     method,
                     1.0 - st.packing_fraction,
                     Some(&profile),
+                    registry,
                 )
                 .map_err(|e| anyhow::anyhow!("phases[{k}].{e:#}"))?;
                 let v = serde_json::to_value(&r)?;

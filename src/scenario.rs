@@ -63,6 +63,10 @@ pub struct HeatSpec {
     /// Radiation: `Some((neighbourhood: 1.5))` (in equivalent diameters), or `None` (the default).
     #[serde(default)]
     pub radiation: Option<thermobed_systems::thermal::Radiation>,
+    /// Further registered heat models by name, each with its own RON parameters, e.g.
+    /// `{ "volumetric_heating": (power_density: 2e5) }` (see the README on plug-ins).
+    #[serde(default)]
+    pub models: std::collections::BTreeMap<String, Box<ron::value::RawValue>>,
 }
 
 fn default_gas() -> String {

@@ -16,7 +16,9 @@ use thermobed_systems::components::{ParticleIndex, Temperature};
 use thermobed_systems::heat::library;
 use thermobed_systems::heat::network::{solve_steady, SolverOptions, SteadyProblem};
 use thermobed_systems::material::MaterialTable;
-use thermobed_systems::schedule::{add_heat_systems, build_step_schedule, HeatPaths, StepOptions};
+use thermobed_systems::schedule::{add_heat_core, build_step_schedule, HeatPaths, StepOptions};
+
+use crate::models::{BedInfo, HeatModel, ModelRegistry};
 use thermobed_systems::thermal::*;
 use thermobed_systems::walls::Domain;
 
@@ -193,46 +195,78 @@ fn set_names(links: &HeatLinks) -> Vec<String> {
     v
 }
 
-/// Set up heat transfer on the simulation's world (resources) for scenario `s`; returns the paths.
+/// The scenario's heat models, parsed through `registry`: the built-in paths from their fields of
+/// `heat`, then `heat.models` by name. Errors name the field (`heat.models.<name>`).
+pub fn heat_models(s: &Scenario, registry: &ModelRegistry) -> Result<Vec<Box<dyn HeatModel>>> {
+    let h = s.heat.as_ref().context("heat: the scenario has no heat settings")?;
+    let mut out: Vec<Box<dyn HeatModel>> = Vec::new();
+    let builtin = |name: &str, text: String| -> Result<Box<dyn HeatModel>> {
+        let r = registry.get(name).with_context(|| format!("heat: the model registry has no `{name}`"))?;
+        (r.parse)(&text).map_err(|e| anyhow::anyhow!("heat.{name}: {e}"))
+    };
+    if let Some(c) = &h.contact_conduction {
+        out.push(builtin("contact_conduction", ron::to_string(c)?)?);
+    }
+    if let Some(g) = &h.gas_gap {
+        out.push(builtin("gas_gap", ron::to_string(g)?)?);
+    }
+    if let Some(r) = &h.radiation {
+        out.push(builtin("radiation", ron::to_string(r)?)?);
+    }
+    for (name, raw) in &h.models {
+        let Some(r) = registry.get(name) else {
+            let names = registry.names();
+            bail!("heat.models: unknown heat model `{name}`; registered: {}", names.join(", "));
+        };
+        if ["contact_conduction", "gas_gap", "radiation"].contains(&name.as_str()) {
+            bail!("heat.models: `{name}` is a built-in path; set it with the `heat.{name}` field");
+        }
+        out.push((r.parse)(raw.get_ron()).map_err(|e| anyhow::anyhow!("heat.models: `{name}`: {e}"))?);
+    }
+    Ok(out)
+}
+
+/// Set up heat transfer on the simulation's world (resources) for scenario `s` with the built-in
+/// models; returns the enabled built-in paths.
 pub fn install_heat(sim: &mut Simulation, s: &Scenario, porosity: f64) -> Result<HeatPaths> {
+    let models = install_heat_with(sim, s, porosity, &ModelRegistry::builtin())?;
+    let has = |n: &str| models.iter().any(|m| m.name() == n);
+    Ok(HeatPaths { contact: has("contact_conduction"), gas_gap: has("gas_gap"), radiation: has("radiation") })
+}
+
+/// [`install_heat`] with a model registry; returns the installed models (their systems still to be
+/// added to a schedule with [`HeatModel::add_systems`]).
+pub fn install_heat_with(
+    sim: &mut Simulation,
+    s: &Scenario,
+    porosity: f64,
+    registry: &ModelRegistry,
+) -> Result<Vec<Box<dyn HeatModel>>> {
     let h = s.heat.as_ref().context("heat: the scenario has no heat settings")?;
     let table = thermal_table(s, h, sim.world.resource::<MaterialTable>())?;
-    let paths =
-        HeatPaths { contact: h.contact_conduction.is_some(), gas_gap: h.gas_gap.is_some(), radiation: h.radiation.is_some() };
+    let models = heat_models(s, registry)?;
     let w = &mut sim.world;
     w.insert_resource(table);
-    if let Some(c) = h.contact_conduction {
-        w.insert_resource(c);
-    }
-    if let Some(g) = h.gas_gap {
-        w.insert_resource(GasGap { model: g, bed_porosity: porosity });
-    }
-    if let Some(r) = h.radiation {
-        w.insert_resource(r);
-    }
     w.insert_resource(HeatLinks::default());
     w.insert_resource(HeatRates::default());
     w.insert_resource(FixedTemperatures::default());
     w.insert_resource(ThermalClock::default());
-    Ok(paths)
+    let bed = BedInfo { porosity };
+    for m in &models {
+        m.install(w, &bed)?;
+    }
+    Ok(models)
 }
 
-/// The surface gap out to which pairs must be recorded for the enabled heat paths [m].
-pub fn heat_record_gap(s: &Scenario, bodies: &Bodies) -> f64 {
-    let Some(h) = &s.heat else { return 0.0 };
-    let r_max = bodies.shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);
-    let b_max = bodies.radius.iter().copied().fold(0.0, f64::max);
-    let mut gap: f64 = 0.0;
-    if let Some(g) = &h.gas_gap {
-        let gg = GasGap { model: *g, bed_porosity: 0.4 };
-        gap = gap.max(gg.cutoff(r_max) * 1.000_001);
+/// The thermal-phase schedule for `models`: snapshot, the models' path systems, the sum and the
+/// temperature step.
+pub fn thermal_schedule(models: &[Box<dyn HeatModel>]) -> Schedule {
+    let mut schedule = build_step_schedule(StepOptions { mechanics: false, timings: false });
+    add_heat_core(&mut schedule);
+    for m in models {
+        m.add_systems(&mut schedule);
     }
-    if let Some(r) = &h.radiation {
-        // Centre distance up to neighbourhood × (sum of equivalent radii); bounding spheres are at
-        // most that far apart minus two bounding radii... record generously: the whole reach.
-        gap = gap.max(r.neighbourhood * 2.0 * r_max - 0.0 * b_max);
-    }
-    gap
+    schedule
 }
 
 /// Run a thermal phase on the frozen bed.
@@ -247,10 +281,32 @@ pub fn run_thermal(
     porosity: f64,
     profile: Option<&Path>,
 ) -> Result<ThermalResults> {
-    let paths = install_heat(sim, s, porosity)?;
+    run_thermal_with(sim, s, hot, cold, layers_d, method, porosity, profile, &ModelRegistry::builtin())
+}
+
+/// [`run_thermal`] with a model registry (plug-in heat models).
+#[allow(clippy::too_many_arguments)]
+pub fn run_thermal_with(
+    sim: &mut Simulation,
+    s: &Scenario,
+    hot: f64,
+    cold: f64,
+    layers_d: f64,
+    method: &ThermalMethod,
+    porosity: f64,
+    profile: Option<&Path>,
+    registry: &ModelRegistry,
+) -> Result<ThermalResults> {
+    let models = install_heat_with(sim, s, porosity, registry)?;
+    let paths = HeatPaths {
+        contact: models.iter().any(|m| m.name() == "contact_conduction"),
+        gas_gap: models.iter().any(|m| m.name() == "gas_gap"),
+        radiation: models.iter().any(|m| m.name() == "radiation"),
+    };
     // Record every pair the heat paths need, then freeze.
     crate::run::refresh_contacts(&mut sim.world);
-    let gap = heat_record_gap(s, sim.world.resource::<Bodies>());
+    let r_max = sim.world.resource::<Bodies>().shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);
+    let gap = models.iter().map(|m| m.record_gap(r_max)).fold(0.0, f64::max);
     {
         let mut list = sim.world.resource_mut::<NeighborList>();
         list.near_gap = list.near_gap.max(gap);
@@ -287,8 +343,7 @@ pub fn run_thermal(
     let initial: Vec<f64> = fixed.iter().map(|f| f.unwrap_or(cold)).collect();
     set_temperatures(&mut sim.world, &initial);
     sim.world.resource_mut::<FixedTemperatures>().value = fixed.clone();
-    let mut schedule = build_step_schedule(StepOptions { mechanics: false, timings: false });
-    add_heat_systems(&mut schedule, paths);
+    let mut schedule = thermal_schedule(&models);
     // Build the links once (temperatures as set).
     sim.world.resource_mut::<ThermalClock>().dt = 0.0;
     let t_links = Instant::now();
@@ -308,7 +363,14 @@ pub fn run_thermal(
             let mut t_prev: Option<Vec<f64>> = None;
             for picard in 0..20 {
                 let links = sim.world.resource::<HeatLinks>().clone();
-                let p = SteadyProblem { n, linear: &links.sets, radiation: links.radiation.as_ref(), fixed: &fixed, source: None };
+                let source = links.total_source(n);
+                let p = SteadyProblem {
+                    n,
+                    linear: &links.sets,
+                    radiation: links.radiation.as_ref(),
+                    fixed: &fixed,
+                    source: (!links.sources.is_empty()).then_some(&source[..]),
+                };
                 let opts = SolverOptions { initial: t_prev.clone(), ..Default::default() };
                 let sol = solve_steady(&p, &opts).map_err(|e| anyhow::anyhow!("Thermal: steady solve failed: {e}"))?;
                 iterations += sol.iterations;

@@ -61,7 +61,7 @@ pub struct HeatPaths {
 /// parameter resource of each enabled path.
 pub fn add_heat_systems(s: &mut Schedule, paths: HeatPaths) {
     use crate::thermal::*;
-    s.configure_sets((HeatStage::Paths, HeatStage::Sum).chain().in_set(StepSet::Heat));
+    add_heat_core(s);
     if paths.contact {
         s.add_systems(contact_conduction.in_set(HeatStage::Paths));
     }
@@ -71,6 +71,13 @@ pub fn add_heat_systems(s: &mut Schedule, paths: HeatPaths) {
     if paths.radiation {
         s.add_systems(radiation_exchange.in_set(HeatStage::Paths));
     }
+}
+
+/// The part of heat transfer every heated scene has: the `HeatStage` sets, `heat_rates` and
+/// `integrate_temperature`. The path systems are added by the models.
+pub fn add_heat_core(s: &mut Schedule) {
+    use crate::thermal::*;
+    s.configure_sets((HeatStage::Paths, HeatStage::Sum).chain().in_set(StepSet::Heat));
     s.add_systems(heat_rates.in_set(HeatStage::Sum));
     s.add_systems(integrate_temperature.in_set(StepSet::Integrate));
 }

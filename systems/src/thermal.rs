@@ -165,8 +165,8 @@ pub struct HeatLinks {
     pub sets: Vec<LinkSet>,
     /// Radiation links (w [W/K⁴]).
     pub radiation: Option<LinkSet>,
-    /// Heat sources per particle [W] (plug-ins), indexed by particle; empty = none.
-    pub source: Vec<f64>,
+    /// Named heat sources [W] per particle (plug-ins), each indexed by particle.
+    pub sources: Vec<SourceSet>,
     /// The bed is frozen: links, once built, stay valid (set by the thermal phase).
     pub frozen: bool,
 }
@@ -196,6 +196,43 @@ impl HeatLinks {
     /// The linear set `name`, if built.
     pub fn set(&self, name: &str) -> Option<&LinkSet> {
         self.sets.iter().find(|s| s.name == name)
+    }
+}
+
+/// A named set of heat sources, one value per particle [W].
+#[derive(Clone, Debug, Default)]
+pub struct SourceSet {
+    pub name: String,
+    pub q: Vec<f64>,
+}
+
+impl HeatLinks {
+    /// The source set `name`, created (zero, `n` long) if absent; `None` if the bed is frozen and
+    /// the set exists.
+    pub fn rebuild_source(&mut self, name: &str, n: usize) -> Option<&mut Vec<f64>> {
+        let k = match self.sources.iter().position(|s| s.name == name) {
+            Some(_) if self.frozen => return None,
+            Some(k) => k,
+            None => {
+                self.sources.push(SourceSet { name: name.to_string(), q: Vec::new() });
+                self.sources.len() - 1
+            }
+        };
+        let q = &mut self.sources[k].q;
+        q.clear();
+        q.resize(n, 0.0);
+        Some(q)
+    }
+
+    /// Sum of all sources per particle [W] (`n` long; zeros if none).
+    pub fn total_source(&self, n: usize) -> Vec<f64> {
+        let mut t = vec![0.0; n];
+        for s in &self.sources {
+            for (a, b) in t.iter_mut().zip(&s.q) {
+                *a += b;
+            }
+        }
+        t
     }
 }
 
@@ -434,8 +471,10 @@ pub fn heat_rates(bodies: Res<Bodies>, links: Res<HeatLinks>, mut rates: ResMut<
             r[j] -= q;
         }
     }
-    for (ri, q) in r.iter_mut().zip(links.source.iter()) {
-        *ri += q;
+    for src in &links.sources {
+        for (ri, q) in r.iter_mut().zip(src.q.iter()) {
+            *ri += q;
+        }
     }
 }
 

@@ -1,0 +1,272 @@
+//! The `thermobed` command line, as a library function so that programs with plug-in heat models
+//! get the same CLI: `fn main() -> ExitCode { crate::cli::main_with(registry) }`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{anyhow, Context, Result};
+use clap::{Parser, Subcommand};
+
+use crate::models::ModelRegistry;
+use crate::run::{peak_rss_bytes, prepare_out_dir, rss_bytes, run_scenario_with, write_results, RunOptions};
+use crate::scenario::{self, Phase};
+
+static REGISTRY: std::sync::OnceLock<ModelRegistry> = std::sync::OnceLock::new();
+
+fn registry() -> &'static ModelRegistry {
+    REGISTRY.get_or_init(ModelRegistry::builtin)
+}
+
+#[derive(Parser)]
+#[command(
+    name = "thermobed",
+    version,
+    about = "DEM simulation of packed beds of spheres and ellipsoids with heat transfer"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario; writes results.json (and what its phases export) into the output folder.
+    Run {
+        /// Scenario file (RON).
+        scenario: PathBuf,
+        /// Output folder [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print per-stage timings at the end.
+        #[arg(long)]
+        timings: bool,
+    },
+    /// Build the scenario's bed (pack and settle, or import), then time steps of the settled bed.
+    /// Last line: `particle_steps_per_s=X particles=N threads=T peak_rss_bytes=M`.
+    Bench {
+        scenario: PathBuf,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Steps to time.
+        #[arg(long, default_value_t = 10_000)]
+        steps: u64,
+        /// Print per-stage timings of the timed steps.
+        #[arg(long)]
+        timings: bool,
+    },
+    /// Parse and validate a scenario and print its phases; runs nothing.
+    Check { scenario: PathBuf },
+}
+
+/// `println!` that ignores a closed stdout (`thermobed check x.ron | head -1`) instead of panicking.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// Run `f` on a worker of a pool of `n` threads: the step loop itself then runs inside the pool,
+/// so each parallel loop starts without a hand-off from an outside thread.
+fn in_pool<T: Send>(n: Option<usize>, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = n {
+        anyhow::ensure!(n >= 1, "--threads must be at least 1");
+        b = b.num_threads(n);
+    }
+    b.build().context("cannot start the thread pool")?.install(f)
+}
+
+/// Run the command line with the heat models of `registry` (built-ins plus plug-ins).
+pub fn main_with(registry: ModelRegistry) -> ExitCode {
+    let _ = REGISTRY.set(registry);
+    let cli = Cli::parse();
+    match real_main(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One paragraph: the causes joined by ": ".
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn real_main(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Check { scenario } => {
+            let ls = scenario::load(&scenario)?;
+            scenario::preflight(&ls)?;
+            check_models(&ls)?;
+            let s = &ls.scenario;
+            say!("scenario {} ({}): valid", s.name, scenario.display());
+            let n: usize = s.particles.iter().map(|p| p.count).sum();
+            say!("particle sets: {} ({} particles)", s.particles.len(), n);
+            for (k, p) in s.phases.iter().enumerate() {
+                let d = match p {
+                    Phase::Pack { settle, .. } => {
+                        format!("Pack: insert {n} particles, settle (at most {} steps)", settle.max_steps)
+                    }
+                    Phase::Import { file, .. } => format!("Import {}", ls.resolve(file).display()),
+                    Phase::Run { steps } => format!("Run {steps} steps"),
+                    Phase::Export { file } => format!("Export {}", file.display()),
+                    Phase::Thermal { hot, cold, layers, method } => format!(
+                        "Thermal: frozen bed, hot layer {hot} K, cold layer {cold} K ({layers} diameters each), {}",
+                        match method {
+                            scenario::ThermalMethod::Steady => "steady-state network solve".to_string(),
+                            scenario::ThermalMethod::Transient { steps, .. } =>
+                                format!("explicit integration (at most {steps} thermal steps)"),
+                        }
+                    ),
+                };
+                say!("phase {k}: {d}");
+            }
+            let systems = crate::sim::Simulation::new(s, false).scheduled_systems();
+            say!(
+                "step systems, in order: {}{}",
+                systems.join(", "),
+                if s.contact.van_der_waals.is_some() { " (contact_force includes van der Waals)" } else { "" }
+            );
+            if s.phases.iter().any(|p| matches!(p, Phase::Thermal { .. })) {
+                let mut sim = crate::sim::Simulation::new(s, false);
+                let models = crate::thermal::install_heat_with(&mut sim, s, 0.4, registry())?;
+                let mut sch = crate::thermal::thermal_schedule(&models);
+                let names = crate::sim::system_names(&mut sch, &mut sim.world);
+                say!("thermal-phase systems, in order: {}", names.join(", "));
+            }
+            Ok(())
+        }
+        Command::Run { scenario, out, threads: t, timings } => {
+            // Everything that can be checked is checked before the output folder is touched.
+            check_threads(t)?;
+            let ls = scenario::load(&scenario)?;
+            scenario::preflight(&ls)?;
+            check_models(&ls)?;
+            let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
+            let created = first_missing_ancestor(&out_dir);
+            prepare_out_dir(&out_dir)
+                .map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;
+            let o = check_export_folders(&ls, &out_dir)
+                .and_then(|()| {
+                    in_pool(t, || {
+                        run_scenario_with(&ls, &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false }, registry())
+                            .map_err(|e| ls.annotate(&format!("{e:#}")).into())
+                    })
+                })
+                .inspect_err(|_| remove_if_empty(&out_dir, created.as_deref()))?;
+            let path = write_results(&out_dir, &o.results)?;
+            say!(
+                "{}: {} particles, packing fraction {:.4}, coordination number {:.3}, {} steps in {:.1} s",
+                ls.scenario.name,
+                o.sim.particle_count(),
+                o.stats.packing_fraction,
+                o.stats.coordination_number,
+                o.sim.steps,
+                o.results["wall_time_s"].as_f64().unwrap_or(0.0)
+            );
+            say!("wrote {}", path.display());
+            if timings {
+                say!("{}", o.sim.world.resource::<thermobed_systems::timings::StageTimings>().report().trim_end());
+            }
+            Ok(())
+        }
+        Command::Bench { scenario, threads: t, steps, timings } => {
+            check_threads(t)?;
+            let ls = scenario::load(&scenario)?;
+            scenario::preflight(&ls)?;
+            check_models(&ls)?;
+            in_pool(t, || bench(&ls, steps, timings).map_err(|e| ls.annotate(&format!("{e:#}")).into()))
+        }
+    }
+}
+
+/// The outermost folder of `dir` that does not exist yet (what `create_dir_all` will create).
+fn first_missing_ancestor(dir: &std::path::Path) -> Option<PathBuf> {
+    dir.ancestors().take_while(|a| !a.as_os_str().is_empty() && !a.exists()).last().map(std::path::Path::to_path_buf)
+}
+
+/// After a failed run, remove the output folders this run created if they are still empty.
+fn remove_if_empty(dir: &std::path::Path, created: Option<&std::path::Path>) {
+    let Some(top) = created else { return };
+    for a in dir.ancestors() {
+        if std::fs::remove_dir(a).is_err() || a == top {
+            break;
+        }
+    }
+}
+
+fn check_threads(t: Option<usize>) -> Result<()> {
+    anyhow::ensure!(t != Some(0), "--threads must be at least 1");
+    Ok(())
+}
+
+/// Every `Export` goes into a folder that exists (they are written at the end of the run).
+fn check_export_folders(ls: &scenario::LoadedScenario, out_dir: &std::path::Path) -> Result<()> {
+    for (k, p) in ls.scenario.phases.iter().enumerate() {
+        if let Phase::Export { file } = p {
+            let path = if file.is_absolute() { file.clone() } else { out_dir.join(file) };
+            let dir = path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+            if !dir.as_os_str().is_empty() && !dir.is_dir() {
+                return Err(ls
+                    .error_at(
+                        &format!("phases[{k}].Export.file"),
+                        format_args!(
+                            "the folder {} to export into does not exist (a relative path is relative to the output folder)",
+                            dir.display()
+                        ),
+                    )
+                    .into());
+            }
+        }
+    }
+    Ok(())
+}
+
+fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()> {
+    {
+        {
+            let rss0 = rss_bytes().unwrap_or(0);
+            let mut o = run_scenario_with(ls, &RunOptions { out_dir: PathBuf::new(), timings, bed_only: true }, registry())?;
+            let n = o.sim.particle_count();
+            eprintln!(
+                "bed: {n} particles, packing fraction {:.4}, coordination {:.3}, dt {:.3e} s; timing {steps} steps",
+                o.stats.packing_fraction, o.stats.coordination_number, o.sim.time_step.time_step_s
+            );
+            *o.sim.world.resource_mut::<thermobed_systems::timings::StageTimings>() = Default::default();
+            let start = Instant::now();
+            o.sim.run("bench", steps, 100, |_| false)?;
+            let secs = start.elapsed().as_secs_f64();
+            if timings {
+                eprint!("{}", o.sim.world.resource::<thermobed_systems::timings::StageTimings>().report());
+            }
+            let slots = o.sim.world.resource::<thermobed_systems::broadphase::NeighborList>().slots.len();
+            let cl = o.sim.world.resource::<thermobed_systems::contacts::ContactList>();
+            eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.len(), cl.touching());
+            let peak = peak_rss_bytes().unwrap_or(0);
+            let now = rss_bytes().unwrap_or(0);
+            eprintln!(
+                "seconds={secs:.3} steps={steps} rss_before_bed_bytes={rss0} rss_settled_bytes={now} \
+                 settled_bytes_per_particle={:.0} peak_bytes_per_particle={:.0}",
+                now.saturating_sub(rss0) as f64 / n.max(1) as f64,
+                peak.saturating_sub(rss0) as f64 / n.max(1) as f64
+            );
+            say!(
+                "particle_steps_per_s={:.4e} particles={n} threads={} peak_rss_bytes={peak}",
+                n as f64 * steps as f64 / secs,
+                rayon::current_num_threads()
+            );
+            Ok(())
+        }
+    }
+}
+
+/// Every heat model the scenario names is registered and its parameters parse.
+fn check_models(ls: &scenario::LoadedScenario) -> Result<()> {
+    if ls.scenario.heat.is_some() {
+        crate::thermal::heat_models(&ls.scenario, registry()).map_err(|e| ls.annotate(&format!("{e:#}")))?;
+    }
+    Ok(())
+}
