@@ -309,7 +309,9 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
                 bail!("{}:{}: the quaternion (qw qx qy qz) must have unit length, got {}", path.display(), ln + 1, q.length());
             }
             v[4] = axes.max_element();
-            ellipsoid = Some((axes, q.normalize()));
+            // Keep an exported (unit to round-off) quaternion bit for bit.
+            let q = if (q.length_squared() - 1.0).abs() <= 8.0 * f64::EPSILON { q } else { q.normalize() };
+            ellipsoid = Some((axes, q));
         }
         if v[4] <= 0.0 {
             bail!("{}:{}: radius must be positive, got {}", path.display(), ln + 1, v[4]);

@@ -18,6 +18,8 @@ impl Shape {
     pub fn volume(&self) -> f64 {
         match *self {
             Shape::Sphere { radius } => 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
+            // Equal axes: the sphere formula exactly (the sphere limit is bit for bit).
+            Shape::Ellipsoid { semi_axes: s } if s.x == s.y && s.y == s.z => Shape::Sphere { radius: s.x }.volume(),
             Shape::Ellipsoid { semi_axes: s } => 4.0 / 3.0 * std::f64::consts::PI * s.x * s.y * s.z,
         }
     }
@@ -26,6 +28,7 @@ impl Shape {
     pub fn inertia_per_mass(&self) -> DVec3 {
         match *self {
             Shape::Sphere { radius } => DVec3::splat(0.4 * radius * radius),
+            Shape::Ellipsoid { semi_axes: s } if s.x == s.y && s.y == s.z => Shape::Sphere { radius: s.x }.inertia_per_mass(),
             Shape::Ellipsoid { semi_axes: s } => {
                 let (a2, b2, c2) = (s.x * s.x, s.y * s.y, s.z * s.z);
                 DVec3::new(b2 + c2, a2 + c2, a2 + b2) * 0.2
@@ -45,6 +48,7 @@ impl Shape {
     pub fn equivalent_radius(&self) -> f64 {
         match *self {
             Shape::Sphere { radius } => radius,
+            Shape::Ellipsoid { semi_axes: s } if s.x == s.y && s.y == s.z => s.x,
             Shape::Ellipsoid { semi_axes: s } => (s.x * s.y * s.z).cbrt(),
         }
     }
