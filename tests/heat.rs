@@ -286,8 +286,18 @@ fn jittered_lattice(ellipsoid: bool) -> (Vec<Part>, [f64; 3]) {
                     + DVec3::new(rng.sym(), rng.sym(), rng.sym()) * 0.012 * r;
                 let q = rng.quat();
                 let t = 300.0 + 400.0 * rng.next();
-                let shape = if ellipsoid { Shape::Ellipsoid { semi_axes: DVec3::splat(r) } } else { Shape::Sphere { radius: r } };
-                v.push(Part { shape, position: p, orientation: if ellipsoid { q } else { DQuat::IDENTITY }, material: 0, temperature: t });
+                let shape = if ellipsoid {
+                    Shape::Ellipsoid { semi_axes: DVec3::splat(r) }
+                } else {
+                    Shape::Sphere { radius: r }
+                };
+                v.push(Part {
+                    shape,
+                    position: p,
+                    orientation: if ellipsoid { q } else { DQuat::IDENTITY },
+                    material: 0,
+                    temperature: t,
+                });
             }
         }
     }
@@ -332,7 +342,12 @@ fn ellipsoid_sphere_limit_every_path() {
             *e = e.max(w);
             assert!(w < 1e-9, "{name} ({gas_gap}): ellipsoid vs sphere link differs by {w:e}");
         }
-        println!("sphere limit {gas_gap}: ETC sphere {:.12e}, ellipsoid {:.12e} W/mK, rel {:.2e}", etcs[0], etcs[1], rel(etcs[1], etcs[0]));
+        println!(
+            "sphere limit {gas_gap}: ETC sphere {:.12e}, ellipsoid {:.12e} W/mK, rel {:.2e}",
+            etcs[0],
+            etcs[1],
+            rel(etcs[1], etcs[0])
+        );
         assert!(rel(etcs[1], etcs[0]) < 1e-9, "ETC of the ellipsoid bed {} vs spheres {}", etcs[1], etcs[0]);
     }
 }
@@ -372,7 +387,13 @@ fn ellipsoid_lattice(seed: u64) -> (Vec<Part>, [f64; 3]) {
 #[test]
 fn isolated_ellipsoid_bed_conserves_heat() {
     let (parts, size) = ellipsoid_lattice(5);
-    let s = parse(&scenario_text(size, &[material("glass", 1.0, 750.0, "")], "", &heat_text("None", CONTACT_ON, VORONOI, RAD_ON), "[]"));
+    let s = parse(&scenario_text(
+        size,
+        &[material("glass", 1.0, 750.0, "")],
+        "",
+        &heat_text("None", CONTACT_ON, VORONOI, RAD_ON),
+        "[]",
+    ));
     let mut sim = world(&s, &parts);
     let mut sch = build_links(&mut sim, &s, 0.4);
     let c = capacities(&sim);
@@ -383,12 +404,19 @@ fn isolated_ellipsoid_bed_conserves_heat() {
     assert!(nc > 50 && ng > nc && nr > ng, "links: contact {nc}, gas gap {ng}, radiation {nr}");
     let bound = {
         let w = &sim.world;
-        thermal_step_bound(w.resource::<Bodies>(), w.resource::<ThermalTable>(), w.resource::<HeatLinks>(), w.resource::<FixedTemperatures>())
+        thermal_step_bound(
+            w.resource::<Bodies>(),
+            w.resource::<ThermalTable>(),
+            w.resource::<HeatLinks>(),
+            w.resource::<FixedTemperatures>(),
+        )
     };
     sim.world.resource_mut::<ThermalClock>().dt = 0.9 * bound;
     let t0 = temperatures(&mut sim);
     let heat = |t: &[f64]| t.iter().zip(&c).map(|(t, c)| t * c).sum::<f64>();
-    let spread = |t: &[f64]| t.iter().copied().fold(f64::NEG_INFINITY, f64::max) - t.iter().copied().fold(f64::INFINITY, f64::min);
+    let spread = |t: &[f64]| {
+        t.iter().copied().fold(f64::NEG_INFINITY, f64::max) - t.iter().copied().fold(f64::INFINITY, f64::min)
+    };
     let e0 = heat(&t0);
     let mut worst: f64 = 0.0;
     for step in 1..=10_000u32 {
@@ -440,7 +468,13 @@ fn simple_cubic_lattice_exact_network() {
             }
         }
     }
-    let s = parse(&scenario_text(size, &[material("glass", k, 750.0, "")], "", &heat_text("None", CONTACT_ON, "None", "None"), "[]"));
+    let s = parse(&scenario_text(
+        size,
+        &[material("glass", k, 750.0, "")],
+        "",
+        &heat_text("None", CONTACT_ON, "None", "None"),
+        "[]",
+    ));
     // G from the stored geometry (the same subtraction the narrowphase does).
     let g = 2.0 * k * (0.5 * r * (2.0 * r - sp)).sqrt();
     let h = (nz as f64 - 1.0) * sp + 2.0 * r - 8.0 * r;
@@ -448,7 +482,8 @@ fn simple_cubic_lattice_exact_network() {
     let mut sim = world(&s, &parts);
     let st = thermal(&mut sim, &s, 310.0, 300.0, ThermalMethod::Steady);
     let mut sim = world(&s, &parts);
-    let tr = thermal(&mut sim, &s, 310.0, 300.0, ThermalMethod::Transient { steps: 20_000, fraction: 0.9, tolerance: 0.0 });
+    let tr =
+        thermal(&mut sim, &s, 310.0, 300.0, ThermalMethod::Transient { steps: 20_000, fraction: 0.9, tolerance: 0.0 });
     println!(
         "simple cubic {nx}x{nx}x{nz}: exact ETC {exact:.12e}; steady {:.12e} (rel {:.1e}), gradient {:.12e} vs G/s {:.12e}, \
          hot layer {:.12e}, imbalance {:.1e}, {} contact links; explicit {} steps: {:.12e} (rel to steady {:.1e}); \
@@ -473,7 +508,12 @@ fn simple_cubic_lattice_exact_network() {
     assert!(rel(st.etc_hot_layer_w_per_m_k, exact) < 1e-9, "hot-layer ETC {}", st.etc_hot_layer_w_per_m_k);
     assert!(rel(st.etc_gradient_w_per_m_k, g / sp) < 1e-9, "gradient ETC {}", st.etc_gradient_w_per_m_k);
     assert!(st.energy_imbalance < 1e-9, "imbalance {}", st.energy_imbalance);
-    assert!(rel(tr.etc_w_per_m_k, st.etc_w_per_m_k) < 1e-3, "explicit {} vs steady {}", tr.etc_w_per_m_k, st.etc_w_per_m_k);
+    assert!(
+        rel(tr.etc_w_per_m_k, st.etc_w_per_m_k) < 1e-3,
+        "explicit {} vs steady {}",
+        tr.etc_w_per_m_k,
+        st.etc_w_per_m_k
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -551,7 +591,11 @@ fn random_bed_glass_in_air_and_kappa_sweep() {
     let mut default_etc = f64::NAN;
     for (label, contact, extra) in [
         ("no stiffness correction", CONTACT_ON, ""),
-        ("Static correction, E_real = 70 GPa", "Some((stiffness_correction: Static))", ", real_youngs_modulus: Some(7e10)"),
+        (
+            "Static correction, E_real = 70 GPa",
+            "Some((stiffness_correction: Static))",
+            ", real_youngs_modulus: Some(7e10)",
+        ),
     ] {
         for gg in [VORONOI, LENS] {
             let s = bed_scenario(1.0, 1.0, extra, &heat_text("None", contact, gg, "None"));
@@ -630,7 +674,10 @@ fn radiation_temperature_and_size() {
     println!("radiation tests: {:.1} s", t.elapsed().as_secs_f64());
     let etc = |sc: f64, tm: f64| table.iter().find(|x| x.0 == sc && x.1 == tm).unwrap().2;
     for sc in [1.0, 10.0] {
-        assert!(etc(sc, 300.0) < etc(sc, 700.0) && etc(sc, 700.0) < etc(sc, 1100.0), "ETC does not rise with T at {sc} mm");
+        assert!(
+            etc(sc, 300.0) < etc(sc, 700.0) && etc(sc, 700.0) < etc(sc, 1100.0),
+            "ETC does not rise with T at {sc} mm"
+        );
     }
     for tm in [700.0, 1100.0] {
         assert!(etc(10.0, tm) > etc(1.0, tm), "ETC does not rise with size at {tm} K");
@@ -671,14 +718,18 @@ fn hard_cases() {
     let r = thermal(&mut sim, &s, 1500.0, 300.0, ThermalMethod::Steady);
     check_hard("T_hot = 1500 K, radiation", &r, &sim, 1500.0, 300.0);
     // α = 0.2 spheroid bed (equivalent diameter 1 mm), poured and settled.
-    let size = [0.008, 0.008, 0.03];
+    let size = [0.007, 0.007, 0.02];
+    // Poured under 10 g so that it settles in a few seconds (the bed only has to be a frozen,
+    // connected packing of α = 0.2 spheroids).
     let text = scenario_text(
         size,
         &[material("glass", 1.0, 750.0, "")],
-        "(material: \"glass\", shape: Spheroid(diameter: 0.001, aspect_ratio: 0.2), count: 400, temperature: 300.0)",
+        "(material: \"glass\", shape: Spheroid(diameter: 0.001, aspect_ratio: 0.2), count: 300, temperature: 300.0)",
         &heat_text("None", CONTACT_ON, VORONOI, RAD_ON),
-        "[Pack(settle: (kinetic_energy_ratio: 1e-5, min_steps: 2000, max_steps: 40000))]",
-    );
+        "[Pack(region: Some((min: (0.0, 0.0, 0.0), max: (0.007, 0.007, 0.02))), settle: (kinetic_energy_ratio: 1e-6, \
+         min_steps: 2000, max_steps: 60000))]",
+    )
+    .replace("gravity: (0.0, 0.0, -9.81)", "gravity: (0.0, 0.0, -98.1)");
     let dir = std::env::temp_dir().join(format!("thermobed-heat-oblate-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("oblate.ron"), &text).unwrap();
