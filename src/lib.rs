@@ -9,6 +9,7 @@ pub mod packing;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;
 pub mod thermal;
 
 pub use thermobed_systems as systems;

@@ -36,6 +36,9 @@ pub struct Scenario {
     /// Heat transfer: the gas and the enabled paths. Needed by a `Thermal` phase. Default none.
     #[serde(default)]
     pub heat: Option<HeatSpec>,
+    /// Parameter sweep: every combination of the listed values is run as its own case.
+    #[serde(default)]
+    pub sweep: Option<crate::sweep::SweepSpec>,
     #[serde(default)]
     pub output: OutputSpec,
 }
@@ -1424,6 +1427,15 @@ pub fn locate(text: &str, field: &str) -> Option<TextPos> {
         let cut = f.rfind(['.', '['])?;
         f.truncate(cut);
     }
+}
+
+/// Byte offset in `text` where the value of exactly `field` (a path such as
+/// `materials[0].conductivity` or `phases[2].Thermal.hot`) starts, if that field is written there.
+pub fn locate_exact(text: &str, field: &str) -> Option<usize> {
+    let t = Text::new(text);
+    let w = walk(&t.c, t.c.len());
+    let &i = w.values.get(field)?;
+    Some(t.c[..i].iter().map(|ch| ch.len_utf8()).sum())
 }
 
 /// `a`, `a` or `b`, one of `a`, `b` or `c`.
