@@ -113,7 +113,7 @@ fn real_main(cli: Cli) -> Result<()> {
                     Phase::Import { file, .. } => format!("Import {}", ls.resolve(file).display()),
                     Phase::Run { steps } => format!("Run {steps} steps"),
                     Phase::Export { file } => format!("Export {}", file.display()),
-                    Phase::Thermal { hot, cold, layers, method } => format!(
+                    Phase::Thermal { hot, cold, layers, method, .. } => format!(
                         "Thermal: frozen bed, hot layer {hot} K, cold layer {cold} K ({layers} diameters each), {}",
                         match method {
                             scenario::ThermalMethod::Steady => "steady-state network solve".to_string(),

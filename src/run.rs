@@ -136,7 +136,7 @@ pub fn run_scenario_with(
                 let done = sim.run("run", *steps, 100, |_| false)?;
                 phases_out.push(json!({"phase": "Run", "steps": done}));
             }
-            Phase::Thermal { hot, cold, layers, method } => {
+            Phase::Thermal { hot, cold, layers, method, .. } => {
                 // Porosity of the frozen bed (central region) for the Voronoi cone.
                 refresh_contacts(&mut sim.world);
                 let st = packing_stats(&mut sim.world);

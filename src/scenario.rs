@@ -36,6 +36,11 @@ pub struct Scenario {
     /// Heat transfer: the gas and the enabled paths. Needed by a `Thermal` phase. Default none.
     #[serde(default)]
     pub heat: Option<HeatSpec>,
+    /// Multiply every length of the scenario (box, particle sizes, regions, recorded gap) by this
+    /// factor [-]: a geometrically similar scenario, e.g. to sweep the particle size at a fixed bed
+    /// shape. Default 1.
+    #[serde(default = "one")]
+    pub length_scale: f64,
     /// Parameter sweep: every combination of the listed values is run as its own case.
     #[serde(default)]
     pub sweep: Option<crate::sweep::SweepSpec>,
@@ -384,6 +389,10 @@ pub enum Phase {
         cold: f64,
         #[serde(default = "default_layers")]
         layers: f64,
+        /// Mean bed temperature [K]: when given, hot = T + ΔT/2 and cold = T − ΔT/2 with
+        /// ΔT = `hot` − `cold` (so `Thermal(temperature: Some(700.0))` holds 705 K and 695 K).
+        #[serde(default)]
+        temperature: Option<f64>,
         /// `Steady` (solve the conductance network; the default) or
         /// `Transient(steps: 100000, fraction: 0.9, tolerance: 1e-4)` (explicit integration).
         #[serde(default)]
@@ -509,6 +518,17 @@ pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     ron::Options::default().from_str::<Scenario>(text).map_err(|e| ScenarioError(describe_ron_error(text, file, &e)))
 }
 
+/// Parse and validate scenario text (as `load` does, without the file): parse, apply
+/// `length_scale` and `Thermal.temperature`, validate. `file` names the source in messages.
+pub fn from_text(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
+    let mut scenario = parse(text, file)?;
+    positive(scenario.length_scale, "length_scale").map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
+    apply_length_scale(&mut scenario);
+    resolve_thermal_temperatures(&mut scenario);
+    validate_fields(&scenario).map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
+    Ok(scenario)
+}
+
 /// Read, parse and validate a scenario file.
 pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
     let file = path.display().to_string();
@@ -529,10 +549,45 @@ pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
         Some(t) => t.to_string(),
         None => text,
     };
-    let scenario = parse(&text, &file)?;
-    validate_fields(&scenario).map_err(|e| ScenarioError(located(&file, &text, &e.field, &e.msg)))?;
+    let scenario = from_text(&text, &file)?;
     let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     Ok(LoadedScenario { scenario, path: path.to_path_buf(), base_dir })
+}
+
+/// Scale every length by `length_scale` (then 1).
+pub fn apply_length_scale(s: &mut Scenario) {
+    let f = s.length_scale;
+    if f == 1.0 {
+        return;
+    }
+    s.length_scale = 1.0;
+    for v in &mut s.domain.size {
+        *v *= f;
+    }
+    s.neighbor.record_gap *= f;
+    for p in &mut s.particles {
+        match &mut p.shape {
+            ShapeSpec::Sphere { radius } => *radius *= f,
+            ShapeSpec::Ellipsoid { semi_axes } => semi_axes.iter_mut().for_each(|v| *v *= f),
+            ShapeSpec::Spheroid { diameter, .. } => *diameter *= f,
+        }
+    }
+    for ph in &mut s.phases {
+        if let Phase::Pack { region: Some(r), .. } = ph {
+            r.min.iter_mut().chain(r.max.iter_mut()).for_each(|v| *v *= f);
+        }
+    }
+}
+
+/// `Thermal(temperature: Some(T))`: hot and cold centred on T.
+pub fn resolve_thermal_temperatures(s: &mut Scenario) {
+    for ph in &mut s.phases {
+        if let Phase::Thermal { hot, cold, temperature: Some(t), .. } = ph {
+            let d = *hot - *cold;
+            *hot = *t + 0.5 * d;
+            *cold = *t - 0.5 * d;
+        }
+    }
 }
 
 /// Check what a run needs from outside the scenario file, before anything runs: every `Import`
@@ -811,7 +866,7 @@ fn validate_fields(s: &Scenario) -> Checked {
             Phase::Run { .. } => {
                 check(has_bed, &f, "Run needs a bed: put a Pack or Import phase before it")?;
             }
-            Phase::Thermal { hot, cold, layers, method } => {
+            Phase::Thermal { hot, cold, layers, method, .. } => {
                 check(has_bed, &f, "Thermal needs a bed: put a Pack or Import phase before it")?;
                 check(
                     s.heat.is_some(),
