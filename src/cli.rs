@@ -167,6 +167,16 @@ fn real_main(cli: Cli) -> Result<()> {
                 o.sim.steps,
                 o.results["wall_time_s"].as_f64().unwrap_or(0.0)
             );
+            if let Some(k) = o.results.get("etc_w_per_m_k").and_then(|v| v.as_f64()) {
+                let pf = &o.results["path_fractions"];
+                say!(
+                    "effective thermal conductivity {k:.4} W/(m K) ({:.2} × k_fluid); heat carried by contact {:.1}%, gas gap {:.1}%, radiation {:.1}%",
+                    o.results["etc_over_k_fluid"].as_f64().unwrap_or(f64::NAN),
+                    100.0 * pf["contact"].as_f64().unwrap_or(0.0),
+                    100.0 * pf["gas_gap"].as_f64().unwrap_or(0.0),
+                    100.0 * pf["radiation"].as_f64().unwrap_or(0.0)
+                );
+            }
             say!("wrote {}", path.display());
             if timings {
                 say!("{}", o.sim.world.resource::<thermobed_systems::timings::StageTimings>().report().trim_end());

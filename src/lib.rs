@@ -6,6 +6,7 @@
 pub mod cli;
 pub mod models;
 pub mod packing;
+pub mod plot;
 pub mod run;
 pub mod scenario;
 pub mod sim;

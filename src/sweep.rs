@@ -1,6 +1,44 @@
-//! Parameter sweeps (in progress).
+//! Parameter sweeps: every combination of the listed values of some fields of a scenario, each run
+//! as its own case.
+//!
+//! ```ron
+//! sweep: Some((parameters: [
+//!     (path: "materials[0].conductivity", values: [10.0, 38.0, 100.0]),
+//!     (path: "phases[2].Thermal.hot", values: [310.0, 400.0]),
+//! ])),
+//! ```
+//!
+//! A case is the scenario's text with the value of each swept field replaced by the case's value
+//! text (and `sweep: None`), parsed and validated like any scenario file, so a swept value is
+//! written exactly as it would be in the file. A field must be written in the scenario to be swept.
+//! A value of a field written `Some(x)` replaces `x` (a value `None` or `Some(..)` replaces the
+//! whole `Some(x)`), and a value of a field written `None` becomes `Some(value)`. The first
+//! parameter varies slowest: cases are numbered as nested loops in the order the parameters are
+//! written.
+//!
+//! Output: `<out>/case_NNN/` per case (its `results.json`, `profile.csv`, exports, and `case.ron`,
+//! the case as a scenario of its own), `<out>/sweep.csv` (one row per case: the values as written
+//! and the scalar results) and `<out>/plots/*.png` (each main result against each numeric
+//! parameter, one line per combination of the other parameters).
+//!
+//! When every swept field is thermal-only (under `heat`, inside a `Thermal` phase, a material's
+//! `conductivity`, `heat_capacity`, `emissivity`, `real_youngs_modulus` or `library`, or an initial
+//! temperature), the phases before the first `Thermal` phase run once, into `<out>/bed/`, and each
+//! case starts from an `Import` of that bed instead.
 
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{anyhow, Context, Result};
 use serde::{Deserialize, Serialize};
+use serde_json::{json, Map, Value};
+
+use crate::models::ModelRegistry;
+use crate::run::{prepare_out_dir, run_scenario_with, write_results, RunOptions};
+use crate::scenario::{self, LoadedScenario, Phase, Scenario, ScenarioError};
 
 /// A sweep: the cartesian product of the values of each parameter.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -15,4 +53,946 @@ pub struct SweepSpec {
 pub struct SweepParameter {
     pub path: String,
     pub values: Vec<Box<ron::value::RawValue>>,
+}
+
+/// Most cases a sweep may have.
+pub const MAX_CASES: usize = 10_000;
+
+/// Name of the bed's packing in `<out>/bed/` when the bed is shared.
+pub const BED_PACKING: &str = "bed_packing.txt";
+
+/// One case of a sweep.
+#[derive(Clone, Debug)]
+pub struct SweepCase {
+    /// From 0, in the order of nested loops over the parameters (the last one fastest).
+    pub index: usize,
+    /// Index into each parameter's values.
+    pub choice: Vec<usize>,
+    /// Each parameter's value text, as written in the sweep.
+    pub values: Vec<String>,
+    /// The case as a scenario file: the original text with the values substituted, `sweep: None`.
+    pub text: String,
+    /// The parsed, validated case (path and base folder those of the sweep's scenario).
+    pub scenario: LoadedScenario,
+}
+
+impl SweepCase {
+    /// `path = value, path = value`.
+    pub fn describe(&self, paths: &[String]) -> String {
+        paths.iter().zip(&self.values).map(|(p, v)| format!("{p} = {}", one_line(v))).collect::<Vec<_>>().join(", ")
+    }
+
+    /// `case_NNN`.
+    pub fn folder_name(&self) -> String {
+        format!("case_{:03}", self.index)
+    }
+}
+
+/// How the bed is shared between cases.
+#[derive(Clone, Debug)]
+pub struct BedReuse {
+    /// The leading phases (before the first `Thermal`) that build the bed, run once.
+    pub phases: usize,
+    /// The bed's material (single-material beds only).
+    pub material: String,
+}
+
+/// An expanded, checked sweep.
+#[derive(Clone, Debug)]
+pub struct SweepPlan {
+    /// The swept paths, in the order written.
+    pub paths: Vec<String>,
+    pub cases: Vec<SweepCase>,
+    /// Set when only thermal fields vary and the bed can be shared.
+    pub bed: Option<BedReuse>,
+    /// Why the bed is not shared although only thermal fields vary.
+    pub note: Option<String>,
+}
+
+/// Where and how to run a sweep.
+#[derive(Clone, Debug, Default)]
+pub struct SweepOptions {
+    /// Output folder (created if missing).
+    pub out_dir: PathBuf,
+    /// Worker threads [default: rayon's global pool size, i.e. all cores or RAYON_NUM_THREADS].
+    pub threads: Option<usize>,
+    /// Collect per-stage timings in each case.
+    pub timings: bool,
+}
+
+/// What one case produced.
+#[derive(Clone, Debug)]
+pub struct CaseOutcome {
+    pub index: usize,
+    pub folder: PathBuf,
+    /// The case's `results.json`, or the error that stopped it.
+    pub results: Result<Map<String, Value>, String>,
+}
+
+/// What a sweep produced.
+#[derive(Clone, Debug)]
+pub struct SweepOutcome {
+    pub plan: SweepPlan,
+    pub cases: Vec<CaseOutcome>,
+    /// `<out>/bed/` when the bed was shared.
+    pub bed_dir: Option<PathBuf>,
+    pub csv: PathBuf,
+    pub plots: Vec<PathBuf>,
+    pub wall_time_s: f64,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Expansion.
+
+/// The scenario file's text (without a byte-order mark).
+fn file_text(ls: &LoadedScenario) -> Result<String, ScenarioError> {
+    let t = std::fs::read_to_string(&ls.path)
+        .map_err(|e| ScenarioError(format!("{}: cannot read the scenario file: {e}", ls.path.display())))?;
+    Ok(t.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(t))
+}
+
+/// Expand and check the sweep of a loaded scenario (reading its file for the text).
+pub fn plan(ls: &LoadedScenario) -> Result<SweepPlan, ScenarioError> {
+    let text = file_text(ls)?;
+    plan_text(ls, &text)
+}
+
+/// Expand and check the sweep of `ls`, whose file text is `text`: every case is parsed and
+/// validated; errors are placed at the sweep's parameter (`sweep.parameters[k].path`,
+/// `.values`, `.values[j]`) in the scenario file.
+pub fn plan_text(ls: &LoadedScenario, text: &str) -> Result<SweepPlan, ScenarioError> {
+    let Some(spec) = &ls.scenario.sweep else {
+        return Err(ls.error_at("sweep", "the scenario has no sweep"));
+    };
+    if spec.parameters.is_empty() {
+        return Err(ls.error_at(
+            "sweep.parameters",
+            "no parameters to sweep; give at least one, e.g. `(path: \"materials[0].conductivity\", values: [10.0, 38.0])`",
+        ));
+    }
+    struct Param {
+        path: String,
+        values: Vec<String>,
+        start: usize,
+        end: usize,
+    }
+    let mut params: Vec<Param> = Vec::new();
+    for (k, p) in spec.parameters.iter().enumerate() {
+        let path = p.path.trim().to_string();
+        let f = format!("sweep.parameters[{k}]");
+        if path.is_empty() {
+            return Err(ls.error_at(&format!("{f}.path"), "must name a field, e.g. \"materials[0].conductivity\""));
+        }
+        if path == "sweep" || path.starts_with("sweep.") || path.starts_with("sweep[") {
+            return Err(ls.error_at(&format!("{f}.path"), format_args!("`{path}`: the sweep itself cannot be swept")));
+        }
+        if let Some(j) = params.iter().position(|q| q.path == path) {
+            return Err(ls.error_at(
+                &format!("{f}.path"),
+                format_args!("the field `{path}` is already swept by sweep.parameters[{j}]; give each field once, with all its values"),
+            ));
+        }
+        if p.values.is_empty() {
+            return Err(ls.error_at(
+                &format!("{f}.values"),
+                format_args!("no values to sweep `{path}` over; give at least one, e.g. `values: [1.0, 2.0]`"),
+            ));
+        }
+        let Some(start) = scenario::locate_exact(text, &path) else {
+            return Err(ls.error_at(
+                &format!("{f}.path"),
+                format_args!(
+                    "the field `{path}` is not written in the scenario; write it there with a value to sweep it \
+                     (a field left at its default cannot be swept)"
+                ),
+            ));
+        };
+        let end = value_end(text, start);
+        if let Some((j, q)) = params.iter().enumerate().find(|(_, q)| start < q.end && q.start < end) {
+            return Err(ls.error_at(
+                &format!("{f}.path"),
+                format_args!(
+                    "the field `{path}` overlaps `{}` (sweep.parameters[{j}]): one lies inside the other; sweep only one of them",
+                    q.path
+                ),
+            ));
+        }
+        let values = p.values.iter().map(|v| v.trim().get_ron().to_string()).collect();
+        params.push(Param { path, values, start, end });
+    }
+    let n: usize = params.iter().try_fold(1usize, |a, p| a.checked_mul(p.values.len())).unwrap_or(usize::MAX);
+    if n > MAX_CASES {
+        return Err(ls.error_at("sweep.parameters", format_args!("{n} cases are too many: at most {MAX_CASES}")));
+    }
+    // `sweep: Some(..)` becomes `sweep: None` in every case.
+    let sweep_edit = scenario::locate_exact(text, "sweep").map(|s| {
+        let s = some_start(text, s).unwrap_or(s);
+        (s, value_end(text, s), "None".to_string())
+    });
+    let paths: Vec<String> = params.iter().map(|p| p.path.clone()).collect();
+    let mut cases = Vec::with_capacity(n);
+    for index in 0..n {
+        let mut choice = vec![0; params.len()];
+        let mut rest = index;
+        for (k, p) in params.iter().enumerate().rev() {
+            choice[k] = rest % p.values.len();
+            rest /= p.values.len();
+        }
+        let values: Vec<String> = params.iter().zip(&choice).map(|(p, &j)| p.values[j].clone()).collect();
+        // (start, end, replacement, parameter)
+        let mut edits: Vec<(usize, usize, String, Option<usize>)> = Vec::new();
+        for (k, p) in params.iter().enumerate() {
+            let v = &values[k];
+            let (mut s, mut e, mut new) = (p.start, p.end, v.clone());
+            if is_option_literal(v) {
+                if let Some(w) = some_start(text, p.start) {
+                    s = w;
+                    e = value_end(text, w);
+                }
+            } else if text[p.start..p.end].trim() == "None" {
+                new = format!("Some({v})");
+            }
+            edits.push((s, e, new, Some(k)));
+        }
+        if let Some((s, e, new)) = &sweep_edit {
+            edits.push((*s, *e, new.clone(), None));
+        }
+        edits.sort_by_key(|x| x.0);
+        let mut case_text = String::with_capacity(text.len());
+        let mut regions: Vec<(usize, usize, usize)> = Vec::new();
+        let mut at = 0;
+        for (s, e, new, k) in &edits {
+            case_text.push_str(&text[at..*s]);
+            let a = case_text.len();
+            case_text.push_str(new);
+            if let Some(k) = k {
+                regions.push((a, case_text.len(), *k));
+            }
+            at = *e;
+        }
+        case_text.push_str(&text[at..]);
+        let describe = || {
+            paths.iter().zip(&values).map(|(p, v)| format!("{p} = {}", one_line(v))).collect::<Vec<_>>().join(", ")
+        };
+        let place = |k: Option<usize>| match k {
+            Some(k) => format!("sweep.parameters[{k}].values[{}]", choice[k]),
+            None => "sweep.parameters".to_string(),
+        };
+        const MARK: &str = "\u{1}case";
+        let mut s = match scenario::parse(&case_text, MARK) {
+            Ok(s) => s,
+            Err(e) => {
+                let (pos, msg) = strip_position(&e.0, MARK);
+                let k = pos.and_then(|(line, col)| {
+                    let off = byte_offset(&case_text, line, col);
+                    regions.iter().find(|r| off >= r.0 && off <= r.1).map(|r| r.2)
+                });
+                return Err(ls.error_at(&place(k), format_args!("case {index} ({}) is not a valid scenario: {msg}", describe())));
+            }
+        };
+        if let Err(msg) = scenario::validate(&s) {
+            let field = msg.split_once(": ").map(|x| x.0).unwrap_or("");
+            let related = |a: &str, b: &str| {
+                a == b || (a.starts_with(b) && matches!(a.as_bytes().get(b.len()), Some(b'.') | Some(b'[')))
+            };
+            let k = (0..paths.len())
+                .filter(|&k| related(field, &paths[k]) || related(&paths[k], field))
+                .max_by_key(|&k| paths[k].len());
+            return Err(ls.error_at(&place(k), format_args!("case {index} ({}) is not a valid scenario: {msg}", describe())));
+        }
+        s.sweep = None;
+        let scenario = LoadedScenario { scenario: s, path: ls.path.clone(), base_dir: ls.base_dir.clone() };
+        cases.push(SweepCase { index, choice, values, text: case_text, scenario });
+    }
+    let (bed, note) = bed_reuse(&ls.scenario, &paths, &cases);
+    Ok(SweepPlan { paths, cases, bed, note })
+}
+
+/// `file:line:col: msg` → ((line, col), msg) for a message of `scenario::parse` on file `mark`.
+fn strip_position(msg: &str, mark: &str) -> (Option<(usize, usize)>, String) {
+    let Some(rest) = msg.strip_prefix(mark).and_then(|r| r.strip_prefix(':')) else {
+        return (None, msg.to_string());
+    };
+    let mut it = rest.splitn(3, ':');
+    match (it.next().and_then(|a| a.parse().ok()), it.next().and_then(|b| b.parse().ok()), it.next()) {
+        (Some(l), Some(c), Some(m)) => (Some((l, c)), m.trim_start().to_string()),
+        _ => (None, rest.trim_start().to_string()),
+    }
+}
+
+/// Byte offset of a 1-based line and (character) column.
+fn byte_offset(text: &str, line: usize, col: usize) -> usize {
+    let mut start = 0;
+    for _ in 1..line {
+        match text[start..].find('\n') {
+            Some(i) => start += i + 1,
+            None => return text.len(),
+        }
+    }
+    text[start..].char_indices().nth(col.saturating_sub(1)).map(|(i, _)| start + i).unwrap_or(text.len())
+}
+
+/// A value that replaces a whole option: `None` or `Some(..)`.
+fn is_option_literal(v: &str) -> bool {
+    v == "None" || v.strip_prefix("Some").is_some_and(|r| !r.starts_with(|c: char| c.is_alphanumeric() || c == '_'))
+}
+
+fn is_ident_byte(b: u8) -> bool {
+    b.is_ascii_alphanumeric() || b == b'_'
+}
+
+/// If the value at `start` is the content of a `Some(` (only whitespace between), where `Some` starts.
+fn some_start(text: &str, start: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let mut i = start;
+    while i > 0 && b[i - 1].is_ascii_whitespace() {
+        i -= 1;
+    }
+    if i == 0 || b[i - 1] != b'(' {
+        return None;
+    }
+    i -= 1;
+    while i > 0 && b[i - 1].is_ascii_whitespace() {
+        i -= 1;
+    }
+    let s = i.checked_sub(4)?;
+    (&text[s..i] == "Some" && (s == 0 || !is_ident_byte(b[s - 1]))).then_some(s)
+}
+
+/// Byte offset just after the RON value that starts at `start`: the value ends at the `,` or the
+/// closing bracket that ends it at its own nesting level; brackets, strings (plain, raw, byte),
+/// character literals and `//` and `/* */` comments are skipped over, and trailing whitespace and
+/// comments are not part of it.
+pub fn value_end(text: &str, start: usize) -> usize {
+    let b = text.as_bytes();
+    let mut i = start;
+    let mut end = start;
+    let mut depth = 0usize;
+    while i < b.len() {
+        let c = b[i];
+        let next = b.get(i + 1).copied();
+        if c == b'/' && next == Some(b'/') {
+            while i < b.len() && b[i] != b'\n' {
+                i += 1;
+            }
+            continue;
+        }
+        if c == b'/' && next == Some(b'*') {
+            let mut d = 1;
+            i += 2;
+            while i < b.len() && d > 0 {
+                if b[i] == b'/' && b.get(i + 1) == Some(&b'*') {
+                    d += 1;
+                    i += 2;
+                } else if b[i] == b'*' && b.get(i + 1) == Some(&b'/') {
+                    d -= 1;
+                    i += 2;
+                } else {
+                    i += 1;
+                }
+            }
+            continue;
+        }
+        if c.is_ascii_whitespace() {
+            i += 1;
+            continue;
+        }
+        match c {
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                i += 1;
+            }
+            b')' | b']' | b'}' => {
+                if depth == 0 {
+                    break;
+                }
+                depth -= 1;
+                i += 1;
+            }
+            b',' if depth == 0 => break,
+            b'"' => i = string_end(b, i + 1),
+            b'\'' => {
+                i += 1;
+                while i < b.len() && b[i] != b'\'' {
+                    i += if b[i] == b'\\' { 2 } else { 1 };
+                }
+                i = (i + 1).min(b.len());
+            }
+            b'r' if (i == start || !is_ident_byte(b[i - 1]) || (b[i - 1] == b'b' && (i < 2 || !is_ident_byte(b[i - 2]))))
+                && raw_string_hashes(b, i + 1).is_some() =>
+            {
+                let h = raw_string_hashes(b, i + 1).unwrap_or(0);
+                let mut k = i + 2 + h;
+                while k < b.len() && !(b[k] == b'"' && (1..=h).all(|x| b.get(k + x) == Some(&b'#'))) {
+                    k += 1;
+                }
+                i = (k + 1 + h).min(b.len());
+            }
+            _ => i += 1,
+        }
+        end = i;
+    }
+    end.max(start)
+}
+
+/// After the opening `"` at `i`: the offset just after the closing one.
+fn string_end(b: &[u8], mut i: usize) -> usize {
+    while i < b.len() && b[i] != b'"' {
+        i += if b[i] == b'\\' { 2 } else { 1 };
+    }
+    (i + 1).min(b.len())
+}
+
+/// At `i` (after an `r`): the number of `#` before a `"`, if a raw string starts here.
+fn raw_string_hashes(b: &[u8], i: usize) -> Option<usize> {
+    let mut h = 0;
+    while b.get(i + h) == Some(&b'#') {
+        h += 1;
+    }
+    (b.get(i + h) == Some(&b'"')).then_some(h)
+}
+
+/// A value on one line (newlines and the indentation after them become one space).
+fn one_line(v: &str) -> String {
+    if !v.contains('\n') {
+        return v.to_string();
+    }
+    v.split('\n').map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sharing the bed.
+
+/// Whether changing the field at `path` leaves the bed (the mechanics) unchanged.
+pub fn is_thermal_only(path: &str) -> bool {
+    if path == "heat" || path.starts_with("heat.") {
+        return true;
+    }
+    let indexed = |prefix: &str| -> Option<&str> {
+        let rest = path.strip_prefix(prefix)?;
+        let (idx, tail) = rest.split_once(']')?;
+        idx.parse::<usize>().ok()?;
+        Some(tail)
+    };
+    if let Some(tail) = indexed("materials[") {
+        let field = tail.strip_prefix('.').unwrap_or("");
+        let name = field.split(['.', '[']).next().unwrap_or("");
+        return matches!(name, "conductivity" | "heat_capacity" | "emissivity" | "real_youngs_modulus" | "library");
+    }
+    if let Some(tail) = indexed("particles[") {
+        return tail == ".temperature";
+    }
+    if let Some(tail) = indexed("phases[") {
+        return tail == ".Thermal" || tail.starts_with(".Thermal.") || tail == ".Import.temperature";
+    }
+    false
+}
+
+/// The temperature the bed's particles start at, if they all start at one.
+fn bed_temperature(s: &Scenario, bed_phases: usize) -> Option<f64> {
+    for ph in &s.phases[..bed_phases] {
+        match ph {
+            Phase::Import { temperature, .. } => return Some(*temperature),
+            Phase::Pack { .. } => {
+                let mut t = s.particles.iter().filter(|p| p.count > 0).map(|p| p.temperature);
+                let first = t.next()?;
+                return t.all(|x| x == first).then_some(first);
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+/// The bed's material, if it has a single one.
+fn bed_material(s: &Scenario, bed_phases: usize) -> Option<String> {
+    for ph in &s.phases[..bed_phases] {
+        match ph {
+            Phase::Import { material, .. } => return Some(material.clone()),
+            Phase::Pack { .. } => {
+                let mut m = s.particles.iter().filter(|p| p.count > 0).map(|p| &p.material);
+                let first = m.next()?;
+                return m.all(|x| x == first).then(|| first.clone());
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+fn bed_reuse(s: &Scenario, paths: &[String], cases: &[SweepCase]) -> (Option<BedReuse>, Option<String>) {
+    if !paths.iter().all(|p| is_thermal_only(p)) {
+        return (None, None);
+    }
+    let Some(f) = s.phases.iter().position(|p| matches!(p, Phase::Thermal { .. })) else {
+        return (None, None);
+    };
+    // Nothing to gain when the bed is only an import.
+    if !s.phases[..f].iter().any(|p| matches!(p, Phase::Pack { .. } | Phase::Run { .. })) {
+        return (None, None);
+    }
+    let fall_back = |why: &str| (None, Some(format!("the bed is not shared between cases: {why}; every case runs all its phases")));
+    if let Some(k) = s.phases[f..].iter().position(|p| matches!(p, Phase::Pack { .. } | Phase::Import { .. } | Phase::Run { .. })) {
+        return fall_back(&format!(
+            "phases[{}] moves the bed after the first Thermal phase (an imported bed starts at rest)",
+            f + k
+        ));
+    }
+    let Some(material) = bed_material(s, f) else {
+        return fall_back("its particles are of several materials (a packing imports as one material)");
+    };
+    if cases.iter().any(|c| bed_temperature(&c.scenario.scenario, f).is_none()) {
+        return fall_back("its particle sets start at different temperatures (a packing imports at one temperature)");
+    }
+    (Some(BedReuse { phases: f, material }), None)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Running.
+
+/// Check what the cases need from outside their text before anything runs: `Import` files, heat
+/// models.
+pub fn check_cases(ls: &LoadedScenario, plan: &SweepPlan, registry: &ModelRegistry) -> Result<()> {
+    for c in &plan.cases {
+        scenario::preflight(&c.scenario)?;
+        if c.scenario.scenario.heat.is_some() {
+            crate::thermal::heat_models(&c.scenario.scenario, registry).map_err(|e| {
+                anyhow!("{} (in sweep case {}: {})", ls.annotate(&format!("{e:#}")), c.index, c.describe(&plan.paths))
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// Run a planned sweep: the shared bed (if any), then the cases, `min(threads, cases)` at a time,
+/// each in its own rayon pool (of one thread when there are at least as many cases as threads);
+/// then `sweep.csv` and the plots.
+pub fn run_sweep(
+    ls: &LoadedScenario,
+    plan: SweepPlan,
+    opts: &SweepOptions,
+    registry: &ModelRegistry,
+) -> Result<SweepOutcome> {
+    let start = Instant::now();
+    let threads = opts.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let out = &opts.out_dir;
+    prepare_out_dir(out)?;
+    let mut bed_dir = None;
+    let mut bed_file = None;
+    if let Some(b) = &plan.bed {
+        let dir = out.join("bed");
+        prepare_out_dir(&dir)?;
+        let dir = std::fs::canonicalize(&dir).with_context(|| format!("cannot resolve {}", dir.display()))?;
+        let mut bed = ls.clone();
+        bed.scenario.sweep = None;
+        bed.scenario.phases.truncate(b.phases);
+        bed.scenario.phases.push(Phase::Export { file: PathBuf::from(BED_PACKING) });
+        let o = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .context("cannot start the thread pool")?
+            .install(|| {
+                run_scenario_with(&bed, &RunOptions { out_dir: dir.clone(), timings: opts.timings, bed_only: false }, registry)
+            })
+            .map_err(|e| anyhow!("{} (building the bed shared by the sweep's cases)", ls.annotate(&format!("{e:#}"))))?;
+        let mut r = o.results;
+        r.insert("sweep_bed".into(), json!({"phases": b.phases, "packing": dir.join(BED_PACKING).display().to_string()}));
+        write_results(&dir, &r)?;
+        eprintln!(
+            "sweep: bed built once ({} particles, packing fraction {:.4}, {:.1} s) in {}",
+            o.sim.particle_count(),
+            o.stats.packing_fraction,
+            r["wall_time_s"].as_f64().unwrap_or(0.0),
+            dir.display()
+        );
+        bed_file = Some(dir.join(BED_PACKING));
+        bed_dir = Some(dir);
+    }
+    let n = plan.cases.len();
+    let workers = threads.min(n).max(1);
+    let per_pool = (threads / workers).max(1);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<CaseOutcome>>> = Mutex::new(vec![None; n]);
+    std::thread::scope(|sc| {
+        for _ in 0..workers {
+            sc.spawn(|| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(per_pool).build();
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= n {
+                        break;
+                    }
+                    let case = &plan.cases[i];
+                    let folder = out.join(case.folder_name());
+                    let t0 = Instant::now();
+                    let results = match &pool {
+                        Ok(p) => p.install(|| run_case(ls, &plan, case, &folder, bed_file.as_deref(), opts, registry)),
+                        Err(e) => Err(format!("cannot start the thread pool: {e}")),
+                    };
+                    let k = done.fetch_add(1, Ordering::SeqCst) + 1;
+                    match &results {
+                        Ok(r) => eprintln!(
+                            "sweep: case {i} done ({k}/{n}; {}): {}{:.1} s",
+                            case.describe(&plan.paths),
+                            r.get("etc_w_per_m_k").and_then(Value::as_f64).map(|x| format!("ETC {x:.5} W/(m K), ")).unwrap_or_default(),
+                            t0.elapsed().as_secs_f64()
+                        ),
+                        Err(e) => eprintln!("sweep: case {i} failed ({k}/{n}; {}): {e}", case.describe(&plan.paths)),
+                    }
+                    slots.lock().unwrap()[i] = Some(CaseOutcome { index: i, folder, results });
+                }
+            });
+        }
+    });
+    let cases: Vec<CaseOutcome> = slots.into_inner().unwrap().into_iter().flatten().collect();
+    let csv = out.join("sweep.csv");
+    write_csv(&csv, &plan, &cases, bed_dir.is_some())?;
+    let plots = write_plots(&out.join("plots"), &plan, &cases)?;
+    Ok(SweepOutcome { plan, cases, bed_dir, csv, plots, wall_time_s: start.elapsed().as_secs_f64() })
+}
+
+/// Run one case into `folder`; its results (also written to `folder/results.json`).
+fn run_case(
+    ls: &LoadedScenario,
+    plan: &SweepPlan,
+    case: &SweepCase,
+    folder: &Path,
+    bed_file: Option<&Path>,
+    opts: &SweepOptions,
+    registry: &ModelRegistry,
+) -> Result<Map<String, Value>, String> {
+    let fail = |e: String| format!("{e} (in sweep case {}: {})", case.index, case.describe(&plan.paths));
+    prepare_out_dir(folder).map_err(|e| fail(format!("{e:#}")))?;
+    let header = format!(
+        "// Sweep case {} of {}: {}\n",
+        case.index,
+        ls.path.display(),
+        one_line(&case.describe(&plan.paths))
+    );
+    std::fs::write(folder.join("case.ron"), header + &case.text)
+        .map_err(|e| fail(format!("cannot write {}: {e}", folder.join("case.ron").display())))?;
+    let mut cs = case.scenario.clone();
+    // Exports into sub-folders of the case folder: the folders are new.
+    for p in &cs.scenario.phases {
+        if let Phase::Export { file } = p {
+            if let Some(parent) = file.parent().filter(|d| file.is_relative() && !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(folder.join(parent)).map_err(|e| fail(format!("cannot create {}: {e}", parent.display())))?;
+            }
+        }
+    }
+    if let (Some(b), Some(file)) = (&plan.bed, bed_file) {
+        let temperature = bed_temperature(&cs.scenario, b.phases).unwrap_or(300.0);
+        let import = Phase::Import { file: file.to_path_buf(), material: b.material.clone(), temperature };
+        cs.scenario.phases.splice(..b.phases, [import]);
+    }
+    let o = run_scenario_with(&cs, &RunOptions { out_dir: folder.to_path_buf(), timings: opts.timings, bed_only: false }, registry)
+        .map_err(|e| fail(ls.annotate(&format!("{e:#}")).0))?;
+    let mut r = o.results;
+    let values: Map<String, Value> =
+        plan.paths.iter().zip(&case.values).map(|(p, v)| (p.clone(), Value::String(v.clone()))).collect();
+    r.insert(
+        "sweep".into(),
+        json!({
+            "case": case.index,
+            "values": values,
+            "bed_reused": bed_file.is_some(),
+            "bed_packing": bed_file.map(|f| f.display().to_string()),
+            "case_scenario": folder.join("case.ron").display().to_string(),
+        }),
+    );
+    write_results(folder, &r).map_err(|e| fail(format!("{e:#}")))?;
+    Ok(r)
+}
+
+/// The scalar results in `sweep.csv`, in order (`path_fractions.*` expands to every path).
+const CSV_RESULTS: [&str; 9] = [
+    "etc_w_per_m_k",
+    "etc_gradient_w_per_m_k",
+    "etc_over_k_fluid",
+    "path_fractions.*",
+    "energy_imbalance",
+    "packing_fraction",
+    "coordination_number",
+    "particles",
+    "wall_time_s",
+];
+
+/// The path-fraction names of the cases: contact, gas_gap, radiation first, then any others.
+fn fraction_names(cases: &[CaseOutcome]) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    for c in cases {
+        if let Ok(r) = &c.results {
+            if let Some(Value::Object(m)) = r.get("path_fractions") {
+                for k in m.keys() {
+                    if !names.contains(k) {
+                        names.push(k.clone());
+                    }
+                }
+            }
+        }
+    }
+    let rank = |n: &str| ["contact", "gas_gap", "radiation"].iter().position(|x| *x == n).unwrap_or(3);
+    names.sort_by_key(|n| rank(n));
+    names
+}
+
+/// The result at `key` (`a.b` for a field of an object), if a case has it.
+fn result_value<'a>(r: &'a Map<String, Value>, key: &str) -> Option<&'a Value> {
+    match key.split_once('.') {
+        Some((a, b)) => r.get(a)?.as_object()?.get(b),
+        None => r.get(key),
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The result columns present in any case.
+fn result_columns(cases: &[CaseOutcome]) -> Vec<String> {
+    let mut cols = Vec::new();
+    for key in CSV_RESULTS {
+        let keys: Vec<String> = if key == "path_fractions.*" {
+            fraction_names(cases).into_iter().map(|n| format!("path_fractions.{n}")).collect()
+        } else {
+            vec![key.to_string()]
+        };
+        for k in keys {
+            if cases.iter().any(|c| c.results.as_ref().is_ok_and(|r| result_value(r, &k).is_some())) {
+                cols.push(k);
+            }
+        }
+    }
+    cols
+}
+
+fn write_csv(path: &Path, plan: &SweepPlan, cases: &[CaseOutcome], bed_reused: bool) -> Result<()> {
+    let cols = result_columns(cases);
+    let errors = cases.iter().any(|c| c.results.is_err());
+    let mut header: Vec<String> = vec!["case".into(), "folder".into()];
+    header.extend(plan.paths.iter().cloned());
+    header.push("bed_reused".into());
+    header.extend(cols.iter().cloned());
+    if errors {
+        header.push("error".into());
+    }
+    let mut out = header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
+    for c in cases {
+        let case = &plan.cases[c.index];
+        let mut row: Vec<String> = vec![c.index.to_string(), case.folder_name()];
+        row.extend(case.values.iter().map(|v| one_line(v)));
+        row.push(bed_reused.to_string());
+        for k in &cols {
+            let v = c.results.as_ref().ok().and_then(|r| result_value(r, k));
+            row.push(match v {
+                Some(Value::String(s)) => s.clone(),
+                Some(v) => v.to_string(),
+                None => String::new(),
+            });
+        }
+        if errors {
+            row.push(c.results.as_ref().err().cloned().unwrap_or_default());
+        }
+        out += &(row.iter().map(|f| csv_field(f)).collect::<Vec<_>>().join(",") + "\n");
+    }
+    std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The number a swept value stands for, if it is one (`38.0`, `Some(38.0)`).
+pub fn numeric_value(v: &str) -> Option<f64> {
+    let v = v.trim();
+    let v = v.strip_prefix("Some(").and_then(|r| r.strip_suffix(')')).map(str::trim).unwrap_or(v);
+    v.replace('_', "").parse::<f64>().ok().filter(|x| x.is_finite())
+}
+
+/// File-name form of a path: `materials[0].conductivity` → `materials_0_conductivity`.
+fn file_stem(s: &str) -> String {
+    let mut out = String::new();
+    for ch in s.chars() {
+        if ch.is_ascii_alphanumeric() {
+            out.push(ch);
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    out.trim_matches('_').to_string()
+}
+
+/// The plotted results and their axis labels.
+fn plotted(cases: &[CaseOutcome]) -> Vec<(String, String)> {
+    let mut v = vec![("etc_w_per_m_k".to_string(), "effective thermal conductivity [W/(m K)]".to_string())];
+    for n in fraction_names(cases) {
+        v.push((format!("path_fractions.{n}"), format!("{n} share of the mid-plane heat flow [-]")));
+    }
+    v
+}
+
+/// One PNG per (main result, numeric parameter) into `dir`: the result against the parameter,
+/// one line per combination of the other parameters' values.
+fn write_plots(dir: &Path, plan: &SweepPlan, cases: &[CaseOutcome]) -> Result<Vec<PathBuf>> {
+    let numeric: Vec<usize> =
+        (0..plan.paths.len()).filter(|&k| plan.cases.iter().all(|c| numeric_value(&c.values[k]).is_some())).collect();
+    let ok: Vec<(&SweepCase, &Map<String, Value>)> =
+        cases.iter().filter_map(|c| c.results.as_ref().ok().map(|r| (&plan.cases[c.index], r))).collect();
+    let mut written = Vec::new();
+    if numeric.is_empty() || ok.is_empty() {
+        return Ok(written);
+    }
+    for (key, label) in plotted(cases) {
+        if !ok.iter().any(|(_, r)| result_value(r, &key).and_then(Value::as_f64).is_some()) {
+            continue;
+        }
+        for &k in &numeric {
+            let mut series: Vec<(Vec<usize>, crate::plot::Series)> = Vec::new();
+            for (c, r) in &ok {
+                let Some(y) = result_value(r, &key).and_then(Value::as_f64) else { continue };
+                let x = numeric_value(&c.values[k]).unwrap_or(f64::NAN);
+                let others: Vec<usize> = (0..plan.paths.len()).filter(|&j| j != k).map(|j| c.choice[j]).collect();
+                let idx = match series.iter().position(|s| s.0 == others) {
+                    Some(i) => i,
+                    None => {
+                        let label = (0..plan.paths.len())
+                            .filter(|&j| j != k)
+                            .map(|j| format!("{} = {}", plan.paths[j], one_line(&c.values[j])))
+                            .collect::<Vec<_>>()
+                            .join(", ");
+                        series.push((others, crate::plot::Series { label, points: Vec::new() }));
+                        series.len() - 1
+                    }
+                };
+                series[idx].1.points.push((x, y));
+            }
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            let mut name = format!("{}_vs_{}", file_stem(&key), file_stem(&plan.paths[k]));
+            if written.iter().any(|p: &PathBuf| p.file_stem().is_some_and(|s| s == name.as_str())) {
+                name += &format!("_{k}");
+            }
+            let path = dir.join(format!("{name}.png"));
+            let plot = crate::plot::LinePlot {
+                title: format!("{key} vs {}", plan.paths[k]),
+                x_label: plan.paths[k].clone(),
+                y_label: label.clone(),
+                series: series.into_iter().map(|s| s.1).collect(),
+            };
+            plot.write_png(&path)?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}
+
+/// The `run` command for a scenario with a sweep: check every case, run them into `out_dir`, and
+/// print a summary. Nothing is written before every case has been checked.
+pub fn run_sweep_cli(
+    ls: &LoadedScenario,
+    out_dir: &Path,
+    threads: Option<usize>,
+    registry: &ModelRegistry,
+) -> Result<()> {
+    let plan = plan(ls)?;
+    check_cases(ls, &plan, registry)?;
+    if let Some(n) = &plan.note {
+        eprintln!("note: {n}");
+    }
+    let t = threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let n = plan.cases.len();
+    eprintln!(
+        "sweep: {n} cases of {} ({}), {} at a time{}",
+        ls.scenario.name,
+        plan.paths.join(" × "),
+        t.min(n),
+        if plan.bed.is_some() { "; only thermal fields vary: the bed is built once and shared" } else { "" }
+    );
+    let o = run_sweep(ls, plan, &SweepOptions { out_dir: out_dir.to_path_buf(), threads, timings: false }, registry)?;
+    let failed: Vec<&CaseOutcome> = o.cases.iter().filter(|c| c.results.is_err()).collect();
+    let mut stdout = std::io::stdout();
+    let _ = writeln!(
+        stdout,
+        "{}: {} cases ({} failed){} in {:.1} s",
+        ls.scenario.name,
+        o.cases.len(),
+        failed.len(),
+        if o.bed_dir.is_some() { ", bed shared" } else { "" },
+        o.wall_time_s
+    );
+    let _ = writeln!(stdout, "wrote {}", o.csv.display());
+    if !o.plots.is_empty() {
+        let _ = writeln!(stdout, "wrote {} plots in {}", o.plots.len(), out_dir.join("plots").display());
+    }
+    if let Some(c) = failed.first() {
+        return Err(anyhow!(
+            "{}; {} of {} cases failed (see {})",
+            c.results.as_ref().err().cloned().unwrap_or_default(),
+            failed.len(),
+            o.cases.len(),
+            o.csv.display()
+        ));
+    }
+    Ok(())
+}
+
+/// A description of the sweep for the `check` command, after checking every case.
+pub fn check_sweep(ls: &LoadedScenario, registry: &ModelRegistry) -> Result<String> {
+    let plan = plan(ls)?;
+    check_cases(ls, &plan, registry)?;
+    let mut s = format!("sweep: {} cases over {}", plan.cases.len(), plan.paths.join(" × "));
+    if plan.bed.is_some() {
+        s += "; only thermal fields vary: the bed is built once and shared";
+    }
+    if let Some(n) = &plan.note {
+        s += &format!("\nnote: {n}");
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_ends() {
+        let t = "(a: 1.0, b: Some((x: [1, 2], y: \"a,)\")) /* c, */ , c: 'x')";
+        let s = t.find("1.0").unwrap();
+        assert_eq!(&t[s..value_end(t, s)], "1.0");
+        let s = t.find("Some").unwrap();
+        assert_eq!(&t[s..value_end(t, s)], "Some((x: [1, 2], y: \"a,)\"))");
+        let s = t.find("'x'").unwrap();
+        assert_eq!(&t[s..value_end(t, s)], "'x'");
+        let t = "(a: r#\"q\"),\"#, // x, y\n b: 1)";
+        assert_eq!(&t[4..value_end(t, 4)], "r#\"q\"),\"#");
+        let t = "(a: Thermal(hot: 1) // note\n)";
+        assert_eq!(&t[4..value_end(t, 4)], "Thermal(hot: 1)");
+    }
+
+    #[test]
+    fn some_wrappers() {
+        let t = "(k: Some( 38.0 ), e: Some(x))";
+        let s = t.find("38").unwrap();
+        assert_eq!(some_start(t, s), Some(4));
+        assert_eq!(some_start(t, t.find("x)").unwrap()), Some(t.find("Some(x").unwrap()));
+        assert!(is_option_literal("None") && is_option_literal("Some((a: 1))") && !is_option_literal("Something"));
+    }
+
+    #[test]
+    fn thermal_only_paths() {
+        for p in ["heat.gas", "heat", "materials[0].conductivity", "phases[2].Thermal.hot", "particles[1].temperature"] {
+            assert!(is_thermal_only(p), "{p}");
+        }
+        for p in ["materials[0].density", "phases[0].Pack.settle.max_steps", "seed", "heating", "particles[0].count"] {
+            assert!(!is_thermal_only(p), "{p}");
+        }
+    }
+
+    #[test]
+    fn numbers() {
+        assert_eq!(numeric_value("38.0"), Some(38.0));
+        assert_eq!(numeric_value("Some(1e5)"), Some(1e5));
+        assert_eq!(numeric_value("\"air\""), None);
+        assert_eq!(file_stem("phases[2].Thermal.hot"), "phases_2_Thermal_hot");
+    }
 }
