@@ -271,9 +271,8 @@ pub fn plan_text(ls: &LoadedScenario, text: &str) -> Result<SweepPlan, ScenarioE
             at = *e;
         }
         case_text.push_str(&text[at..]);
-        let describe = || {
-            paths.iter().zip(&values).map(|(p, v)| format!("{p} = {}", one_line(v))).collect::<Vec<_>>().join(", ")
-        };
+        let describe =
+            || paths.iter().zip(&values).map(|(p, v)| format!("{p} = {}", one_line(v))).collect::<Vec<_>>().join(", ");
         let place = |k: Option<usize>| match k {
             Some(k) => format!("sweep.parameters[{k}].values[{}]", choice[k]),
             None => "sweep.parameters".to_string(),
@@ -287,7 +286,10 @@ pub fn plan_text(ls: &LoadedScenario, text: &str) -> Result<SweepPlan, ScenarioE
                     let off = byte_offset(&case_text, line, col);
                     regions.iter().find(|r| off >= r.0 && off <= r.1).map(|r| r.2)
                 });
-                return Err(ls.error_at(&place(k), format_args!("case {index} ({}) is not a valid scenario: {msg}", describe())));
+                return Err(ls.error_at(
+                    &place(k),
+                    format_args!("case {index} ({}) is not a valid scenario: {msg}", describe()),
+                ));
             }
         };
         if let Err(msg) = scenario::validate(&s) {
@@ -298,7 +300,9 @@ pub fn plan_text(ls: &LoadedScenario, text: &str) -> Result<SweepPlan, ScenarioE
             let k = (0..paths.len())
                 .filter(|&k| related(field, &paths[k]) || related(&paths[k], field))
                 .max_by_key(|&k| paths[k].len());
-            return Err(ls.error_at(&place(k), format_args!("case {index} ({}) is not a valid scenario: {msg}", describe())));
+            return Err(
+                ls.error_at(&place(k), format_args!("case {index} ({}) is not a valid scenario: {msg}", describe()))
+            );
         }
         s.sweep = None;
         let scenario = LoadedScenario { scenario: s, path: ls.path.clone(), base_dir: ls.base_dir.clone() };
@@ -418,7 +422,9 @@ pub fn value_end(text: &str, start: usize) -> usize {
                 }
                 i = (i + 1).min(b.len());
             }
-            b'r' if (i == start || !is_ident_byte(b[i - 1]) || (b[i - 1] == b'b' && (i < 2 || !is_ident_byte(b[i - 2]))))
+            b'r' if (i == start
+                || !is_ident_byte(b[i - 1])
+                || (b[i - 1] == b'b' && (i < 2 || !is_ident_byte(b[i - 2]))))
                 && raw_string_hashes(b, i + 1).is_some() =>
             {
                 let h = raw_string_hashes(b, i + 1).unwrap_or(0);
@@ -531,8 +537,11 @@ fn bed_reuse(s: &Scenario, paths: &[String], cases: &[SweepCase]) -> (Option<Bed
     if !s.phases[..f].iter().any(|p| matches!(p, Phase::Pack { .. } | Phase::Run { .. })) {
         return (None, None);
     }
-    let fall_back = |why: &str| (None, Some(format!("the bed is not shared between cases: {why}; every case runs all its phases")));
-    if let Some(k) = s.phases[f..].iter().position(|p| matches!(p, Phase::Pack { .. } | Phase::Import { .. } | Phase::Run { .. })) {
+    let fall_back =
+        |why: &str| (None, Some(format!("the bed is not shared between cases: {why}; every case runs all its phases")));
+    if let Some(k) =
+        s.phases[f..].iter().position(|p| matches!(p, Phase::Pack { .. } | Phase::Import { .. } | Phase::Run { .. }))
+    {
         return fall_back(&format!(
             "phases[{}] moves the bed after the first Thermal phase (an imported bed starts at rest)",
             f + k
@@ -592,11 +601,20 @@ pub fn run_sweep(
             .build()
             .context("cannot start the thread pool")?
             .install(|| {
-                run_scenario_with(&bed, &RunOptions { out_dir: dir.clone(), timings: opts.timings, bed_only: false }, registry)
+                run_scenario_with(
+                    &bed,
+                    &RunOptions { out_dir: dir.clone(), timings: opts.timings, bed_only: false },
+                    registry,
+                )
             })
-            .map_err(|e| anyhow!("{} (building the bed shared by the sweep's cases)", ls.annotate(&format!("{e:#}"))))?;
+            .map_err(|e| {
+                anyhow!("{} (building the bed shared by the sweep's cases)", ls.annotate(&format!("{e:#}")))
+            })?;
         let mut r = o.results;
-        r.insert("sweep_bed".into(), json!({"phases": b.phases, "packing": dir.join(BED_PACKING).display().to_string()}));
+        r.insert(
+            "sweep_bed".into(),
+            json!({"phases": b.phases, "packing": dir.join(BED_PACKING).display().to_string()}),
+        );
         write_results(&dir, &r)?;
         eprintln!(
             "sweep: bed built once ({} particles, packing fraction {:.4}, {:.1} s) in {}",
@@ -635,7 +653,10 @@ pub fn run_sweep(
                         Ok(r) => eprintln!(
                             "sweep: case {i} done ({k}/{n}; {}): {}{:.1} s",
                             case.describe(&plan.paths),
-                            r.get("etc_w_per_m_k").and_then(Value::as_f64).map(|x| format!("ETC {x:.5} W/(m K), ")).unwrap_or_default(),
+                            r.get("etc_w_per_m_k")
+                                .and_then(Value::as_f64)
+                                .map(|x| format!("ETC {x:.5} W/(m K), "))
+                                .unwrap_or_default(),
                             t0.elapsed().as_secs_f64()
                         ),
                         Err(e) => eprintln!("sweep: case {i} failed ({k}/{n}; {}): {e}", case.describe(&plan.paths)),
@@ -664,12 +685,8 @@ fn run_case(
 ) -> Result<Map<String, Value>, String> {
     let fail = |e: String| format!("{e} (in sweep case {}: {})", case.index, case.describe(&plan.paths));
     prepare_out_dir(folder).map_err(|e| fail(format!("{e:#}")))?;
-    let header = format!(
-        "// Sweep case {} of {}: {}\n",
-        case.index,
-        ls.path.display(),
-        one_line(&case.describe(&plan.paths))
-    );
+    let header =
+        format!("// Sweep case {} of {}: {}\n", case.index, ls.path.display(), one_line(&case.describe(&plan.paths)));
     std::fs::write(folder.join("case.ron"), header + &case.text)
         .map_err(|e| fail(format!("cannot write {}: {e}", folder.join("case.ron").display())))?;
     let mut cs = case.scenario.clone();
@@ -677,7 +694,8 @@ fn run_case(
     for p in &cs.scenario.phases {
         if let Phase::Export { file } = p {
             if let Some(parent) = file.parent().filter(|d| file.is_relative() && !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(folder.join(parent)).map_err(|e| fail(format!("cannot create {}: {e}", parent.display())))?;
+                std::fs::create_dir_all(folder.join(parent))
+                    .map_err(|e| fail(format!("cannot create {}: {e}", parent.display())))?;
             }
         }
     }
@@ -686,8 +704,12 @@ fn run_case(
         let import = Phase::Import { file: file.to_path_buf(), material: b.material.clone(), temperature };
         cs.scenario.phases.splice(..b.phases, [import]);
     }
-    let o = run_scenario_with(&cs, &RunOptions { out_dir: folder.to_path_buf(), timings: opts.timings, bed_only: false }, registry)
-        .map_err(|e| fail(ls.annotate(&format!("{e:#}")).0))?;
+    let o = run_scenario_with(
+        &cs,
+        &RunOptions { out_dir: folder.to_path_buf(), timings: opts.timings, bed_only: false },
+        registry,
+    )
+    .map_err(|e| fail(ls.annotate(&format!("{e:#}")).0))?;
     let mut r = o.results;
     let values: Map<String, Value> =
         plan.paths.iter().zip(&case.values).map(|(p, v)| (p.clone(), Value::String(v.clone()))).collect();
@@ -980,7 +1002,8 @@ mod tests {
 
     #[test]
     fn thermal_only_paths() {
-        for p in ["heat.gas", "heat", "materials[0].conductivity", "phases[2].Thermal.hot", "particles[1].temperature"] {
+        for p in ["heat.gas", "heat", "materials[0].conductivity", "phases[2].Thermal.hot", "particles[1].temperature"]
+        {
             assert!(is_thermal_only(p), "{p}");
         }
         for p in ["materials[0].density", "phases[0].Pack.settle.max_steps", "seed", "heating", "particles[0].count"] {
