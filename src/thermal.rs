@@ -67,6 +67,8 @@ pub struct ThermalResults {
     pub thermal_time_step_s: f64,
     pub thermal_step_bound_s: f64,
     pub links: serde_json::Map<String, serde_json::Value>,
+    /// Free particles with no conducting path to a layer, held at their initial temperature.
+    pub isolated_particles: usize,
     pub layers: Layers,
     pub solve_time_s: f64,
     pub link_time_s: f64,
@@ -349,7 +351,18 @@ pub fn run_thermal_with(
     let t_links = Instant::now();
     schedule.run(&mut sim.world);
     let link_time = t_links.elapsed().as_secs_f64();
-    let gas_t_dependent = paths.gas_gap && !matches!(sim.world.resource::<ThermalTable>().gas, library::GasConductivity::Constant(_));
+    // Links that depend on temperature: k_f(T) in the gas gap, the solid-series radiation weight.
+    let gas_t_dependent = (paths.gas_gap
+        && !matches!(sim.world.resource::<ThermalTable>().gas, library::GasConductivity::Constant(_)))
+        || (paths.radiation && sim.world.get_resource::<Radiation>().is_some_and(|r| r.solid_resistance));
+    // Particles with no conducting path to either layer (loose particles of an unsettled bed) are
+    // held at their temperature and counted; they carry no heat.
+    let mut fixed = fixed;
+    let isolated = pin_isolated(sim.world.resource::<HeatLinks>(), &mut fixed, &initial);
+    if isolated > 0 {
+        eprintln!("warning: Thermal: {isolated} particle(s) have no conducting path to the hot or cold layer; held at their initial temperature");
+        sim.world.resource_mut::<FixedTemperatures>().value = fixed.clone();
+    }
     sim.world.resource_mut::<HeatLinks>().frozen = true;
     let bound = {
         let w = &sim.world;
@@ -487,11 +500,52 @@ pub fn run_thermal_with(
         thermal_time_step_s: dt_th,
         thermal_step_bound_s: bound,
         links: link_info,
+        isolated_particles: isolated,
         layers: lay,
         solve_time_s: solve_time,
         link_time_s: link_time,
         porosity,
     })
+}
+
+/// Fix every free particle of a connected component (over links with g > 0) that holds no fixed
+/// particle at its value in `t`; returns how many.
+fn pin_isolated(links: &HeatLinks, fixed: &mut [Option<f64>], t: &[f64]) -> usize {
+    let n = fixed.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    for s in links.sets.iter().chain(links.radiation.iter()) {
+        for k in 0..s.len() {
+            if s.g[k] > 0.0 {
+                let (a, b) = (find(&mut parent, s.i[k] as usize), find(&mut parent, s.j[k] as usize));
+                if a != b {
+                    parent[a] = b;
+                }
+            }
+        }
+    }
+    let mut anchored = vec![false; n];
+    for i in 0..n {
+        if fixed[i].is_some() {
+            let r = find(&mut parent, i);
+            anchored[r] = true;
+        }
+    }
+    let mut count = 0;
+    for i in 0..n {
+        let r = find(&mut parent, i);
+        if fixed[i].is_none() && !anchored[r] {
+            fixed[i] = Some(t[i]);
+            count += 1;
+        }
+    }
+    count
 }
 
 /// Rebuild every link set at the current temperatures (k_f(T)).

@@ -626,10 +626,18 @@ fn random_bed_glass_in_air_and_kappa_sweep() {
         let mut sim = bed_sim(&s, 1.0);
         let r = thermal(&mut sim, &s, 305.0, 295.0, ThermalMethod::Steady);
         let zbs = zehner_bauer_schlunder(r.porosity, kappa, 0.0077);
-        let ratio = r.etc_over_k_fluid / zbs;
+        // ZBS is a bulk correlation: compare the bulk (central-gradient) ETC. The layer-based ETC of
+        // this shallow bed (free region about 5 d) also carries the looser packing at the layer
+        // faces; both are printed.
+        let ratio = r.etc_gradient_w_per_m_k / r.k_fluid_w_per_m_k / zbs;
         println!(
-            "κ = {kappa}: k_e/k_f = {:.3} (ETC {:.4} W/mK), ZBS({:.4}, φ 0.0077) = {zbs:.3}, ratio {ratio:.3}, contact share {:.3}",
-            r.etc_over_k_fluid, r.etc_w_per_m_k, r.porosity, r.path_fractions[CONTACT]
+            "κ = {kappa}: bulk k_e/k_f = {:.3} (gradient ETC {:.4} W/mK; layer ETC {:.4}, ratio {:.3}), ZBS({:.4}, φ 0.0077) = {zbs:.3}, ratio {ratio:.3}, contact share {:.3}",
+            r.etc_gradient_w_per_m_k / r.k_fluid_w_per_m_k,
+            r.etc_gradient_w_per_m_k,
+            r.etc_w_per_m_k,
+            r.etc_over_k_fluid / zbs,
+            r.porosity,
+            r.path_fractions[CONTACT]
         );
         if !(0.75..=1.25).contains(&ratio) {
             bad.push(format!("κ = {kappa}: ratio {ratio:.3}"));

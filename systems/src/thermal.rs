@@ -145,11 +145,17 @@ pub struct Radiation {
     /// Radius of the neighbourhood that sets T_local, as a multiple of the particle's
     /// equivalent-volume diameter (centre distance). Default 1.5.
     pub neighbourhood: f64,
+    /// Put the particles' conduction resistance in series with the linearised radiative exchange
+    /// 4 w T³ (default true): each of a particle's n exchanges enters through about 1/n of its
+    /// surface, a patch of radius 2R/√n with spreading resistance √n/(8 k_s R_eq). Without it particles are isothermal, which fails
+    /// when the radiation Biot number 4σεT³d/k_s approaches 1 (10 mm glass at 1100 K: 2.7); ZBS has
+    /// the same series term.
+    pub solid_resistance: bool,
 }
 
 impl Default for Radiation {
     fn default() -> Self {
-        Radiation { neighbourhood: 1.5 }
+        Radiation { neighbourhood: 1.5, solid_resistance: true }
     }
 }
 
@@ -332,12 +338,24 @@ pub fn gas_gap_pair(c: &Contact, si: &Shape, sj: &Shape, contact_radius: f64) ->
 
 /// Gas-gap conductance [W/K] of one contact record.
 #[inline]
-pub fn gas_gap_link(c: &Contact, si: &Shape, sj: &Shape, k_i: f64, k_j: f64, k_f: f64, model: &GasGap) -> f64 {
+/// `factor` is the contact conduction's stiffness correction of the contact radius (1 if none), so
+/// the two paths meet at the same radius.
+#[allow(clippy::too_many_arguments)]
+pub fn gas_gap_link(
+    c: &Contact,
+    si: &Shape,
+    sj: &Shape,
+    k_i: f64,
+    k_j: f64,
+    k_f: f64,
+    model: &GasGap,
+    factor: f64,
+) -> f64 {
     let r_mean = 0.5 * (si.equivalent_radius() + sj.equivalent_radius());
     if c.gap > model.cutoff(r_mean) {
         return 0.0;
     }
-    let r_c = if c.touching() { contact_ellipse(c, 1.0) } else { (0.0, 0.0) };
+    let r_c = if c.touching() { contact_ellipse(c, factor) } else { (0.0, 0.0) };
     let pair = gas_gap_pair(c, si, sj, (r_c.0 * r_c.1).sqrt());
     match model.model {
         GasGapModel::VoronoiCone { porosity, cutoff_gap } => {
@@ -359,9 +377,11 @@ pub fn gas_gap_conduction(
     contacts: Res<ContactList>,
     table: Res<ThermalTable>,
     params: Res<GasGap>,
+    contact: Option<Res<ContactConduction>>,
     mut links: ResMut<HeatLinks>,
 ) {
     let Some(set) = links.bypass_change_detection().rebuild(GAS_GAP) else { return };
+    let correction = contact.map(|c| c.stiffness_correction).unwrap_or_default();
     // Each pair costs a quadrature (~0.5 µs): parallel over the contact-list chunks, then appended
     // in chunk order (deterministic).
     let b = &*bodies;
@@ -375,6 +395,8 @@ pub fn gas_gap_conduction(
                     let (i, j) = (c.i as usize, c.j as usize);
                     let (mi, mj) = (b.material[i] as usize, b.material[j] as usize);
                     let kf = table.gas_conductivity(b.temperature[i], b.temperature[j]);
+                    let (e_sim, e_real) = table.e_star(b.material[i], b.material[j]);
+                    let factor = correction.radius_factor(e_sim, e_real);
                     let g = gas_gap_link(
                         c,
                         &b.shape[i],
@@ -383,6 +405,7 @@ pub fn gas_gap_conduction(
                         table.conductivity[mj],
                         kf,
                         &params,
+                        factor,
                     );
                     (g > 0.0).then_some((c.i, c.j, g))
                 })
@@ -432,7 +455,7 @@ pub fn radiation_exchange(
     for c in contacts.iter().filter(|c| within(c)) {
         let (i, j) = (c.i as usize, c.j as usize);
         let (mi, mj) = (bodies.material[i] as usize, bodies.material[j] as usize);
-        let w = pair_weight(
+        let mut w = pair_weight(
             table.emissivity[mi],
             surface_area(&bodies.shape[i]),
             count[i],
@@ -440,6 +463,20 @@ pub fn radiation_exchange(
             surface_area(&bodies.shape[j]),
             count[j],
         );
+        if params.solid_resistance {
+            // Series with the solids at the pair's current mean temperature (rebuilt with the
+            // temperatures by the steady solve's outer iteration).
+            // The exchange with one of n neighbours enters through about 1/n of the surface: a
+            // patch of radius a = 2R/√n, whose spreading resistance into the particle is
+            // 1/(4 k a) = √n/(8 k R).
+            let r_solid = |k: f64, sh: &Shape, n: usize| (n as f64).sqrt() / (8.0 * k * sh.equivalent_radius());
+            let tm = 0.5 * (bodies.temperature[i] + bodies.temperature[j]);
+            let g_rad = 4.0 * w * tm.powi(3);
+            w /= 1.0
+                + g_rad
+                    * (r_solid(table.conductivity[mi], &bodies.shape[i], count[i])
+                        + r_solid(table.conductivity[mj], &bodies.shape[j], count[j]));
+        }
         debug_assert!(w.is_finite() && STEFAN_BOLTZMANN > 0.0);
         if w > 0.0 {
             set.push(i, j, w);
