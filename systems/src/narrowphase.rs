@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use crate::bodies::Bodies;
 use crate::broadphase::NeighborList;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
-use crate::geometry::{ellipsoid_ellipsoid_with, ellipsoid_wall, Ellipsoid, ShapeMatrices};
+use crate::geometry::{ellipsoid_pair_lean, ellipsoid_wall, Ellipsoid, ShapeMatrices};
 use crate::shape::Shape;
 use crate::walls::{Domain, Wall};
 
@@ -176,7 +176,7 @@ fn pair_outcome(
     }
     let ei = as_ellipsoid(si, DVec3::ZERO, qi);
     let ej = as_ellipsoid(sj, branch, qj);
-    let c = ellipsoid_ellipsoid_with(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm);
+    let c = ellipsoid_pair_lean(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm);
     stats.solves += 1;
     stats.iterations += c.iterations as u64;
     stats.fallbacks += c.fallback as u64;
@@ -187,12 +187,18 @@ fn pair_outcome(
         return PairOutcome::Far(Some(c.normal));
     }
     let cap_r = cap * bi.r_eq * bj.r_eq / (bi.r_eq + bj.r_eq);
-    if c.r_eff > cap_r {
+    let r_eff = 1.0 / (c.relative_curvature[0] * c.relative_curvature[1]).sqrt();
+    if r_eff > cap_r {
         stats.capped += 1;
     }
-    let mut g = c.pair_geometry(cap_r);
-    g.gap = gap;
-    PairOutcome::Near(g)
+    PairOutcome::Near(PairGeometry {
+        normal: c.normal,
+        gap,
+        lever_i: c.lever_i,
+        r_eff: r_eff.min(cap_r),
+        relative_curvature: c.relative_curvature,
+        surface_curvature: c.surface_curvature,
+    })
 }
 
 /// Geometry of bodies i and j (public form of the narrowphase's pair dispatch, for tests and tools):

@@ -481,6 +481,9 @@ struct Ascent {
     e: Eval,
     iterations: u32,
     converged: bool,
+    /// At a converged point: the tangent basis and the support Hessians of i and j restricted to it
+    /// (the radii-of-curvature tensors, (t1·t1, t1·t2, t2·t2)).
+    hess: Option<(DVec3, DVec3, (f64, f64, f64), (f64, f64, f64))>,
 }
 
 /// Damped Newton ascent of g on the unit sphere from `n0`.
@@ -489,6 +492,7 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
     let mut e = eval(bi, bj, n0);
     let mut iterations = 0;
     let mut converged = false;
+    let mut hess = None;
     while iterations < max_iter {
         let (t1, t2) = e.n.any_orthonormal_pair();
         let r = e.xj - e.xi;
@@ -503,6 +507,9 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
         let eig = sym2_values(h11, h12, h22);
         if grad <= tol {
             converged = eig[1] < 0.0;
+            if converged {
+                hess = Some((t1, t2, (ai, bi_, ci), (aj, bj_, cj)));
+            }
             break;
         }
         iterations += 1;
@@ -549,7 +556,91 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
         let r = e.xj - e.xi;
         converged = norm2(r.dot(t1), r.dot(t2)) <= tol;
     }
-    Ascent { e, iterations, converged }
+    Ascent { e, iterations, converged, hess }
+}
+
+/// The parts of an ellipsoid–ellipsoid contact the engine's contact record needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeanContact {
+    pub touching: bool,
+    /// As [`EllipsoidContact::gap`].
+    pub gap: f64,
+    pub normal: DVec3,
+    pub lever_i: DVec3,
+    /// Principal relative curvatures of the gap, ascending [1/m].
+    pub relative_curvature: [f64; 2],
+    /// √(Gaussian curvature) of surface i and of surface j [1/m].
+    pub surface_curvature: [f64; 2],
+    pub iterations: u32,
+    pub fallback: bool,
+    pub converged: bool,
+}
+
+/// [`ellipsoid_ellipsoid_with`] reduced to what the engine records, and cheaper when the
+/// warm-started Newton converges: the curvature tensors then come from the support Hessians the
+/// iteration already has (the radii-of-curvature tensor of a convex surface is the Hessian of its
+/// support function on the tangent plane; the gap's curvature tensor is the sum of the inverses,
+/// whose eigenvalues are Johnson's A, B). Otherwise (fallback) the full solve runs.
+pub fn ellipsoid_pair_lean(
+    ei: &Ellipsoid,
+    mi: &ShapeMatrices,
+    ej: &Ellipsoid,
+    mj: &ShapeMatrices,
+    d: DVec3,
+    warm: Option<DVec3>,
+) -> LeanContact {
+    let full = |c: EllipsoidContact| LeanContact {
+        touching: c.touching,
+        gap: c.gap,
+        normal: c.normal,
+        lever_i: c.lever_i,
+        relative_curvature: c.relative_curvature,
+        surface_curvature: [c.curvature_i.gaussian().sqrt(), c.curvature_j.gaussian().sqrt()],
+        iterations: c.iterations,
+        fallback: c.fallback,
+        converged: c.converged,
+    };
+    if ei.is_sphere() && ej.is_sphere() {
+        return full(sphere_pair(ei, ej, d));
+    }
+    let bi = Body::with(mi, DVec3::ZERO);
+    let bj = Body::with(mj, d);
+    let scale = d.length() + ei.bounding_radius() + ej.bounding_radius();
+    let dl = d.length();
+    let default_n = if dl > 0.0 { d / dl } else { ei.orientation * DVec3::Z };
+    let n0 = match warm {
+        Some(w) if w.is_finite() && w.length_squared() > 0.0 => w.normalize(),
+        _ => default_n,
+    };
+    let first = ascend(&bi, &bj, n0, 30, scale);
+    let e = &first.e;
+    let certified =
+        e.g > 0.0 || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p));
+    match first.hess {
+        Some((_, _, hi, hj)) if first.converged && certified => {
+            // Curvature tensors K = R⁻¹ of the two 2×2 radii tensors (symmetric positive definite).
+            let inv = |(a, b, c): (f64, f64, f64)| {
+                let det = a * c - b * b;
+                ((c / det, -b / det, a / det), det)
+            };
+            let ((ka, kb, kc), det_i) = inv(hi);
+            let ((la, lb, lc), det_j) = inv(hj);
+            let rel = sym2_values(ka + la, kb + lb, kc + lc);
+            LeanContact {
+                touching: e.g <= 0.0,
+                gap: e.g,
+                normal: e.n,
+                lever_i: e.xi + 0.5 * e.g * e.n,
+                relative_curvature: rel,
+                // √(det K) = 1/√(det R).
+                surface_curvature: [1.0 / det_i.sqrt(), 1.0 / det_j.sqrt()],
+                iterations: first.iterations,
+                fallback: false,
+                converged: true,
+            }
+        }
+        _ => full(ellipsoid_ellipsoid_with(ei, mi, ej, mj, d, warm)),
+    }
 }
 
 /// Perram–Wertheim contact function of two ellipsoids: max over λ ∈ [0, 1] of

@@ -7,6 +7,6 @@
 pub mod ellipsoid;
 
 pub use ellipsoid::{
-    ellipsoid_ellipsoid, ellipsoid_ellipsoid_branch, ellipsoid_ellipsoid_with, ellipsoid_plane, ellipsoid_wall, johnson_relative_curvature,
+    ellipsoid_ellipsoid, ellipsoid_ellipsoid_branch, ellipsoid_ellipsoid_with, ellipsoid_pair_lean, LeanContact, ellipsoid_plane, ellipsoid_wall, johnson_relative_curvature,
     perram_wertheim, Ellipsoid, EllipsoidContact, PlaneContact, PrincipalCurvatures, ShapeMatrices,
 };
