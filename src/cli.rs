@@ -102,7 +102,14 @@ fn real_main(cli: Cli) -> Result<()> {
             scenario::preflight(&ls)?;
             check_models(&ls)?;
             let s = &ls.scenario;
+            let sweep = match &s.sweep {
+                Some(_) => Some(crate::sweep::check_sweep(&ls, registry())?),
+                None => None,
+            };
             say!("scenario {} ({}): valid", s.name, scenario.display());
+            if let Some(d) = sweep {
+                say!("{d}");
+            }
             let n: usize = s.particles.iter().map(|p| p.count).sum();
             say!("particle sets: {} ({} particles)", s.particles.len(), n);
             for (k, p) in s.phases.iter().enumerate() {
@@ -146,6 +153,9 @@ fn real_main(cli: Cli) -> Result<()> {
             scenario::preflight(&ls)?;
             check_models(&ls)?;
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
+            if ls.scenario.sweep.is_some() {
+                return crate::sweep::run_sweep_cli(&ls, &out_dir, t, registry());
+            }
             let created = first_missing_ancestor(&out_dir);
             prepare_out_dir(&out_dir)
                 .map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;

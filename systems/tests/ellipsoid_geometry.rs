@@ -793,3 +793,103 @@ fn random_pairs_against_brute_force() {
     );
     assert!(worst_warm < 1e-12);
 }
+
+/// Brute-force signed separation of two convex bodies: max over unit n of the support gap
+/// g(n) = n·d − h_i(n) − h_j(n) (the surface gap when apart, minus the penetration depth when
+/// overlapping), by dense direction sampling and pattern-search refinement. Independent of the
+/// Newton solver under test (no derivatives, no warm start).
+fn brute_signed_gap(ei: &Ellipsoid, ej: &Ellipsoid, dirs: &[DVec3]) -> f64 {
+    let d = ej.center - ei.center;
+    let g = |n: DVec3| {
+        let n = n.normalize();
+        n.dot(d) - ei.support_distance(n) - ej.support_distance(n)
+    };
+    let mut best: Vec<(f64, DVec3)> = dirs.iter().map(|&n| (g(n), n)).collect();
+    best.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut top = f64::NEG_INFINITY;
+    for &(g0, n0) in best.iter().take(3) {
+        let (mut gb, mut nb) = (g0, n0);
+        let mut step = 0.05;
+        while step > 1e-10 {
+            let (t1, t2) = nb.any_orthonormal_pair();
+            let mut improved = false;
+            for (a, b) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (0.7, 0.7), (-0.7, 0.7), (0.7, -0.7), (-0.7, -0.7)] {
+                let c = (nb + step * (a * t1 + b * t2)).normalize();
+                let gc = g(c);
+                if gc > gb {
+                    gb = gc;
+                    nb = c;
+                    improved = true;
+                }
+            }
+            if !improved {
+                step *= 0.5;
+            }
+        }
+        top = top.max(gb);
+    }
+    top
+}
+
+/// 10⁵ random pairs, spheroids α = 0.2–5 and triaxials, random orientations, from deep overlap to
+/// beyond the cut-off: every result finite; touching or not agrees with Perram–Wertheim (a separate
+/// algorithm); the signed gap (overlap or gap) within 1e-3 of the smaller semi-axis of the
+/// derivative-free reference above; (i, j) and (j, i) give opposite normals and equal gaps.
+#[test]
+fn hundred_thousand_random_pairs() {
+    let mut rng = Rng(99);
+    let npairs = 100_000;
+    let dirs = fibonacci(600);
+    let (mut worst, mut worst_sym) = (0.0f64, 0.0f64);
+    let (mut n_touch, mut n_fallback, mut pw_disagree) = (0usize, 0usize, 0usize);
+    let t = Instant::now();
+    for k in 0..npairs {
+        let size = |rng: &mut Rng| -> DVec3 {
+            let scale = rng.log_range(0.5, 2.0);
+            if k % 4 == 3 {
+                loop {
+                    let s = DVec3::new(rng.log_range(0.2, 5.0), rng.log_range(0.2, 5.0), rng.log_range(0.2, 5.0));
+                    if s.max_element() / s.min_element() <= 5.0 {
+                        return scale * s / s.min_element().sqrt() / s.max_element().sqrt();
+                    }
+                }
+            } else {
+                scale * DVec3::new(rng.log_range(0.2, 5.0), 1.0, 1.0)
+            }
+        };
+        let (si, sj) = (size(&mut rng), size(&mut rng));
+        let (qi, qj) = (rng.quat(), rng.quat());
+        let dir = rng.unit();
+        let reach = Ellipsoid::new(DVec3::ZERO, qi, si).support_distance(dir)
+            + Ellipsoid::new(DVec3::ZERO, qj, sj).support_distance(dir);
+        // From deep overlap (centres 0.2 of the reach apart) to beyond a cut-off of half a reach.
+        let s = reach * rng.range(0.2, 1.5);
+        let ei = Ellipsoid::new(DVec3::ZERO, qi, si);
+        let ej = Ellipsoid::new(s * dir, qj, sj);
+        let c = ellipsoid_ellipsoid(&ei, &ej, None);
+        let r = ellipsoid_ellipsoid(&ej, &ei, None);
+        let smin = si.min_element().min(sj.min_element());
+        for v in [c.gap, c.normal.x, c.normal.y, c.normal.z, c.lever_i.x, c.relative_curvature[0], c.relative_curvature[1], c.r_eff] {
+            assert!(v.is_finite(), "pair {k}: non-finite {c:?}");
+        }
+        assert_eq!(c.touching, r.touching, "pair {k}: (i,j) and (j,i) disagree on touching");
+        worst_sym = worst_sym.max(((c.gap - r.gap).abs() / smin).max((c.normal + r.normal).length()));
+        let (fpw, _, _) = perram_wertheim(&ei, &ej);
+        if (fpw < 1.0) != c.touching && c.gap.abs() > 1e-9 * smin {
+            pw_disagree += 1;
+        }
+        let reference = brute_signed_gap(&ei, &ej, &dirs);
+        let err = (c.gap - reference).abs() / smin;
+        assert!(err < 1e-3, "pair {k}: gap {} vs reference {reference} ({err:.2e} of the smaller semi-axis)", c.gap);
+        worst = worst.max(err);
+        n_touch += c.touching as usize;
+        n_fallback += c.fallback as usize;
+    }
+    println!(
+        "10^5 random pairs ({n_touch} touching) in {:.1} s: worst |gap − reference| {worst:.2e} of the smaller semi-axis, \
+         worst (i,j)/(j,i) asymmetry {worst_sym:.2e}, Perram–Wertheim disagreements {pw_disagree}, fallbacks {n_fallback}",
+        t.elapsed().as_secs_f64()
+    );
+    assert_eq!(pw_disagree, 0);
+    assert!(worst_sym < 1e-9, "asymmetry {worst_sym}");
+}

@@ -616,8 +616,9 @@ pub fn ellipsoid_pair_lean(
     let e = &first.e;
     let certified =
         e.g > 0.0 || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p));
+    let deep = e.g < -0.25 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
     match first.hess {
-        Some((_, _, hi, hj)) if first.converged && certified => {
+        Some((_, _, hi, hj)) if first.converged && certified && !deep => {
             // Curvature tensors K = R⁻¹ of the two 2×2 radii tensors (symmetric positive definite).
             let inv = |(a, b, c): (f64, f64, f64)| {
                 let det = a * c - b * b;
@@ -727,7 +728,10 @@ pub fn ellipsoid_ellipsoid_with(
     let mut iterations = first.iterations;
     let mut best = first.e;
     let mut converged = first.converged;
-    let fallback = !(first.converged && certified(&first.e));
+    // A deep overlap (more than a quarter of the smaller semi-axis) can sit at a local maximum of
+    // g that is not the global one (g is not concave there): search from all starts.
+    let deep = first.e.g < -0.25 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
+    let fallback = !(first.converged && certified(&first.e)) || deep;
     let mut touching = best.g <= 0.0;
     if fallback {
         let (fpw, _, npw) = perram_wertheim(ei, ej);
