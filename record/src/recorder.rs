@@ -1,0 +1,333 @@
+//! [`Recorder`]: a rerun `RecordingStream` writing to an `.rrd` file, or a no-op.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3};
+use rerun::external::arrow::array::{ArrayRef, Float64Array};
+use rerun::{AnyValues, RecordingStream, RecordingStreamBuilder};
+use thermobed_systems::bodies::Bodies;
+use thermobed_systems::shape::Shape;
+use thermobed_systems::walls::Domain;
+
+use crate::colormap::ColorScale;
+
+/// Name of the sequence timeline: the simulation step count.
+pub const STEP_TIMELINE: &str = "step";
+/// Name of the duration timeline: the simulated time [s].
+pub const SIM_TIME_TIMELINE: &str = "sim_time";
+/// Entity of [`Recorder::log_text`].
+pub const TEXT_ENTITY: &str = "log";
+/// Field of the per-instance values logged next to a batch (temperature [K] for particles, the
+/// caller's value for contacts), shown per instance in the viewer's selection panel.
+pub const VALUE_FIELD: &str = "value";
+/// Field of the per-particle temperatures [K] on the particles' entity.
+pub const TEMPERATURE_FIELD: &str = "temperature";
+
+/// Severity of a [`Recorder::log_text`] line (rerun's `TextLogLevel`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Error,
+    Warn,
+    Info,
+    Debug,
+}
+
+impl Level {
+    fn as_str(self) -> &'static str {
+        match self {
+            Level::Error => rerun::TextLogLevel::ERROR,
+            Level::Warn => rerun::TextLogLevel::WARN,
+            Level::Info => rerun::TextLogLevel::INFO,
+            Level::Debug => rerun::TextLogLevel::DEBUG,
+        }
+    }
+}
+
+/// Writes a rerun recording (`.rrd`) of a simulation, off-screen; or does nothing
+/// ([`Recorder::disabled`]). A `Resource`, so that ECS systems such as
+/// [`record_bodies`](crate::record_bodies) can log.
+///
+/// Positions and sizes are in metres, times in seconds, temperatures in kelvin. Rerun stores
+/// geometry as `f32`, which is ample for beds up to metres across at micrometre detail.
+///
+/// Every logged row carries the two timelines [`STEP_TIMELINE`] (sequence) and
+/// [`SIM_TIME_TIMELINE`] (duration) as last set by [`Recorder::set_time`]; the recorder applies
+/// them itself on each call, so logging from any thread sees the same time. Rerun's automatic
+/// `log_time` (wall clock) timeline is switched off so that recordings only depend on the run.
+///
+/// Logging errors of the ECS system are kept and returned by [`Recorder::finish`].
+#[derive(Resource)]
+pub struct Recorder {
+    stream: Option<RecordingStream>,
+    path: Option<PathBuf>,
+    step: u64,
+    sim_time: f64,
+    deferred_error: Option<String>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("path", &self.path)
+            .field("step", &self.step)
+            .field("sim_time", &self.sim_time)
+            .finish_non_exhaustive()
+    }
+}
+
+fn f32x3(v: DVec3) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn quat_xyzw(q: DQuat) -> rerun::Quaternion {
+    rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
+}
+
+/// Semi-axes [m] of a shape in its body frame (equal for a sphere).
+pub fn half_size(shape: &Shape) -> DVec3 {
+    match *shape {
+        Shape::Sphere { radius } => DVec3::splat(radius),
+        Shape::Ellipsoid { semi_axes } => semi_axes,
+    }
+}
+
+impl Recorder {
+    /// Start a recording of application `app_id` saved to the file `path` (created or truncated;
+    /// its directory must exist). Errors if the file cannot be created.
+    pub fn create(path: &Path, app_id: &str) -> Result<Recorder> {
+        let stream = RecordingStreamBuilder::new(app_id)
+            // An explicit file is asked for: ignore the `RERUN=off` environment switch.
+            .enabled(true)
+            .save(path)
+            .with_context(|| format!("creating rerun recording {}", path.display()))?;
+        stream.set_log_time_enabled(false);
+        Ok(Recorder { stream: Some(stream), path: Some(path.to_owned()), step: 0, sim_time: 0.0, deferred_error: None })
+    }
+
+    /// A recorder that logs nothing (every call is a cheap no-op), e.g. for `--no-record`.
+    pub fn disabled() -> Recorder {
+        Recorder { stream: None, path: None, step: 0, sim_time: 0.0, deferred_error: None }
+    }
+
+    /// True when logging goes to a file.
+    pub fn is_enabled(&self) -> bool {
+        self.stream.is_some()
+    }
+
+    /// The file being written, if any.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
+    }
+
+    /// The underlying rerun stream, for logging other archetypes. Its thread-local time is not
+    /// managed: call [`Recorder::apply_time`] first on the logging thread.
+    pub fn stream(&self) -> Option<&RecordingStream> {
+        self.stream.as_ref()
+    }
+
+    /// Set the time of the rows logged from now on: `step` on the [`STEP_TIMELINE`] and
+    /// `sim_time_s` [s] on the [`SIM_TIME_TIMELINE`].
+    pub fn set_time(&mut self, step: u64, sim_time_s: f64) {
+        self.step = step;
+        self.sim_time = sim_time_s;
+    }
+
+    /// The time set last: (step, simulated time [s]).
+    pub fn time(&self) -> (u64, f64) {
+        (self.step, self.sim_time)
+    }
+
+    /// Set the stream's time on the calling thread (rerun keeps it per thread).
+    pub fn apply_time(&self) {
+        if let Some(s) = &self.stream {
+            s.set_time_sequence(STEP_TIMELINE, self.step as i64);
+            s.set_duration_secs(SIM_TIME_TIMELINE, self.sim_time);
+        }
+    }
+
+    fn timed(&self) -> Option<&RecordingStream> {
+        self.apply_time();
+        self.stream.as_ref()
+    }
+
+    /// Log particles at `entity` as one `Ellipsoids3D` batch: centres [m], semi-axes [m] in the
+    /// body frame, orientations (body → world; empty for all identity), coloured by `temperatures`
+    /// [K] on `scale`. The temperatures themselves are logged on the same entity as the
+    /// [`TEMPERATURE_FIELD`] component (`f64` per instance). Spheres are ellipsoids with equal
+    /// semi-axes.
+    pub fn log_particles(
+        &self,
+        entity: &str,
+        centers: &[DVec3],
+        half_sizes: &[DVec3],
+        rotations: &[DQuat],
+        temperatures: &[f64],
+        scale: ColorScale,
+    ) -> Result<()> {
+        let Some(rec) = self.timed() else { return Ok(()) };
+        let n = centers.len();
+        if half_sizes.len() != n || temperatures.len() != n || !(rotations.is_empty() || rotations.len() == n) {
+            bail!(
+                "log_particles({entity}): {n} centres but {} half sizes, {} rotations, {} temperatures",
+                half_sizes.len(),
+                rotations.len(),
+                temperatures.len()
+            );
+        }
+        let mut ell = rerun::Ellipsoids3D::from_centers_and_half_sizes(
+            centers.iter().map(|&c| f32x3(c)),
+            half_sizes.iter().map(|&h| f32x3(h)),
+        )
+        .with_colors(temperatures.iter().map(|&t| rerun::Color::from(scale.color(t))))
+        .with_fill_mode(rerun::FillMode::Solid);
+        if !rotations.is_empty() {
+            ell = ell.with_quaternions(rotations.iter().map(|&q| quat_xyzw(q)));
+        }
+        let temps = AnyValues::default()
+            .with_component_from_data(TEMPERATURE_FIELD, Arc::new(Float64Array::from(temperatures.to_vec())) as ArrayRef);
+        rec.log(entity, &[&ell as &dyn rerun::AsComponents, &temps])?;
+        Ok(())
+    }
+
+    /// Log all particles of `bodies` (positions, shapes, orientations, temperatures) at `entity`,
+    /// see [`Recorder::log_particles`].
+    pub fn log_bodies(&self, entity: &str, bodies: &Bodies, scale: ColorScale) -> Result<()> {
+        if !self.is_enabled() {
+            return Ok(());
+        }
+        let half: Vec<DVec3> = bodies.shape.iter().map(half_size).collect();
+        let temps: Vec<f64> = if bodies.temperature.len() == bodies.len() {
+            bodies.temperature.clone()
+        } else {
+            vec![f64::NAN; bodies.len()]
+        };
+        self.log_particles(entity, &bodies.position, &half, &bodies.orientation, &temps, scale)
+    }
+
+    /// Log the simulation box of `domain` (static): its outline as a wireframe box at
+    /// `{entity}/box` and its plane walls, clipped to the box, as thin translucent boxes at
+    /// `{entity}/walls`. Walls whose normal is not along an axis are left out.
+    pub fn log_domain(&self, entity: &str, domain: &Domain) -> Result<()> {
+        let Some(rec) = self.timed() else { return Ok(()) };
+        let size = domain.size;
+        rec.log_static(
+            format!("{entity}/box"),
+            &rerun::Boxes3D::from_centers_and_half_sizes([f32x3(size * 0.5)], [f32x3(size * 0.5)])
+                .with_colors([rerun::Color::from_unmultiplied_rgba(160, 160, 160, 255)])
+                .with_fill_mode(rerun::FillMode::MajorWireframe),
+        )?;
+        let mut centers = Vec::new();
+        let mut halves = Vec::new();
+        for w in &domain.walls {
+            let a = w.normal.abs();
+            let axis = if a.x >= a.y && a.x >= a.z { 0 } else if a.y >= a.z { 1 } else { 2 };
+            if a[axis] < 1.0 - 1e-9 {
+                continue;
+            }
+            let mut c = size * 0.5;
+            c[axis] = w.point[axis];
+            let mut h = size * 0.5;
+            h[axis] = 0.0;
+            centers.push(f32x3(c));
+            halves.push(f32x3(h));
+        }
+        if !centers.is_empty() {
+            rec.log_static(
+                format!("{entity}/walls"),
+                &rerun::Boxes3D::from_centers_and_half_sizes(centers, halves)
+                    .with_colors([rerun::Color::from_unmultiplied_rgba(120, 140, 160, 60)])
+                    .with_fill_mode(rerun::FillMode::Solid),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Log the hot and the cold layer (static) as translucent boxes over the lateral extent
+    /// `lateral` = (Lx, Ly) [m] starting at x = y = 0, between heights `hot` = (z0, z1) and
+    /// `cold` = (z0, z1) [m], at `{entity}/hot` (red) and `{entity}/cold` (blue).
+    pub fn log_layers(&self, entity: &str, hot: (f64, f64), cold: (f64, f64), lateral: (f64, f64)) -> Result<()> {
+        let Some(rec) = self.timed() else { return Ok(()) };
+        for (name, (z0, z1), rgba) in [("hot", hot, [230, 60, 40, 50]), ("cold", cold, [40, 90, 230, 50])] {
+            let (lo, hi) = (z0.min(z1), z0.max(z1));
+            let center = DVec3::new(0.5 * lateral.0, 0.5 * lateral.1, 0.5 * (lo + hi));
+            let half = DVec3::new(0.5 * lateral.0, 0.5 * lateral.1, 0.5 * (hi - lo));
+            rec.log_static(
+                format!("{entity}/{name}"),
+                &rerun::Boxes3D::from_centers_and_half_sizes([f32x3(center)], [f32x3(half)])
+                    .with_colors([rerun::Color::from(rgba)])
+                    .with_fill_mode(rerun::FillMode::Solid)
+                    .with_labels([name]),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Log a contact network at `entity` as `LineStrips3D`: one segment (p, q) [m] per contact,
+    /// coloured by `values` on `scale` and drawn with line radius `radius` [m]. The values are
+    /// also logged per instance as the [`VALUE_FIELD`] component (`f64`).
+    pub fn log_contacts(
+        &self,
+        entity: &str,
+        segments: &[(DVec3, DVec3)],
+        values: &[f64],
+        scale: ColorScale,
+        radius: f64,
+    ) -> Result<()> {
+        let Some(rec) = self.timed() else { return Ok(()) };
+        if values.len() != segments.len() {
+            bail!("log_contacts({entity}): {} segments but {} values", segments.len(), values.len());
+        }
+        let strips = rerun::LineStrips3D::new(segments.iter().map(|&(p, q)| [f32x3(p), f32x3(q)]))
+            .with_colors(values.iter().map(|&v| rerun::Color::from(scale.color(v))))
+            .with_radii([radius as f32]);
+        let vals = AnyValues::default()
+            .with_component_from_data(VALUE_FIELD, Arc::new(Float64Array::from(values.to_vec())) as ArrayRef);
+        rec.log(entity, &[&strips as &dyn rerun::AsComponents, &vals])?;
+        Ok(())
+    }
+
+    /// Log one point of the time series at `path` (rerun `Scalars`, plotted against the timelines).
+    pub fn log_scalar(&self, path: &str, value: f64) -> Result<()> {
+        let Some(rec) = self.timed() else { return Ok(()) };
+        rec.log(path, &rerun::Scalars::single(value))?;
+        Ok(())
+    }
+
+    /// Log a line of text with a severity at [`TEXT_ENTITY`] (rerun `TextLog`).
+    pub fn log_text(&self, level: Level, text: &str) -> Result<()> {
+        let Some(rec) = self.timed() else { return Ok(()) };
+        rec.log(TEXT_ENTITY, &rerun::TextLog::new(text).with_level(level.as_str()))?;
+        Ok(())
+    }
+
+    /// Keep the first error of a logging call that cannot return it (ECS systems); reported by
+    /// [`Recorder::finish`].
+    pub fn defer_error(&mut self, r: Result<()>) {
+        if let Err(e) = r {
+            self.deferred_error.get_or_insert_with(|| format!("{e:#}"));
+        }
+    }
+
+    /// Flush everything to the file, write rerun's footer and close it. Returns the first error
+    /// seen: a deferred logging error, or a failure to write the file.
+    pub fn finish(mut self) -> Result<()> {
+        let Some(stream) = self.stream.take() else { return Ok(()) };
+        let path = self.path.take().unwrap_or_default();
+        let flushed = stream.flush_blocking();
+        // Drops the file sink: its writer thread appends the footer and closes the file.
+        stream.finalize_deferred_sinks();
+        drop(stream);
+        flushed.with_context(|| format!("writing rerun recording {}", path.display()))?;
+        if let Some(e) = self.deferred_error.take() {
+            bail!("recording {}: {e}", path.display());
+        }
+        let len = std::fs::metadata(&path).with_context(|| format!("rerun recording {}", path.display()))?.len();
+        if len == 0 {
+            bail!("rerun recording {} is empty", path.display());
+        }
+        Ok(())
+    }
+}
