@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use bevy_ecs::prelude::*;
+use bevy_ecs::prelude::Resource;
 use glam::{DQuat, DVec3};
 use rerun::external::arrow::array::{ArrayRef, Float64Array};
 use rerun::{AnyValues, RecordingStream, RecordingStreamBuilder};
@@ -96,9 +96,11 @@ pub fn half_size(shape: &Shape) -> DVec3 {
 
 impl Recorder {
     /// Start a recording of application `app_id` saved to the file `path` (created or truncated;
-    /// its directory must exist). Errors if the file cannot be created.
+    /// its directory must exist). Errors if the file cannot be created or `app_id` is empty
+    /// (rerun replaces characters other than letters, digits, `-` and `_` and adds a hash).
     pub fn create(path: &Path, app_id: &str) -> Result<Recorder> {
-        let stream = RecordingStreamBuilder::new(app_id)
+        let app = rerun::ApplicationId::try_new(app_id).with_context(|| format!("application id {app_id:?}"))?;
+        let stream = RecordingStreamBuilder::new(app)
             // An explicit file is asked for: ignore the `RERUN=off` environment switch.
             .enabled(true)
             .save(path)

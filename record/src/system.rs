@@ -1,7 +1,7 @@
 //! The ECS side: [`RecordSettings`] and the [`record_bodies`] system for `StepSet::Record`.
 
 use anyhow::Result;
-use bevy_ecs::prelude::*;
+use bevy_ecs::prelude::{Res, ResMut, Resource};
 use thermobed_systems::bodies::Bodies;
 use thermobed_systems::timestep::SimClock;
 
