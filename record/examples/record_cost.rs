@@ -43,7 +43,7 @@ fn main() -> anyhow::Result<()> {
         logging += t.elapsed();
         for (k, (p, q)) in b.position.iter_mut().zip(&mut b.orientation).enumerate() {
             p.z -= 1e-6 * (k % 5) as f64;
-            *q = *q * DQuat::from_rotation_z(1e-3);
+            *q *= DQuat::from_rotation_z(1e-3);
         }
         for t in &mut b.temperature {
             *t += 0.1;

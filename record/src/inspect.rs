@@ -55,7 +55,8 @@ impl RrdSummary {
 pub fn summarize(path: &Path) -> Result<RrdSummary> {
     let file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let mut out = RrdSummary::default();
-    let decoder = DecoderApp::decode_eager(BufReader::new(file)).with_context(|| format!("decoding {}", path.display()))?;
+    let decoder =
+        DecoderApp::decode_eager(BufReader::new(file)).with_context(|| format!("decoding {}", path.display()))?;
     for msg in decoder {
         let msg = msg.with_context(|| format!("decoding {}", path.display()))?;
         let LogMsg::ArrowMsg(store_id, arrow_msg) = msg else {

@@ -97,7 +97,8 @@ pub fn half_size(shape: &Shape) -> DVec3 {
 impl Recorder {
     /// Start a recording of application `app_id` saved to the file `path` (created or truncated;
     /// its directory must exist). Errors if the file cannot be created or `app_id` is empty
-    /// (rerun replaces characters other than letters, digits, `-` and `_` and adds a hash).
+    /// (rerun replaces characters other than ASCII letters, digits and `_ - [ ] :` or space, e.g.
+    /// dots, by `-` and appends a hash).
     pub fn create(path: &Path, app_id: &str) -> Result<Recorder> {
         let app = rerun::ApplicationId::try_new(app_id).with_context(|| format!("application id {app_id:?}"))?;
         let stream = RecordingStreamBuilder::new(app)
@@ -188,8 +189,10 @@ impl Recorder {
         if !rotations.is_empty() {
             ell = ell.with_quaternions(rotations.iter().map(|&q| quat_xyzw(q)));
         }
-        let temps = AnyValues::default()
-            .with_component_from_data(TEMPERATURE_FIELD, Arc::new(Float64Array::from(temperatures.to_vec())) as ArrayRef);
+        let temps = AnyValues::default().with_component_from_data(
+            TEMPERATURE_FIELD,
+            Arc::new(Float64Array::from(temperatures.to_vec())) as ArrayRef,
+        );
         rec.log(entity, &[&ell as &dyn rerun::AsComponents, &temps])?;
         Ok(())
     }
@@ -225,7 +228,13 @@ impl Recorder {
         let mut halves = Vec::new();
         for w in &domain.walls {
             let a = w.normal.abs();
-            let axis = if a.x >= a.y && a.x >= a.z { 0 } else if a.y >= a.z { 1 } else { 2 };
+            let axis = if a.x >= a.y && a.x >= a.z {
+                0
+            } else if a.y >= a.z {
+                1
+            } else {
+                2
+            };
             if a[axis] < 1.0 - 1e-9 {
                 continue;
             }

@@ -108,7 +108,8 @@ fn mismatched_lengths_are_errors() {
     let path = scratch("mismatch.rrd");
     let rec = Recorder::create(&path, "thermobed_test").unwrap();
     let b = bodies(2, 2);
-    let err = rec.log_particles("p", &b.position, &b.position[..3], &[], &b.temperature, TemperatureScale::new(0.0, 1.0));
+    let err =
+        rec.log_particles("p", &b.position, &b.position[..3], &[], &b.temperature, TemperatureScale::new(0.0, 1.0));
     assert!(err.is_err());
     rec.finish().unwrap();
 }

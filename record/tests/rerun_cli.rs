@@ -22,10 +22,8 @@ fn find_cli() -> Result<PathBuf, String> {
                 .ok_or("no THERMOBED_RERUN and no `rerun` on PATH")?
         }
     };
-    let out = Command::new(&candidate)
-        .arg("--version")
-        .output()
-        .map_err(|e| format!("{}: {e}", candidate.display()))?;
+    let out =
+        Command::new(&candidate).arg("--version").output().map_err(|e| format!("{}: {e}", candidate.display()))?;
     let v = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     // PyPI also has an unrelated `rerun` (a file watcher): insist on rerun's own CLI.
     if !out.status.success() || !v.contains(&format!("rerun-cli {VERSION}")) {
