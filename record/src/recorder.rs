@@ -20,8 +20,8 @@ pub const STEP_TIMELINE: &str = "step";
 pub const SIM_TIME_TIMELINE: &str = "sim_time";
 /// Entity of [`Recorder::log_text`].
 pub const TEXT_ENTITY: &str = "log";
-/// Field of the per-instance values logged next to a batch (temperature [K] for particles, the
-/// caller's value for contacts), shown per instance in the viewer's selection panel.
+/// Field of the per-contact values logged next to a contact network ([`Recorder::log_contacts`]),
+/// shown per instance in the viewer's selection panel.
 pub const VALUE_FIELD: &str = "value";
 /// Field of the per-particle temperatures [K] on the particles' entity.
 pub const TEMPERATURE_FIELD: &str = "temperature";
