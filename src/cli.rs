@@ -44,6 +44,9 @@ enum Command {
         /// Print per-stage timings at the end.
         #[arg(long)]
         timings: bool,
+        /// Do not write the rerun recording `bed.rrd`.
+        #[arg(long)]
+        no_record: bool,
     },
     /// Build the scenario's bed (pack and settle, or import), then time steps of the settled bed.
     /// Last line: `particle_steps_per_s=X particles=N threads=T peak_rss_bytes=M`.
@@ -146,7 +149,7 @@ fn real_main(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Run { scenario, out, threads: t, timings } => {
+        Command::Run { scenario, out, threads: t, timings, no_record } => {
             // Everything that can be checked is checked before the output folder is touched.
             check_threads(t)?;
             let ls = scenario::load(&scenario)?;
@@ -162,7 +165,12 @@ fn real_main(cli: Cli) -> Result<()> {
             let o = check_export_folders(&ls, &out_dir)
                 .and_then(|()| {
                     in_pool(t, || {
-                        run_scenario_with(&ls, &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false }, registry())
+                        crate::run::run_scenario_recorded(
+                            &ls,
+                            &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false },
+                            registry(),
+                            !no_record,
+                        )
                             .map_err(|e| ls.annotate(&format!("{e:#}")).into())
                     })
                 })

@@ -7,6 +7,7 @@ pub mod cli;
 pub mod models;
 pub mod packing;
 pub mod plot;
+pub mod record;
 pub mod run;
 pub mod scenario;
 pub mod sim;

@@ -56,12 +56,27 @@ pub fn run_scenario_with(
     opts: &RunOptions,
     registry: &crate::models::ModelRegistry,
 ) -> Result<RunOutcome> {
+    run_scenario_recorded(ls, opts, registry, false)
+}
+
+/// [`run_scenario_with`], recording into `out_dir/bed.rrd` when `record` is set.
+pub fn run_scenario_recorded(
+    ls: &LoadedScenario,
+    opts: &RunOptions,
+    registry: &crate::models::ModelRegistry,
+    record: bool,
+) -> Result<RunOutcome> {
     let s = &ls.scenario;
     let start = Instant::now();
     let mut sim = Simulation::new(s, opts.timings);
+    if record {
+        crate::record::start(&mut sim, s, &opts.out_dir)
+            .with_context(|| format!("cannot record into {}", opts.out_dir.join(crate::record::RECORDING).display()))?;
+    }
     let mut results = Map::new();
     let mut phases_out: Vec<Value> = Vec::new();
     for (k, phase) in s.phases.iter().enumerate() {
+        crate::record::log(&mut sim.world, &format!("phase {k}: {}", phase_name(phase)));
         match phase {
             Phase::Pack { region, velocity, settle } => {
                 let region = region.clone().unwrap_or(Region { min: [0.0; 3], max: s.domain.size });
@@ -153,6 +168,7 @@ pub fn run_scenario_with(
                     registry,
                 )
                 .map_err(|e| anyhow::anyhow!("phases[{k}].{e:#}"))?;
+                crate::record::thermal(&mut sim.world, &r);
                 let v = serde_json::to_value(&r)?;
                 if let Value::Object(m) = &v {
                     for key in ["etc_w_per_m_k", "etc_gradient_w_per_m_k", "etc_over_k_fluid", "path_fractions", "energy_imbalance"] {
@@ -213,6 +229,12 @@ pub fn run_scenario_with(
     if opts.timings {
         results.insert("stage_timings".into(), stage_timings_json(sim.world.resource::<StageTimings>()));
     }
+    crate::record::frame(&mut sim.world);
+    crate::record::log(&mut sim.world, &format!("end: {} steps, packing fraction {:.4}", sim.steps, stats.packing_fraction));
+    crate::record::finish(&mut sim.world)?;
+    if record {
+        results.insert("recording".into(), json!(opts.out_dir.join(crate::record::RECORDING).display().to_string()));
+    }
     Ok(RunOutcome { sim, results, stats })
 }
 
@@ -257,4 +279,14 @@ pub fn rss_bytes() -> Option<u64> {
     let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+fn phase_name(p: &Phase) -> &'static str {
+    match p {
+        Phase::Pack { .. } => "Pack",
+        Phase::Import { .. } => "Import",
+        Phase::Run { .. } => "Run",
+        Phase::Export { .. } => "Export",
+        Phase::Thermal { .. } => "Thermal",
+    }
 }

@@ -442,11 +442,18 @@ pub struct OutputSpec {
     /// Bed statistics every this many steps. Default 100.
     #[serde(default = "default_check_every")]
     pub observe_every: u64,
+    /// A frame of the particles in the recording (`bed.rrd`) every this many steps. Default 200.
+    #[serde(default = "default_record_every")]
+    pub record_every: u64,
+}
+
+fn default_record_every() -> u64 {
+    200
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { observe_every: default_check_every() }
+        OutputSpec { observe_every: default_check_every(), record_every: default_record_every() }
     }
 }
 
@@ -910,6 +917,7 @@ fn validate_fields(s: &Scenario) -> Checked {
         }
     }
     check(s.output.observe_every > 0, "output.observe_every", "must be at least 1")?;
+    check(s.output.record_every > 0, "output.record_every", "must be at least 1")?;
     if let Some(h) = &s.heat {
         validate_heat(s, h)?;
     }

@@ -1,0 +1,171 @@
+//! Recording a run to `bed.rrd` (rerun, off-screen) from the application side: the particles every
+//! `output.record_every` steps (`thermobed_record::record_bodies` in `StepSet::Record`), kinetic
+//! energy and contact counts as time series, the box, the hot and cold layers, the thermal state with
+//! the contact network coloured by heat flow, and a text log of the phases.
+
+use std::path::Path;
+
+use anyhow::Result;
+use bevy_ecs::prelude::{IntoScheduleConfigs, Res, ResMut, World};
+
+use thermobed_record::{record_bodies, record_frame, ColorScale, Level, RecordSettings, Recorder};
+use thermobed_systems::bodies::Bodies;
+use thermobed_systems::observe::BedStats;
+use thermobed_systems::schedule::StepSet;
+use thermobed_systems::thermal::HeatLinks;
+use thermobed_systems::timestep::SimClock;
+use thermobed_systems::walls::Domain;
+
+use crate::scenario::{Phase, Scenario};
+use crate::sim::Simulation;
+
+/// Name of the recording in the output folder.
+pub const RECORDING: &str = "bed.rrd";
+
+/// Start recording `sim` into `dir/bed.rrd`: resources, the record systems, the static box.
+pub fn start(sim: &mut Simulation, s: &Scenario, dir: &Path) -> Result<()> {
+    let rec = Recorder::create(&dir.join(RECORDING), "thermobed")?;
+    // A fixed temperature scale for the whole run: from the particles' initial temperatures and
+    // every Thermal phase's layer temperatures.
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for p in &s.particles {
+        lo = lo.min(p.temperature);
+        hi = hi.max(p.temperature);
+    }
+    for ph in &s.phases {
+        match ph {
+            Phase::Thermal { hot, cold, .. } => {
+                lo = lo.min(*cold);
+                hi = hi.max(*hot);
+            }
+            Phase::Import { temperature, .. } => {
+                lo = lo.min(*temperature);
+                hi = hi.max(*temperature);
+            }
+            _ => {}
+        }
+    }
+    if !lo.is_finite() || !hi.is_finite() {
+        (lo, hi) = (273.15, 373.15);
+    }
+    if hi - lo < 1.0 {
+        (lo, hi) = (lo - 0.5, hi + 0.5);
+    }
+    let settings = RecordSettings {
+        every: s.output.record_every,
+        entity: "bed/particles".into(),
+        scale: ColorScale::new(lo, hi),
+        stats: Some("stats".into()),
+    };
+    rec.log_domain("bed", sim.world.resource::<Domain>())?;
+    sim.world.insert_resource(rec);
+    sim.world.insert_resource(settings);
+    sim.schedule.add_systems((record_bodies, record_bed_stats).in_set(StepSet::Record));
+    Ok(())
+}
+
+/// Kinetic energy and contact counts whenever the bed is observed.
+fn record_bed_stats(mut rec: ResMut<Recorder>, stats: Res<BedStats>, clock: Res<SimClock>) {
+    if !rec.is_enabled() || stats.step != clock.step {
+        return;
+    }
+    rec.set_time(clock.step, clock.time);
+    let r = rec.log_scalar("stats/kinetic_energy_j", stats.kinetic_energy).and_then(|()| {
+        rec.log_scalar("stats/touching_pairs", stats.touching_pairs as f64)?;
+        rec.log_scalar("stats/max_overlap_ratio", stats.max_overlap_ratio)
+    });
+    rec.defer_error(r);
+}
+
+/// Run `f` on the recorder if the world has one.
+pub fn with(world: &mut World, f: impl FnOnce(&mut Recorder, &World) -> Result<()>) {
+    if let Some(mut rec) = world.remove_resource::<Recorder>() {
+        if rec.is_enabled() {
+            {
+                let clock = world.resource::<SimClock>();
+                rec.set_time(clock.step, clock.time);
+            }
+            let r = f(&mut rec, world);
+            rec.defer_error(r);
+        }
+        world.insert_resource(rec);
+    }
+}
+
+/// A line in the recording's text log.
+pub fn log(world: &mut World, text: &str) {
+    with(world, |rec, _| rec.log_text(Level::Info, text));
+}
+
+/// A frame of the particles now (e.g. at the end of a phase).
+pub fn frame(world: &mut World) {
+    if world.get_resource::<RecordSettings>().is_none() {
+        return;
+    }
+    with(world, |rec, w| record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), w.resource::<SimClock>()));
+}
+
+/// The thermal state: layers, the particles' temperatures, the contact network coloured by its
+/// heat flow [W], and the ETC with the path shares as values.
+pub fn thermal(world: &mut World, r: &crate::thermal::ThermalResults) {
+    frame(world);
+    let lay = r.layers;
+    with(world, |rec, w| {
+        let d = w.resource::<Domain>();
+        rec.log_layers("bed/layers", (lay.z_min, lay.z_hot), (lay.z_cold, lay.z_max), (d.size.x, d.size.y))?;
+        let b = w.resource::<Bodies>();
+        if let Some(links) = w.get_resource::<HeatLinks>() {
+            let mut seg = Vec::new();
+            let mut q = Vec::new();
+            for s in &links.sets {
+                for k in 0..s.len() {
+                    let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+                    let (pi, pj) = (b.position[i], b.position[j]);
+                    let pj = pi + d.min_image(pj - pi);
+                    seg.push((pi, pj));
+                    q.push((s.g[k] * (b.temperature[i] - b.temperature[j])).abs());
+                }
+            }
+            if !seg.is_empty() {
+                let qmax = q.iter().copied().fold(0.0, f64::max).max(1e-300);
+                let radius = 0.05 * lay.diameter;
+                rec.log_contacts("bed/heat_network", &seg, &q, ColorScale::new(0.0, qmax), radius)?;
+            }
+        }
+        rec.log_scalar("thermal/etc_w_per_m_k", r.etc_w_per_m_k)?;
+        rec.log_scalar("thermal/etc_gradient_w_per_m_k", r.etc_gradient_w_per_m_k)?;
+        for (name, v) in &r.path_fractions {
+            rec.log_scalar(&format!("thermal/path_fraction/{name}"), v.as_f64().unwrap_or(0.0))?;
+        }
+        // Mean temperature by height: hot layer, bulk, cold layer.
+        let mean = |f: &dyn Fn(f64) -> bool| {
+            let v: Vec<f64> = (0..b.len()).filter(|&i| f(b.position[i].z)).map(|i| b.temperature[i]).collect();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        rec.log_scalar("thermal/mean_temperature_k/hot_layer", mean(&|z| z < lay.z_hot))?;
+        rec.log_scalar("thermal/mean_temperature_k/bulk", mean(&|z| z >= lay.z_hot && z <= lay.z_cold))?;
+        rec.log_scalar("thermal/mean_temperature_k/cold_layer", mean(&|z| z > lay.z_cold))?;
+        rec.log_text(
+            Level::Info,
+            &format!(
+                "thermal: ETC {:.5} W/(m K) ({}), paths {:?}",
+                r.etc_w_per_m_k,
+                r.solver,
+                r.path_fractions
+            ),
+        )
+    });
+}
+
+/// Close the recording (flush and footer); errors of any logging call surface here.
+pub fn finish(world: &mut World) -> Result<()> {
+    match world.remove_resource::<Recorder>() {
+        Some(rec) => rec.finish(),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,81 @@
+//! A run records `bed.rrd`: a small oblate-ellipsoid bed in nitrogen at 600 K with radiation (the
+//! README's acceptance case) is poured, recorded and heated; the recording is decoded from Rust
+//! (entity paths, instance counts, both timelines) and checked by the real rerun CLI
+//! (`rerun rrd verify`, found via THERMOBED_RERUN or PATH; required when THERMOBED_REQUIRE_RERUN=1).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use thermobed::models::ModelRegistry;
+use thermobed::run::{run_scenario_recorded, RunOptions};
+
+const SCENARIO: &str = r#"
+Scenario(
+    name: "oblate_nitrogen_600k",
+    seed: 4,
+    domain: (size: (0.006, 0.006, 0.02), periodic: (true, true)),
+    materials: [(name: "alumina", density: 3900.0, youngs_modulus: 1e8, poisson_ratio: 0.25)],
+    contact: (damping: Restitution(0.3), friction: 0.4),
+    particles: [(material: "alumina", shape: Spheroid(diameter: 0.001, aspect_ratio: 0.5), count: 150, temperature: 600.0)],
+    heat: Some((gas: "nitrogen", radiation: Some((neighbourhood: 1.5)))),
+    phases: [
+        Pack(region: Some((min: (0.0, 0.0, 0.0), max: (0.006, 0.006, 0.008))), settle: (max_steps: 3000)),
+        Thermal(temperature: Some(600.0)),
+    ],
+    output: (record_every: 500),
+)
+"#;
+
+fn rerun_cli() -> Option<PathBuf> {
+    let cand = match std::env::var_os("THERMOBED_RERUN") {
+        Some(p) if !p.is_empty() => Some(PathBuf::from(p)),
+        _ => std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()).map(|d| d.join("rerun")).find(|p| p.is_file()),
+    };
+    let ok = cand.as_ref().is_some_and(|c| {
+        Command::new(c).arg("--version").output().is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("rerun-cli 0.36.3"))
+    });
+    if ok {
+        return cand;
+    }
+    if std::env::var("THERMOBED_REQUIRE_RERUN").as_deref() == Ok("1") {
+        panic!("THERMOBED_REQUIRE_RERUN=1 but no rerun-cli 0.36.3 (run .ci/rerun-cli.sh)");
+    }
+    eprintln!("skipped the rerun CLI check: no rerun-cli 0.36.3");
+    None
+}
+
+#[test]
+fn run_records_a_verified_rrd() {
+    let dir = std::env::temp_dir().join(format!("thermobed-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("scenario.ron");
+    std::fs::write(&file, SCENARIO).unwrap();
+    let ls = thermobed::scenario::load(&file).unwrap();
+    let o = run_scenario_recorded(&ls, &RunOptions { out_dir: dir.clone(), timings: false, bed_only: false }, &ModelRegistry::builtin(), true)
+        .unwrap();
+    let k = o.results["etc_w_per_m_k"].as_f64().unwrap();
+    assert!(k.is_finite() && k > 0.0, "ETC {k}");
+    let rrd = dir.join("bed.rrd");
+    let sum = thermobed_record::summarize(&rrd).unwrap();
+    for tl in ["step", "sim_time"] {
+        assert!(sum.timelines.contains_key(tl), "timeline {tl} missing: {:?}", sum.timelines);
+    }
+    let particles = sum.entity("bed/particles").expect("bed/particles");
+    assert!(particles.temporal_rows >= 3, "frames: {}", particles.temporal_rows);
+    let centers = particles.components.iter().find(|(k, _)| k.contains("centers")).expect("Ellipsoids3D centers").1;
+    println!("bed/particles: {} rows, components {:?}", particles.temporal_rows, particles.components.keys().collect::<Vec<_>>());
+    assert!(!centers.instances.is_empty() && centers.instances.iter().all(|&n| n == 150), "instance counts {:?}", centers.instances);
+    let temps = &particles.components["temperature"];
+    assert!(temps.instances.iter().all(|&n| n == 150), "temperature values {:?}", temps.instances);
+    // Frames on both timelines: the step numbers of the frames are distinct.
+    assert!(particles.times.get("step").is_some_and(|t| t.len() >= 3), "{:?}", particles.times);
+    for e in ["bed/layers", "bed/heat_network", "thermal/etc_w_per_m_k", "stats/kinetic_energy_j", "log"] {
+        assert!(sum.entity(e).is_some() || sum.entities.keys().any(|k| k.starts_with(&format!("/{e}"))), "entity {e} missing: {:?}", sum.entities.keys().collect::<Vec<_>>());
+    }
+    if let Some(cli) = rerun_cli() {
+        let out = Command::new(cli).args(["rrd", "verify"]).arg(&rrd).output().unwrap();
+        assert!(out.status.success(), "rerun rrd verify: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    }
+    let _ = Path::new(&dir);
+    std::fs::remove_dir_all(&dir).ok();
+}
