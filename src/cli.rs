@@ -171,7 +171,7 @@ fn real_main(cli: Cli) -> Result<()> {
                             registry(),
                             !no_record,
                         )
-                            .map_err(|e| ls.annotate(&format!("{e:#}")).into())
+                        .map_err(|e| ls.annotate(&format!("{e:#}")).into())
                     })
                 })
                 .inspect_err(|_| remove_if_empty(&out_dir, created.as_deref()))?;
@@ -257,7 +257,8 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
     {
         {
             let rss0 = rss_bytes().unwrap_or(0);
-            let mut o = run_scenario_with(ls, &RunOptions { out_dir: PathBuf::new(), timings, bed_only: true }, registry())?;
+            let mut o =
+                run_scenario_with(ls, &RunOptions { out_dir: PathBuf::new(), timings, bed_only: true }, registry())?;
             let n = o.sim.particle_count();
             eprintln!(
                 "bed: {n} particles, packing fraction {:.4}, coordination {:.3}, dt {:.3e} s; timing {steps} steps",

@@ -153,7 +153,10 @@ pub fn insert_random(
                 }
             }
             if free && any_seam {
-                free = !grid.iter().flatten().any(|(pq, sq, qq)| too_close(&shape, q, sq, *qq, domain.min_image(*pq - p), margin));
+                free = !grid
+                    .iter()
+                    .flatten()
+                    .any(|(pq, sq, qq)| too_close(&shape, q, sq, *qq, domain.min_image(*pq - p), margin));
             }
             if free {
                 ok = Some((p, q));
@@ -279,7 +282,9 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         // Headerless: eleven numbers are an ellipsoid row.
         let row_ell = match ell {
             Some(e) => Some(e),
-            None if !headed && f.len() == 11 && f.iter().all(|t| t.parse::<f64>().is_ok()) => Some([4, 5, 6, 7, 8, 9, 10]),
+            None if !headed && f.len() == 11 && f.iter().all(|t| t.parse::<f64>().is_ok()) => {
+                Some([4, 5, 6, 7, 8, 9, 10])
+            }
             None => None,
         };
         let need = cols.iter().chain(row_ell.iter().flatten()).copied().max().unwrap_or(4) + 1;
@@ -306,7 +311,12 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
             }
             let q = DQuat::from_xyzw(w[4], w[5], w[6], w[3]);
             if (q.length() - 1.0).abs() > 1e-6 {
-                bail!("{}:{}: the quaternion (qw qx qy qz) must have unit length, got {}", path.display(), ln + 1, q.length());
+                bail!(
+                    "{}:{}: the quaternion (qw qx qy qz) must have unit length, got {}",
+                    path.display(),
+                    ln + 1,
+                    q.length()
+                );
             }
             v[4] = axes.max_element();
             // Keep an exported (unit to round-off) quaternion bit for bit.
@@ -363,7 +373,10 @@ pub fn import_packing(
         spawn_particle(
             world,
             r.shape(),
-            Pose { position: domain.wrap(r.position), orientation: r.ellipsoid.map(|e| e.1).unwrap_or(DQuat::IDENTITY) },
+            Pose {
+                position: domain.wrap(r.position),
+                orientation: r.ellipsoid.map(|e| e.1).unwrap_or(DQuat::IDENTITY),
+            },
             Velocity::default(),
             material,
             density,
@@ -377,15 +390,19 @@ pub fn import_packing(
 /// `id x y z a b c qw qx qy qz` (semi-axes and body-to-world quaternion; spheres as a = b = c), ids
 /// from 1 in index order. Full precision, so an import reproduces the bed bit for bit.
 pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
-    let mut rows: Vec<(u32, DVec3, DQuat, Shape)> =
-        world.query::<(&ParticleIndex, &Pose, &Shape)>().iter(world).map(|(i, p, s)| (i.0, p.position, p.orientation, *s)).collect();
+    let mut rows: Vec<(u32, DVec3, DQuat, Shape)> = world
+        .query::<(&ParticleIndex, &Pose, &Shape)>()
+        .iter(world)
+        .map(|(i, p, s)| (i.0, p.position, p.orientation, *s))
+        .collect();
     rows.sort_by_key(|r| r.0);
     let spheres = rows.iter().all(|r| r.3.is_sphere());
     let mut out = String::with_capacity(rows.len() * 160);
     if spheres {
         out += "# thermobed packing: id x y z radius [m]\n";
     } else {
-        out += "# thermobed packing: id x y z a b c qw qx qy qz (position and semi-axes [m], body-to-world quaternion)\n";
+        out +=
+            "# thermobed packing: id x y z a b c qw qx qy qz (position and semi-axes [m], body-to-world quaternion)\n";
     }
     for (i, p, q, shape) in rows {
         match shape {
@@ -494,9 +511,11 @@ fn order_axis(shape: &Shape) -> Option<DVec3> {
     if hi - lo <= 1e-12 * hi {
         return None;
     }
-    let distinct = (0..3).find(|&k| (0..3).filter(|&m| m != k).all(|m| (v[m] - v[k]).abs() > 1e-12 * hi) && {
-        let o: Vec<usize> = (0..3).filter(|&m| m != k).collect();
-        (v[o[0]] - v[o[1]]).abs() <= 1e-12 * hi
+    let distinct = (0..3).find(|&k| {
+        (0..3).filter(|&m| m != k).all(|m| (v[m] - v[k]).abs() > 1e-12 * hi) && {
+            let o: Vec<usize> = (0..3).filter(|&m| m != k).collect();
+            (v[o[0]] - v[o[1]]).abs() <= 1e-12 * hi
+        }
     });
     let k = distinct.unwrap_or_else(|| (0..3).max_by(|&x, &y| v[x].total_cmp(&v[y])).unwrap_or(0));
     Some(DVec3::AXES[k])

@@ -103,7 +103,9 @@ pub fn frame(world: &mut World) {
     if world.get_resource::<RecordSettings>().is_none() {
         return;
     }
-    with(world, |rec, w| record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), w.resource::<SimClock>()));
+    with(world, |rec, w| {
+        record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), w.resource::<SimClock>())
+    });
 }
 
 /// The thermal state: layers, the particles' temperatures, the contact network coloured by its
@@ -152,12 +154,7 @@ pub fn thermal(world: &mut World, r: &crate::thermal::ThermalResults) {
         rec.log_scalar("thermal/mean_temperature_k/cold_layer", mean(&|z| z > lay.z_cold))?;
         rec.log_text(
             Level::Info,
-            &format!(
-                "thermal: ETC {:.5} W/(m K) ({}), paths {:?}",
-                r.etc_w_per_m_k,
-                r.solver,
-                r.path_fractions
-            ),
+            &format!("thermal: ETC {:.5} W/(m K) ({}), paths {:?}", r.etc_w_per_m_k, r.solver, r.path_fractions),
         )
     });
 }

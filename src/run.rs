@@ -171,7 +171,13 @@ pub fn run_scenario_recorded(
                 crate::record::thermal(&mut sim.world, &r);
                 let v = serde_json::to_value(&r)?;
                 if let Value::Object(m) = &v {
-                    for key in ["etc_w_per_m_k", "etc_gradient_w_per_m_k", "etc_over_k_fluid", "path_fractions", "energy_imbalance"] {
+                    for key in [
+                        "etc_w_per_m_k",
+                        "etc_gradient_w_per_m_k",
+                        "etc_over_k_fluid",
+                        "path_fractions",
+                        "energy_imbalance",
+                    ] {
                         if let Some(x) = m.get(key) {
                             results.insert(key.into(), x.clone());
                         }
@@ -230,7 +236,10 @@ pub fn run_scenario_recorded(
         results.insert("stage_timings".into(), stage_timings_json(sim.world.resource::<StageTimings>()));
     }
     crate::record::frame(&mut sim.world);
-    crate::record::log(&mut sim.world, &format!("end: {} steps, packing fraction {:.4}", sim.steps, stats.packing_fraction));
+    crate::record::log(
+        &mut sim.world,
+        &format!("end: {} steps, packing fraction {:.4}", sim.steps, stats.packing_fraction),
+    );
     crate::record::finish(&mut sim.world)?;
     if record {
         results.insert("recording".into(), json!(opts.out_dir.join(crate::record::RECORDING).display().to_string()));

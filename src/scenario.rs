@@ -529,7 +529,8 @@ pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
 /// `length_scale` and `Thermal.temperature`, validate. `file` names the source in messages.
 pub fn from_text(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     let mut scenario = parse(text, file)?;
-    positive(scenario.length_scale, "length_scale").map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
+    positive(scenario.length_scale, "length_scale")
+        .map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
     apply_length_scale(&mut scenario);
     resolve_thermal_temperatures(&mut scenario);
     validate_fields(&scenario).map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
@@ -771,11 +772,17 @@ fn validate_fields(s: &Scenario) -> Checked {
                 for (a, v) in semi_axes.iter().enumerate() {
                     positive(*v, &format!("{f}.shape.Ellipsoid.semi_axes[{a}]"))?;
                 }
-                let (lo, hi) = (semi_axes.iter().copied().fold(f64::INFINITY, f64::min), semi_axes.iter().copied().fold(0.0, f64::max));
+                let (lo, hi) = (
+                    semi_axes.iter().copied().fold(f64::INFINITY, f64::min),
+                    semi_axes.iter().copied().fold(0.0, f64::max),
+                );
                 check(
                     hi / lo <= MAX_ASPECT,
                     &format!("{f}.shape.Ellipsoid.semi_axes"),
-                    format_args!("the longest semi-axis is {:.3}× the shortest; at most {MAX_ASPECT} is supported", hi / lo),
+                    format_args!(
+                        "the longest semi-axis is {:.3}× the shortest; at most {MAX_ASPECT} is supported",
+                        hi / lo
+                    ),
                 )?;
             }
             ShapeSpec::Spheroid { diameter, aspect_ratio } => {
@@ -942,15 +949,29 @@ fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
         use thermobed_systems::heat::library::GasConductivity as G;
         let ok = match k {
             G::Constant(v) => v.is_finite() && *v > 0.0,
-            G::PowerLaw { k0, t0, exponent } => k0.is_finite() && *k0 > 0.0 && t0.is_finite() && *t0 > 0.0 && exponent.is_finite(),
-            G::Table(t) => !t.is_empty() && t.iter().all(|(a, b)| a.is_finite() && *a > 0.0 && b.is_finite() && *b > 0.0) && t.windows(2).all(|w| w[0].0 < w[1].0),
+            G::PowerLaw { k0, t0, exponent } => {
+                k0.is_finite() && *k0 > 0.0 && t0.is_finite() && *t0 > 0.0 && exponent.is_finite()
+            }
+            G::Table(t) => {
+                !t.is_empty()
+                    && t.iter().all(|(a, b)| a.is_finite() && *a > 0.0 && b.is_finite() && *b > 0.0)
+                    && t.windows(2).all(|w| w[0].0 < w[1].0)
+            }
         };
-        check(ok, "heat.gas_conductivity", "conductivities and temperatures must be positive (a table by increasing temperature)")?;
+        check(
+            ok,
+            "heat.gas_conductivity",
+            "conductivities and temperatures must be positive (a table by increasing temperature)",
+        )?;
     }
     match &h.gas_gap {
         Some(GasGapModel::VoronoiCone { porosity, cutoff_gap }) => {
             if let Some(e) = *porosity {
-                check(e > 0.0 && e < 1.0, "heat.gas_gap.VoronoiCone.porosity", format_args!("must be in (0, 1), got {e}"))?;
+                check(
+                    e > 0.0 && e < 1.0,
+                    "heat.gas_gap.VoronoiCone.porosity",
+                    format_args!("must be in (0, 1), got {e}"),
+                )?;
             }
             check(
                 cutoff_gap.is_finite() && *cutoff_gap >= 0.0 && *cutoff_gap <= 2.0,
@@ -1009,7 +1030,11 @@ fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
         if correction {
             need(m.real_youngs_modulus, "real_youngs_modulus", "real Young's modulus [Pa] (stiffness correction)")?;
         }
-        for (v, field) in [(m.conductivity, "conductivity"), (m.heat_capacity, "heat_capacity"), (m.real_youngs_modulus, "real_youngs_modulus")] {
+        for (v, field) in [
+            (m.conductivity, "conductivity"),
+            (m.heat_capacity, "heat_capacity"),
+            (m.real_youngs_modulus, "real_youngs_modulus"),
+        ] {
             if let Some(v) = v {
                 positive(v, &format!("{f}.{field}"))?;
             }

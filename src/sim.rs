@@ -183,7 +183,8 @@ impl Simulation {
                 let nu = 0.5 * (mat.poisson_ratio + table.materials[b].poisson_ratio);
                 // Two particles can meet head on: one falling at v_ref onto one rebounding at e·v_ref.
                 let v_pair = v_ref * (1.0 + rebound);
-                stable = stable.min(stable_step(1.0 / inv_n, r_eff, p.e_star, nu, table.c_n, c_t, inv_t / inv_n, v_pair));
+                stable =
+                    stable.min(stable_step(1.0 / inv_n, r_eff, p.e_star, nu, table.c_n, c_t, inv_t / inv_n, v_pair));
             }
         }
         let dt = match s.time_step {
@@ -394,12 +395,12 @@ pub fn system_names(schedule: &mut Schedule, world: &mut World) -> Vec<String> {
         return Vec::new();
     }
     let Ok(systems) = schedule.systems() else { return Vec::new() };
-        systems
-            .map(|(_, sys)| {
-                let name = format!("{}", sys.name());
-                // Closures (the timing stamps) and paths: keep the last path segment of the function.
-                name.rsplit("::").find(|p| !p.starts_with('{')).unwrap_or(&name).to_string()
-            })
-            .filter(|n| !n.starts_with("end_stage") && !n.starts_with("begin_step"))
-            .collect()
+    systems
+        .map(|(_, sys)| {
+            let name = format!("{}", sys.name());
+            // Closures (the timing stamps) and paths: keep the last path segment of the function.
+            name.rsplit("::").find(|p| !p.starts_with('{')).unwrap_or(&name).to_string()
+        })
+        .filter(|n| !n.starts_with("end_stage") && !n.starts_with("begin_step"))
+        .collect()
 }

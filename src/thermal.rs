@@ -366,7 +366,12 @@ pub fn run_thermal_with(
     sim.world.resource_mut::<HeatLinks>().frozen = true;
     let bound = {
         let w = &sim.world;
-        thermal_step_bound(w.resource::<Bodies>(), w.resource::<ThermalTable>(), w.resource::<HeatLinks>(), w.resource::<FixedTemperatures>())
+        thermal_step_bound(
+            w.resource::<Bodies>(),
+            w.resource::<ThermalTable>(),
+            w.resource::<HeatLinks>(),
+            w.resource::<FixedTemperatures>(),
+        )
     };
     let start = Instant::now();
     let mut res_solver = String::new();
@@ -424,7 +429,8 @@ pub fn run_thermal_with(
                     pb.set(steps);
                     if *tolerance > 0.0 {
                         let b = sim.world.resource::<Bodies>();
-                        let q: f64 = plane_flows(b, sim.world.resource::<HeatLinks>(), &b.temperature, z_mid).iter().sum();
+                        let q: f64 =
+                            plane_flows(b, sim.world.resource::<HeatLinks>(), &b.temperature, z_mid).iter().sum();
                         if (q - last_q).abs() <= tolerance * q.abs() {
                             break;
                         }
@@ -455,8 +461,10 @@ pub fn run_thermal_with(
     for (name, q) in names.iter().zip(&mid) {
         path_fractions.insert(name.clone(), serde_json::json!(if q_mid != 0.0 { q / q_mid } else { 0.0 }));
     }
-    let planes: Vec<f64> =
-        (0..=20).map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0).map(|z| plane_flows(&b, &links, t, z).iter().sum()).collect();
+    let planes: Vec<f64> = (0..=20)
+        .map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0)
+        .map(|z| plane_flows(&b, &links, t, z).iter().sum())
+        .collect();
     let (qmin, qmax) = planes.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &q| (a.min(q), c.max(q)));
     let qmean = planes.iter().sum::<f64>() / planes.len() as f64;
     let energy_imbalance = if qmean != 0.0 { (qmax - qmin) / qmean.abs() } else { 0.0 };
@@ -469,8 +477,10 @@ pub fn run_thermal_with(
     let etc = q_mid * h_span / (area * (hot - cold));
     // Gradient in the central half of the free region.
     let (za, zb) = (lay.z_hot + 0.25 * (lay.z_cold - lay.z_hot), lay.z_cold - 0.25 * (lay.z_cold - lay.z_hot));
-    let pts: Vec<(f64, f64)> =
-        (0..n).filter(|&i| fixed[i].is_none() && b.position[i].z >= za && b.position[i].z <= zb).map(|i| (b.position[i].z, t[i])).collect();
+    let pts: Vec<(f64, f64)> = (0..n)
+        .filter(|&i| fixed[i].is_none() && b.position[i].z >= za && b.position[i].z <= zb)
+        .map(|i| (b.position[i].z, t[i]))
+        .collect();
     let slope = linear_slope(&pts);
     let etc_grad = if slope != 0.0 { -q_mid / area / slope } else { f64::NAN };
     let kf = sim.world.resource::<ThermalTable>().gas.at(0.5 * (hot + cold));
@@ -644,7 +654,11 @@ fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64
         let zc = 0.5 * (z0 + z1);
         let idx: Vec<usize> = (0..b.len()).filter(|&i| b.position[i].z >= z0 && b.position[i].z < z1).collect();
         let nfix = idx.iter().filter(|&&i| fixed[i].is_some()).count();
-        let mean = if idx.is_empty() { f64::NAN } else { idx.iter().map(|&i| b.temperature[i]).sum::<f64>() / idx.len() as f64 };
+        let mean = if idx.is_empty() {
+            f64::NAN
+        } else {
+            idx.iter().map(|&i| b.temperature[i]).sum::<f64>() / idx.len() as f64
+        };
         let flows = plane_flows(b, links, &b.temperature, zc);
         write!(out, "{zc:.6e},{},{nfix},{mean:.10e},{:.10e}", idx.len(), flows.iter().sum::<f64>()).ok();
         for q in &flows {

@@ -11,7 +11,8 @@ use thermobed::models::ModelRegistry;
 use thermobed::run::{run_scenario_with, RunOptions};
 
 fn scenario() -> thermobed::scenario::LoadedScenario {
-    thermobed::scenario::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/volumetric_heating.ron"))).unwrap()
+    thermobed::scenario::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/volumetric_heating.ron")))
+        .unwrap()
 }
 
 #[test]
@@ -36,11 +37,21 @@ fn volumetric_heating_plug_in_adds_its_power_to_the_steady_balance() {
     println!("out of hot {out_hot:.6e} W, into cold {into_cold:.6e} W, released {power:.6e} W");
     assert!(power > 0.0);
     let rel = ((into_cold - out_hot) - power).abs() / power;
-    assert!(rel < 1e-6, "balance: into cold − out of hot = {:.6e} W, released {power:.6e} W ({rel:.2e})", into_cold - out_hot);
+    assert!(
+        rel < 1e-6,
+        "balance: into cold − out of hot = {:.6e} W, released {power:.6e} W ({rel:.2e})",
+        into_cold - out_hot
+    );
     // The source really changes the state: the free particles are hotter than the linear profile
     // would make them, so more heat reaches the cold layer than leaves the hot one.
     assert!(into_cold > out_hot * 1.01);
-    assert!(o.sim.world.resource::<thermobed_systems::thermal::HeatLinks>().sources.iter().any(|s| s.name == "volumetric_heating"));
+    assert!(o
+        .sim
+        .world
+        .resource::<thermobed_systems::thermal::HeatLinks>()
+        .sources
+        .iter()
+        .any(|s| s.name == "volumetric_heating"));
     std::fs::remove_dir_all(&dir).ok();
 }
 

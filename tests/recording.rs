@@ -29,10 +29,15 @@ Scenario(
 fn rerun_cli() -> Option<PathBuf> {
     let cand = match std::env::var_os("THERMOBED_RERUN") {
         Some(p) if !p.is_empty() => Some(PathBuf::from(p)),
-        _ => std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()).map(|d| d.join("rerun")).find(|p| p.is_file()),
+        _ => std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default())
+            .map(|d| d.join("rerun"))
+            .find(|p| p.is_file()),
     };
     let ok = cand.as_ref().is_some_and(|c| {
-        Command::new(c).arg("--version").output().is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("rerun-cli 0.36.3"))
+        Command::new(c)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("rerun-cli 0.36.3"))
     });
     if ok {
         return cand;
@@ -51,8 +56,13 @@ fn run_records_a_verified_rrd() {
     let file = dir.join("scenario.ron");
     std::fs::write(&file, SCENARIO).unwrap();
     let ls = thermobed::scenario::load(&file).unwrap();
-    let o = run_scenario_recorded(&ls, &RunOptions { out_dir: dir.clone(), timings: false, bed_only: false }, &ModelRegistry::builtin(), true)
-        .unwrap();
+    let o = run_scenario_recorded(
+        &ls,
+        &RunOptions { out_dir: dir.clone(), timings: false, bed_only: false },
+        &ModelRegistry::builtin(),
+        true,
+    )
+    .unwrap();
     let k = o.results["etc_w_per_m_k"].as_f64().unwrap();
     assert!(k.is_finite() && k > 0.0, "ETC {k}");
     let rrd = dir.join("bed.rrd");
@@ -63,18 +73,35 @@ fn run_records_a_verified_rrd() {
     let particles = sum.entity("bed/particles").expect("bed/particles");
     assert!(particles.temporal_rows >= 3, "frames: {}", particles.temporal_rows);
     let centers = particles.components.iter().find(|(k, _)| k.contains("centers")).expect("Ellipsoids3D centers").1;
-    println!("bed/particles: {} rows, components {:?}", particles.temporal_rows, particles.components.keys().collect::<Vec<_>>());
-    assert!(!centers.instances.is_empty() && centers.instances.iter().all(|&n| n == 150), "instance counts {:?}", centers.instances);
+    println!(
+        "bed/particles: {} rows, components {:?}",
+        particles.temporal_rows,
+        particles.components.keys().collect::<Vec<_>>()
+    );
+    assert!(
+        !centers.instances.is_empty() && centers.instances.iter().all(|&n| n == 150),
+        "instance counts {:?}",
+        centers.instances
+    );
     let temps = &particles.components["temperature"];
     assert!(temps.instances.iter().all(|&n| n == 150), "temperature values {:?}", temps.instances);
     // Frames on both timelines: the step numbers of the frames are distinct.
     assert!(particles.times.get("step").is_some_and(|t| t.len() >= 3), "{:?}", particles.times);
     for e in ["bed/layers", "bed/heat_network", "thermal/etc_w_per_m_k", "stats/kinetic_energy_j", "log"] {
-        assert!(sum.entity(e).is_some() || sum.entities.keys().any(|k| k.starts_with(&format!("/{e}"))), "entity {e} missing: {:?}", sum.entities.keys().collect::<Vec<_>>());
+        assert!(
+            sum.entity(e).is_some() || sum.entities.keys().any(|k| k.starts_with(&format!("/{e}"))),
+            "entity {e} missing: {:?}",
+            sum.entities.keys().collect::<Vec<_>>()
+        );
     }
     if let Some(cli) = rerun_cli() {
         let out = Command::new(cli).args(["rrd", "verify"]).arg(&rrd).output().unwrap();
-        assert!(out.status.success(), "rerun rrd verify: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "rerun rrd verify: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     let _ = Path::new(&dir);
     std::fs::remove_dir_all(&dir).ok();

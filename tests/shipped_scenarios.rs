@@ -55,7 +55,12 @@ fn run(mut ls: LoadedScenario, label: &str, registry: &ModelRegistry) {
         assert!(k.is_finite() && (k > 0.0 || (sources && k != 0.0)), "{label}: ETC {k}");
         assert!(dir.join("profile.csv").exists(), "{label}: profile.csv");
     }
-    println!("{label}: {} particles, {:.1} s, ETC {:?}", r["particles"], t.elapsed().as_secs_f64(), r.get("etc_w_per_m_k"));
+    println!(
+        "{label}: {} particles, {:.1} s, ETC {:?}",
+        r["particles"],
+        t.elapsed().as_secs_f64(),
+        r.get("etc_w_per_m_k")
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 

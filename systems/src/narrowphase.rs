@@ -276,11 +276,16 @@ pub fn narrowphase(
         list.warm.resize(slots.len(), [0.0; 3]);
     }
     // Shape matrices of every body, once per step (only in beds with non-spherical particles).
-    let sphere_stub = BodyShape { matrices: ShapeMatrices { q: Default::default(), m: Default::default(), sphere: Some(0.0) }, r_eq: 0.0 };
+    let sphere_stub = BodyShape {
+        matrices: ShapeMatrices { q: Default::default(), m: Default::default(), sphere: Some(0.0) },
+        r_eq: 0.0,
+    };
     cache.clear();
     if list.track_normals {
         cache.extend((0..bodies.len()).map(|i| match shape[i] {
-            Shape::Sphere { radius } => BodyShape { matrices: ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices }, r_eq: radius },
+            Shape::Sphere { radius } => {
+                BodyShape { matrices: ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices }, r_eq: radius }
+            }
             s => BodyShape::of(&s, orient[i]),
         }));
     }
@@ -334,8 +339,19 @@ pub fn narrowphase(
                 continue;
             }
             let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK]));
-            let g = match pair_outcome(&shape[i], &shape[j], orient[i], orient[j], body(i), body(j), branch, w, near, cap, &mut st)
-            {
+            let g = match pair_outcome(
+                &shape[i],
+                &shape[j],
+                orient[i],
+                orient[j],
+                body(i),
+                body(j),
+                branch,
+                w,
+                near,
+                cap,
+                &mut st,
+            ) {
                 PairOutcome::Near(g) => g,
                 PairOutcome::Far(n) => {
                     if let (Some(n), Some(wv)) = (n, warm.as_deref_mut()) {

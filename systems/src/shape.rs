@@ -28,7 +28,9 @@ impl Shape {
     pub fn inertia_per_mass(&self) -> DVec3 {
         match *self {
             Shape::Sphere { radius } => DVec3::splat(0.4 * radius * radius),
-            Shape::Ellipsoid { semi_axes: s } if s.x == s.y && s.y == s.z => Shape::Sphere { radius: s.x }.inertia_per_mass(),
+            Shape::Ellipsoid { semi_axes: s } if s.x == s.y && s.y == s.z => {
+                Shape::Sphere { radius: s.x }.inertia_per_mass()
+            }
             Shape::Ellipsoid { semi_axes: s } => {
                 let (a2, b2, c2) = (s.x * s.x, s.y * s.y, s.z * s.z);
                 DVec3::new(b2 + c2, a2 + c2, a2 + b2) * 0.2

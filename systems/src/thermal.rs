@@ -17,7 +17,9 @@ use serde::{Deserialize, Serialize};
 use crate::bodies::Bodies;
 use crate::components::{MaterialId, ParticleIndex, Temperature};
 use crate::contacts::{Contact, ContactList};
-use crate::heat::conduction::{contact_conductance, contact_conductance_ellipse, hertz_contact_ellipse, StiffnessCorrection};
+use crate::heat::conduction::{
+    contact_conductance, contact_conductance_ellipse, hertz_contact_ellipse, StiffnessCorrection,
+};
 use crate::heat::gas_gap::{FluidLens, LocalPair, SpherePair, VoronoiCone};
 use crate::heat::library::GasConductivity;
 use crate::heat::network::LinkSet;

@@ -813,7 +813,9 @@ fn brute_signed_gap(ei: &Ellipsoid, ej: &Ellipsoid, dirs: &[DVec3]) -> f64 {
         while step > 1e-10 {
             let (t1, t2) = nb.any_orthonormal_pair();
             let mut improved = false;
-            for (a, b) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (0.7, 0.7), (-0.7, 0.7), (0.7, -0.7), (-0.7, -0.7)] {
+            for (a, b) in
+                [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (0.7, 0.7), (-0.7, 0.7), (0.7, -0.7), (-0.7, -0.7)]
+            {
                 let c = (nb + step * (a * t1 + b * t2)).normalize();
                 let gc = g(c);
                 if gc > gb {
@@ -869,7 +871,16 @@ fn hundred_thousand_random_pairs() {
         let c = ellipsoid_ellipsoid(&ei, &ej, None);
         let r = ellipsoid_ellipsoid(&ej, &ei, None);
         let smin = si.min_element().min(sj.min_element());
-        for v in [c.gap, c.normal.x, c.normal.y, c.normal.z, c.lever_i.x, c.relative_curvature[0], c.relative_curvature[1], c.r_eff] {
+        for v in [
+            c.gap,
+            c.normal.x,
+            c.normal.y,
+            c.normal.z,
+            c.lever_i.x,
+            c.relative_curvature[0],
+            c.relative_curvature[1],
+            c.r_eff,
+        ] {
             assert!(v.is_finite(), "pair {k}: non-finite {c:?}");
         }
         assert_eq!(c.touching, r.touching, "pair {k}: (i,j) and (j,i) disagree on touching");
