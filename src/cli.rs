@@ -123,6 +123,8 @@ fn real_main(cli: Cli) -> Result<()> {
                     Phase::Import { file, .. } => format!("Import {}", ls.resolve(file).display()),
                     Phase::Run { steps } => format!("Run {steps} steps"),
                     Phase::Export { file } => format!("Export {}", file.display()),
+                    Phase::Freeze => "Freeze: all velocities set to zero".to_string(),
+                    Phase::Coupled { steps } => format!("Coupled: {steps} steps of mechanics with heat transfer"),
                     Phase::Thermal { hot, cold, layers, method, .. } => format!(
                         "Thermal: frozen bed, hot layer {hot} K, cold layer {cold} K ({layers} diameters each), {}",
                         match method {

@@ -24,6 +24,17 @@ pub fn shape_of(spec: &ShapeSpec) -> Shape {
     spec.shape()
 }
 
+/// `shape` with every length multiplied by `f`.
+fn scaled(shape: Shape, f: f64) -> Shape {
+    if f == 1.0 {
+        return shape;
+    }
+    match shape {
+        Shape::Sphere { radius } => Shape::Sphere { radius: radius * f },
+        Shape::Ellipsoid { semi_axes } => Shape::Ellipsoid { semi_axes: semi_axes * f },
+    }
+}
+
 /// A uniformly distributed random rotation (Shoemake's method).
 pub fn random_rotation(rng: &mut impl Rng) -> DQuat {
     let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
@@ -68,7 +79,15 @@ pub fn insert_random(
     let mut todo: Vec<(usize, Shape)> = Vec::with_capacity(total);
     for (k, p) in sets.iter().enumerate() {
         let shape = shape_of(&p.shape);
-        todo.extend(std::iter::repeat_n((k, shape), p.count));
+        for _ in 0..p.count {
+            // Mono draws nothing, so beds without a distribution keep their random stream.
+            let f = if p.size == crate::scenario::SizeDistribution::Mono {
+                1.0
+            } else {
+                p.size.draw(rng.random(), rng.random())
+            };
+            todo.push((k, scaled(shape, f)));
+        }
     }
     let orientation_of = |k: usize, rng: &mut Pcg64Mcg| -> DQuat {
         match sets[k].orientation {
@@ -469,7 +488,8 @@ pub struct PackingStats {
 /// Statistics of the particles of one shape (central region).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ShapeStats {
-    /// e.g. `Sphere(radius: 0.001)` or `Ellipsoid(semi_axes: (a, b, c))` [m].
+    /// The first particle's shape of the group, e.g. `Sphere(radius: 0.001)` or
+    /// `Ellipsoid(semi_axes: (a, b, c))` [m]; a group holds the shapes equal up to size.
     pub shape: String,
     /// Particles of this shape in the whole bed.
     pub particles: usize,
@@ -617,13 +637,28 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
         area *= domain.size[k] - 2.0 * margin[k];
     }
     // Shape groups, in order of first appearance.
+    // Shapes are grouped up to size (a size distribution is one group): by kind and axis ratios.
+    let key = |s: &Shape| -> (bool, [i64; 3]) {
+        match *s {
+            Shape::Sphere { .. } => (true, [0; 3]),
+            Shape::Ellipsoid { semi_axes: a } => {
+                let m = a.max_element();
+                (
+                    false,
+                    [(a.x / m * 1e6).round() as i64, (a.y / m * 1e6).round() as i64, (a.z / m * 1e6).round() as i64],
+                )
+            }
+        }
+    };
     let mut shapes: Vec<Shape> = Vec::new();
+    let mut keys: Vec<(bool, [i64; 3])> = Vec::new();
     let group: Vec<usize> = bodies
         .shape
         .iter()
-        .map(|s| match shapes.iter().position(|t| t == s) {
+        .map(|s| match keys.iter().position(|t| *t == key(s)) {
             Some(g) => g,
             None => {
+                keys.push(key(s));
                 shapes.push(*s);
                 shapes.len() - 1
             }

@@ -196,6 +196,28 @@ pub fn run_scenario_recorded(
                 }
                 phases_out.push(ph);
             }
+            Phase::Freeze => {
+                let mut q = sim.world.query::<&mut thermobed_systems::components::Velocity>();
+                for mut v in q.iter_mut(&mut sim.world) {
+                    *v = Default::default();
+                }
+                phases_out.push(json!({"phase": "Freeze"}));
+            }
+            Phase::Coupled { steps } => {
+                refresh_contacts(&mut sim.world);
+                let st = packing_stats(&mut sim.world);
+                crate::thermal::install_coupled(&mut sim, s, 1.0 - st.packing_fraction, registry)
+                    .map_err(|e| anyhow::anyhow!("phases[{k}].Coupled: {e:#}"))?;
+                let done = sim.run("coupled", *steps, 100, |_| false)?;
+                let b = sim.world.resource::<thermobed_systems::bodies::Bodies>();
+                let n = b.len().max(1) as f64;
+                let mean_t = b.temperature.iter().sum::<f64>() / n;
+                let (lo, hi) =
+                    b.temperature.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &t| (a.min(t), c.max(t)));
+                phases_out.push(json!({"phase": "Coupled", "steps": done, "mean_temperature_k": mean_t,
+                    "min_temperature_k": lo, "max_temperature_k": hi,
+                    "thermal_time_step_s": sim.world.resource::<thermobed_systems::thermal::ThermalClock>().dt}));
+            }
             Phase::Export { file } => {
                 let path = if file.is_absolute() { file.clone() } else { opts.out_dir.join(file) };
                 export_packing(&mut sim.world, &path)?;
@@ -297,5 +319,7 @@ fn phase_name(p: &Phase) -> &'static str {
         Phase::Run { .. } => "Run",
         Phase::Export { .. } => "Export",
         Phase::Thermal { .. } => "Thermal",
+        Phase::Freeze => "Freeze",
+        Phase::Coupled { .. } => "Coupled",
     }
 }

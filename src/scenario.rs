@@ -308,6 +308,79 @@ pub struct ParticleSet {
     /// Orientation at insertion (non-spherical shapes). Default `Random`.
     #[serde(default)]
     pub orientation: OrientationSpec,
+    /// Size distribution: each particle's shape is `shape` scaled by a factor drawn from it.
+    /// Default `Mono` (all equal).
+    #[serde(default)]
+    pub size: SizeDistribution,
+}
+
+/// Distribution of the size factor that scales a set's shape (all lengths) per particle.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum SizeDistribution {
+    /// Every particle exactly `shape`.
+    #[default]
+    Mono,
+    /// Given factors with weights (number fractions, normalised): `Discrete([(0.5, 1.0), (1.0, 2.0)])`.
+    Discrete(Vec<(f64, f64)>),
+    /// Normal factor of mean 1 and relative standard deviation `std`, truncated at ±3 std.
+    Normal { std: f64 },
+    /// Log-normal factor of median 1 and log standard deviation `sigma`, truncated at ±3 sigma.
+    LogNormal { sigma: f64 },
+}
+
+impl SizeDistribution {
+    /// Largest factor it can draw.
+    pub fn max_factor(&self) -> f64 {
+        match self {
+            SizeDistribution::Mono => 1.0,
+            SizeDistribution::Discrete(v) => v.iter().filter(|x| x.1 > 0.0).map(|x| x.0).fold(0.0, f64::max),
+            SizeDistribution::Normal { std } => 1.0 + 3.0 * std,
+            SizeDistribution::LogNormal { sigma } => (3.0 * sigma).exp(),
+        }
+    }
+    /// Smallest factor it can draw.
+    pub fn min_factor(&self) -> f64 {
+        match self {
+            SizeDistribution::Mono => 1.0,
+            SizeDistribution::Discrete(v) => v.iter().filter(|x| x.1 > 0.0).map(|x| x.0).fold(f64::INFINITY, f64::min),
+            SizeDistribution::Normal { std } => 1.0 - 3.0 * std,
+            SizeDistribution::LogNormal { sigma } => (-3.0 * sigma).exp(),
+        }
+    }
+    /// Mean of the cubed factor (volume), for the fill checks.
+    pub fn mean_volume_factor(&self) -> f64 {
+        match self {
+            SizeDistribution::Mono => 1.0,
+            SizeDistribution::Discrete(v) => {
+                let w: f64 = v.iter().map(|x| x.1.max(0.0)).sum();
+                v.iter().map(|x| x.1.max(0.0) * x.0.powi(3)).sum::<f64>() / w.max(1e-300)
+            }
+            SizeDistribution::Normal { std } => 1.0 + 3.0 * std * std,
+            SizeDistribution::LogNormal { sigma } => (4.5 * sigma * sigma).exp(),
+        }
+    }
+    /// Draw a factor from uniform random numbers `u1`, `u2` in [0, 1).
+    pub fn draw(&self, u1: f64, u2: f64) -> f64 {
+        // Box–Muller, truncated by rejection-free clamping of the normal deviate to ±3.
+        let z = || ((-2.0 * (1.0 - u1).ln()).sqrt() * (std::f64::consts::TAU * u2).cos()).clamp(-3.0, 3.0);
+        match self {
+            SizeDistribution::Mono => 1.0,
+            SizeDistribution::Discrete(v) => {
+                let w: f64 = v.iter().map(|x| x.1.max(0.0)).sum();
+                let mut acc = 0.0;
+                for x in v {
+                    acc += x.1.max(0.0) / w;
+                    if u1 < acc {
+                        return x.0;
+                    }
+                }
+                v.last().map(|x| x.0).unwrap_or(1.0)
+            }
+            SizeDistribution::Normal { std } => 1.0 + std * z(),
+            SizeDistribution::LogNormal { sigma } => (sigma * z()).exp(),
+        }
+    }
 }
 
 fn default_temperature() -> f64 {
@@ -378,6 +451,15 @@ pub enum Phase {
     /// Write the packing into the output folder: `id x y z radius` for spheres, else
     /// `id x y z a b c qw qx qy qz`.
     Export { file: PathBuf },
+    /// Stop the bed: every velocity set to zero (the following phases start from rest). A `Thermal`
+    /// phase freezes the bed by itself (no mechanics systems are scheduled); `Freeze` is for a
+    /// `Run` or `Coupled` phase that should start at rest.
+    Freeze,
+    /// Mechanics and heat transfer together, for beds that move: `steps` mechanical steps with the
+    /// enabled heat paths rebuilt from the moving contacts every step and the temperatures advanced
+    /// with the mechanical step (which must be below the thermal stability bound). No layers are
+    /// held. Needs `heat`.
+    Coupled { steps: u64 },
     /// Heat transfer through the frozen bed: the bottom layer held at `hot`, the top layer at `cold`
     /// [K] (each `layers` equivalent diameters thick, measured from the lowest particle bottom and
     /// the highest particle top), lateral boundaries periodic; measures the effective thermal
@@ -795,6 +877,26 @@ fn validate_fields(s: &Scenario) -> Checked {
                 )?;
             }
         }
+        match &p.size {
+            SizeDistribution::Mono => {}
+            SizeDistribution::Discrete(v) => check(
+                !v.is_empty()
+                    && v.iter().all(|x| x.0.is_finite() && x.0 > 0.0 && x.1.is_finite() && x.1 >= 0.0)
+                    && v.iter().any(|x| x.1 > 0.0),
+                &format!("{f}.size.Discrete"),
+                "needs (factor, weight) pairs with factors > 0, weights ≥ 0 and at least one weight > 0",
+            )?,
+            SizeDistribution::Normal { std } => check(
+                std.is_finite() && (0.0..=0.3).contains(std),
+                &format!("{f}.size.Normal.std"),
+                format_args!("the relative standard deviation must be in [0, 0.3], got {std}"),
+            )?,
+            SizeDistribution::LogNormal { sigma } => check(
+                sigma.is_finite() && (0.0..=0.5).contains(sigma),
+                &format!("{f}.size.LogNormal.sigma"),
+                format_args!("sigma must be in [0, 0.5], got {sigma}"),
+            )?,
+        }
         if let OrientationSpec::Quaternion(q) = p.orientation {
             let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
             check(
@@ -879,6 +981,16 @@ fn validate_fields(s: &Scenario) -> Checked {
             }
             Phase::Run { .. } => {
                 check(has_bed, &f, "Run needs a bed: put a Pack or Import phase before it")?;
+            }
+            Phase::Freeze => check(has_bed, &f, "Freeze needs a bed: put a Pack or Import phase before it")?,
+            Phase::Coupled { steps } => {
+                check(has_bed, &f, "Coupled needs a bed: put a Pack or Import phase before it")?;
+                check(
+                    s.heat.is_some(),
+                    &f,
+                    "Coupled needs heat-transfer settings: add `heat: Some((gas: \"air\"))` to the scenario",
+                )?;
+                check(*steps > 0, &format!("{f}.Coupled.steps"), "must be at least 1")?;
             }
             Phase::Thermal { hot, cold, layers, method, .. } => {
                 check(has_bed, &f, "Thermal needs a bed: put a Pack or Import phase before it")?;
@@ -1056,7 +1168,7 @@ fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Check
     };
     let mut solid = 0.0;
     for (k, p) in s.particles.iter().enumerate().filter(|(_, p)| p.count > 0) {
-        let radius = p.shape.bounding_radius();
+        let radius = p.shape.bounding_radius() * p.size.max_factor();
         for a in 0..3 {
             let inset = if full(a) { 0.0 } else { radius };
             check(
@@ -1070,13 +1182,14 @@ fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Check
                 ),
             )?;
         }
-        solid += p.count as f64 * p.shape.volume();
+        solid += p.count as f64 * p.shape.volume() * p.size.mean_volume_factor();
     }
     let volume = (r.max[0] - r.min[0]) * (r.max[1] - r.min[1]) * (r.max[2] - r.min[2]);
     // Mixtures of sizes can pack denser than equal spheres; for them only the volume itself bounds.
-    let mut radii = s.particles.iter().filter(|p| p.count > 0).map(|p| p.shape.semi_axes());
+    let mut radii = s.particles.iter().filter(|p| p.count > 0).map(|p| (p.shape.semi_axes(), p.size.clone()));
     let first = radii.next();
-    let equal = radii.all(|r| Some(r) == first);
+    let equal =
+        first.as_ref().is_some_and(|f| f.1 == SizeDistribution::Mono) && radii.all(|r| Some(&r) == first.as_ref());
     let spheres = s.particles.iter().all(|p| matches!(p.shape, ShapeSpec::Sphere { .. }));
     let (bound, limit) = if equal && spheres {
         (DENSEST_PACKING, "no packing of equal spheres fills more than 74%")
@@ -1102,7 +1215,9 @@ fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &str) -> Check
 /// bound `Simulation::set_time_step` applies once the particles exist.
 fn check_periodic_range(s: &Scenario) -> Checked {
     let sets = || {
-        s.particles.iter().filter(|p| p.count > 0).map(|p| (p.shape.bounding_radius(), p.shape.equivalent_diameter()))
+        s.particles.iter().filter(|p| p.count > 0).map(|p| {
+            (p.shape.bounding_radius() * p.size.max_factor(), p.shape.equivalent_diameter() * p.size.min_factor())
+        })
     };
     let rmax = sets().map(|r| r.0).fold(0.0, f64::max);
     let dmin = sets().map(|r| r.1).fold(f64::INFINITY, f64::min);

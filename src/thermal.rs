@@ -260,6 +260,47 @@ pub fn install_heat_with(
     Ok(models)
 }
 
+/// Add heat transfer to the simulation's own step schedule (a `Coupled` phase): the models'
+/// resources and systems, links rebuilt every step from the moving contacts, temperatures advanced
+/// with the mechanical step. Errors if that step is above the thermal stability bound.
+pub fn install_coupled(sim: &mut Simulation, s: &Scenario, porosity: f64, registry: &ModelRegistry) -> Result<()> {
+    if sim.world.contains_resource::<HeatLinks>() && sim.world.resource::<ThermalClock>().dt > 0.0 {
+        return Ok(()); // already coupled by an earlier phase
+    }
+    let models = install_heat_with(sim, s, porosity, registry)?;
+    let r_max = sim.world.resource::<Bodies>().shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);
+    let gap = models.iter().map(|m| m.record_gap(r_max)).fold(0.0, f64::max);
+    {
+        let mut list = sim.world.resource_mut::<NeighborList>();
+        list.near_gap = list.near_gap.max(gap);
+        list.dirty = true;
+    }
+    crate::run::refresh_contacts(&mut sim.world);
+    // Build the links once to check the step against the thermal bound.
+    let mut probe = thermal_schedule(&models);
+    sim.world.resource_mut::<ThermalClock>().dt = 0.0;
+    probe.run(&mut sim.world);
+    let bound = {
+        let w = &sim.world;
+        thermal_step_bound(
+            w.resource::<Bodies>(),
+            w.resource::<ThermalTable>(),
+            w.resource::<HeatLinks>(),
+            w.resource::<FixedTemperatures>(),
+        )
+    };
+    let dt = sim.time_step.time_step_s;
+    if dt > bound {
+        bail!("the mechanical step {dt:.3e} s is above the thermal stability bound {bound:.3e} s; use a smaller time_step");
+    }
+    sim.world.resource_mut::<ThermalClock>().dt = dt;
+    add_heat_core(&mut sim.schedule);
+    for m in &models {
+        m.add_systems(&mut sim.schedule);
+    }
+    Ok(())
+}
+
 /// The thermal-phase schedule for `models`: snapshot, the models' path systems, the sum and the
 /// temperature step.
 pub fn thermal_schedule(models: &[Box<dyn HeatModel>]) -> Schedule {
