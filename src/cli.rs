@@ -176,7 +176,10 @@ fn real_main(cli: Cli) -> Result<()> {
                         .map_err(|e| ls.annotate(&format!("{e:#}")).into())
                     })
                 })
-                .inspect_err(|_| remove_if_empty(&out_dir, created.as_deref()))?;
+                .inspect_err(|_| {
+                    crate::record::discard(&out_dir);
+                    remove_if_empty(&out_dir, created.as_deref())
+                })?;
             let path = write_results(&out_dir, &o.results)?;
             say!(
                 "{}: {} particles, packing fraction {:.4}, coordination number {:.3}, {} steps in {:.1} s",

@@ -21,10 +21,13 @@ use crate::sim::Simulation;
 
 /// Name of the recording in the output folder.
 pub const RECORDING: &str = "bed.rrd";
+/// Name while the run is in progress: renamed to [`RECORDING`] when the run ends well, so a failed
+/// run never leaves a recording that looks complete.
+pub const PARTIAL: &str = "bed.rrd.partial";
 
 /// Start recording `sim` into `dir/bed.rrd`: resources, the record systems, the static box.
 pub fn start(sim: &mut Simulation, s: &Scenario, dir: &Path) -> Result<()> {
-    let rec = Recorder::create(&dir.join(RECORDING), "thermobed")?;
+    let rec = Recorder::create(&dir.join(PARTIAL), "thermobed")?;
     // A fixed temperature scale for the whole run: from the particles' initial temperatures and
     // every Thermal phase's layer temperatures.
     let mut lo = f64::INFINITY;
@@ -159,10 +162,20 @@ pub fn thermal(world: &mut World, r: &crate::thermal::ThermalResults) {
     });
 }
 
-/// Close the recording (flush and footer); errors of any logging call surface here.
-pub fn finish(world: &mut World) -> Result<()> {
+/// Close the recording (flush and footer) and give it its final name; errors of any logging call
+/// surface here.
+pub fn finish(world: &mut World, dir: &Path) -> Result<()> {
     match world.remove_resource::<Recorder>() {
-        Some(rec) => rec.finish(),
-        None => Ok(()),
+        Some(rec) if rec.is_enabled() => {
+            rec.finish()?;
+            std::fs::rename(dir.join(PARTIAL), dir.join(RECORDING))?;
+            Ok(())
+        }
+        _ => Ok(()),
     }
+}
+
+/// Remove the recording of a failed run.
+pub fn discard(dir: &Path) {
+    let _ = std::fs::remove_file(dir.join(PARTIAL));
 }

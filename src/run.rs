@@ -262,7 +262,7 @@ pub fn run_scenario_recorded(
         &mut sim.world,
         &format!("end: {} steps, packing fraction {:.4}", sim.steps, stats.packing_fraction),
     );
-    crate::record::finish(&mut sim.world)?;
+    crate::record::finish(&mut sim.world, &opts.out_dir)?;
     if record {
         results.insert("recording".into(), json!(opts.out_dir.join(crate::record::RECORDING).display().to_string()));
     }
