@@ -69,13 +69,18 @@ pub fn start(sim: &mut Simulation, s: &Scenario, dir: &Path) -> Result<()> {
 }
 
 /// Kinetic energy and contact counts whenever the bed is observed.
-fn record_bed_stats(mut rec: ResMut<Recorder>, stats: Res<BedStats>, clock: Res<SimClock>) {
+fn record_bed_stats(mut rec: ResMut<Recorder>, stats: Res<BedStats>, clock: Res<SimClock>, bodies: Res<Bodies>) {
+    let n = bodies.len();
     if !rec.is_enabled() || stats.step != clock.step {
         return;
     }
     rec.set_time(clock.step, clock.time);
     let r = rec.log_scalar("stats/kinetic_energy_j", stats.kinetic_energy).and_then(|()| {
         rec.log_scalar("stats/touching_pairs", stats.touching_pairs as f64)?;
+        // Mean number of particle–particle contacts per particle (whole bed).
+        if n > 0 {
+            rec.log_scalar("stats/coordination_number", 2.0 * stats.touching_pairs as f64 / n as f64)?;
+        }
         rec.log_scalar("stats/max_overlap_ratio", stats.max_overlap_ratio)
     });
     rec.defer_error(r);

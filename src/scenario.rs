@@ -300,8 +300,13 @@ pub enum OrientationSpec {
 pub struct ParticleSet {
     pub material: String,
     pub shape: ShapeSpec,
-    /// Number of particles.
+    /// Number of particles (or 0 with `target_height`).
+    #[serde(default)]
     pub count: usize,
+    /// Instead of a count: the settled bed height this set should fill [m] (the count is
+    /// 0.6 × box area × height / mean particle volume, a random-packing estimate). Default None.
+    #[serde(default)]
+    pub target_height: Option<f64>,
     /// Initial temperature [K]. Default 300.
     #[serde(default = "default_temperature")]
     pub temperature: f64,
@@ -614,6 +619,8 @@ pub fn from_text(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     positive(scenario.length_scale, "length_scale")
         .map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
     apply_length_scale(&mut scenario);
+    check_counts(&scenario).map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
+    resolve_counts(&mut scenario);
     resolve_thermal_temperatures(&mut scenario);
     validate_fields(&scenario).map_err(|e| ScenarioError(located(file, text, &e.field, &e.msg)))?;
     Ok(scenario)
@@ -656,6 +663,9 @@ pub fn apply_length_scale(s: &mut Scenario) {
     }
     s.neighbor.record_gap *= f;
     for p in &mut s.particles {
+        if let Some(h) = &mut p.target_height {
+            *h *= f;
+        }
         match &mut p.shape {
             ShapeSpec::Sphere { radius } => *radius *= f,
             ShapeSpec::Ellipsoid { semi_axes } => semi_axes.iter_mut().for_each(|v| *v *= f),
@@ -665,6 +675,34 @@ pub fn apply_length_scale(s: &mut Scenario) {
     for ph in &mut s.phases {
         if let Phase::Pack { region: Some(r), .. } = ph {
             r.min.iter_mut().chain(r.max.iter_mut()).for_each(|v| *v *= f);
+        }
+    }
+}
+
+/// A set gives `count` or `target_height`, not both.
+fn check_counts(s: &Scenario) -> Checked {
+    for (k, p) in s.particles.iter().enumerate() {
+        if let Some(h) = p.target_height {
+            check(
+                p.count == 0,
+                &format!("particles[{k}].target_height"),
+                "give either `count` or `target_height`, not both",
+            )?;
+            positive(h, &format!("particles[{k}].target_height"))?;
+        }
+    }
+    Ok(())
+}
+
+/// Sets given by `target_height` get their count (0.6 × box area × height / mean volume).
+pub fn resolve_counts(s: &mut Scenario) {
+    let area = s.domain.size[0] * s.domain.size[1];
+    for p in &mut s.particles {
+        if let Some(h) = p.target_height {
+            if p.count == 0 && h.is_finite() && h > 0.0 {
+                let v = p.shape.volume() * p.size.mean_volume_factor();
+                p.count = (0.6 * area * h / v).round().max(1.0) as usize;
+            }
         }
     }
 }

@@ -294,6 +294,7 @@ pub fn plan_text(ls: &LoadedScenario, text: &str) -> Result<SweepPlan, ScenarioE
         };
         // As `scenario::from_text`: geometric scale and Thermal.temperature before validation.
         scenario::apply_length_scale(&mut s);
+        scenario::resolve_counts(&mut s);
         scenario::resolve_thermal_temperatures(&mut s);
         if let Err(msg) = scenario::validate(&s) {
             let field = msg.split_once(": ").map(|x| x.0).unwrap_or("");
