@@ -616,7 +616,7 @@ pub fn ellipsoid_pair_lean(
     let e = &first.e;
     let certified =
         e.g > 0.0 || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p));
-    let deep = e.g < -0.25 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
+    let deep = e.g < -0.5 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
     match first.hess {
         Some((_, _, hi, hj)) if first.converged && certified && !deep => {
             // Curvature tensors K = R⁻¹ of the two 2×2 radii tensors (symmetric positive definite).
@@ -728,12 +728,13 @@ pub fn ellipsoid_ellipsoid_with(
     let mut iterations = first.iterations;
     let mut best = first.e;
     let mut converged = first.converged;
-    // A deep overlap (more than a quarter of the smaller semi-axis) can sit at a local maximum of
-    // g that is not the global one (g is not concave there): search from all starts.
-    let deep = first.e.g < -0.25 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
-    let fallback = !(first.converged && certified(&first.e)) || deep;
+    // A deep overlap (more than half the smaller semi-axis, beyond any DEM contact) can sit at a
+    // local maximum of g that is not the global one (g is not concave there): search from all
+    // starts too. It counts as a fallback only if the search finds a better answer.
+    let deep = first.e.g < -0.5 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
+    let mut fallback = !(first.converged && certified(&first.e));
     let mut touching = best.g <= 0.0;
-    if fallback {
+    if fallback || deep {
         let (fpw, _, npw) = perram_wertheim(ei, ej);
         let (ri, rj) = (ei.rotation(), ej.rotation());
         let mut starts = vec![default_n, npw];
@@ -758,6 +759,8 @@ pub fn ellipsoid_ellipsoid_with(
                 _ => a.e.g > best.g,
             };
             if better {
+                // A deep overlap's first answer was a local maximum: the robust path mattered.
+                fallback |= deep && a.e.g > best.g + 1e-9 * scale;
                 best = a.e;
                 converged = a.converged;
             }
