@@ -87,6 +87,7 @@ fn record_bed_stats(mut rec: ResMut<Recorder>, stats: Res<BedStats>, clock: Res<
 }
 
 /// Run `f` on the recorder if the world has one.
+/// (The clock's time is set first; `f` may set another.)
 pub fn with(world: &mut World, f: impl FnOnce(&mut Recorder, &World) -> Result<()>) {
     if let Some(mut rec) = world.remove_resource::<Recorder>() {
         if rec.is_enabled() {

@@ -468,11 +468,27 @@ pub fn run_thermal_with(
                 }
                 if steps % 1000 == 0 {
                     pb.set(steps);
-                    if *tolerance > 0.0 {
+                    let recording = sim.world.contains_resource::<thermobed_record::Recorder>();
+                    if *tolerance > 0.0 || recording {
                         let b = sim.world.resource::<Bodies>();
                         let q: f64 =
                             plane_flows(b, sim.world.resource::<HeatLinks>(), &b.temperature, z_mid).iter().sum();
-                        if (q - last_q).abs() <= tolerance * q.abs() {
+                        if recording {
+                            // The running ETC estimate, on the `step` timeline after the mechanics'
+                            // steps, and the thermal time on `sim_time`.
+                            let (area, span) = (
+                                sim.world.resource::<Domain>().size.x * sim.world.resource::<Domain>().size.y,
+                                lay.z_max - lay.z_min - 2.0 * layers_d * lay.diameter,
+                            );
+                            let step0 = sim.world.resource::<thermobed_systems::timestep::SimClock>().step;
+                            let etc = q * span / (area * (hot - cold));
+                            let t_th = steps as f64 * dt_th;
+                            crate::record::with(&mut sim.world, |rec, _| {
+                                rec.set_time(step0 + steps, t_th);
+                                rec.log_scalar("thermal/etc_estimate_w_per_m_k", etc)
+                            });
+                        }
+                        if *tolerance > 0.0 && (q - last_q).abs() <= tolerance * q.abs() {
                             break;
                         }
                         last_q = q;
