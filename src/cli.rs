@@ -137,11 +137,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 say!("phase {k}: {d}");
             }
             let systems = crate::sim::Simulation::new(s, false).scheduled_systems();
-            say!(
-                "step systems, in order: {}{}",
-                systems.join(", "),
-                if s.contact.van_der_waals.is_some() { " (contact_force includes van der Waals)" } else { "" }
-            );
+            say!("step systems, in order: {}", systems.join(", "),);
             if s.phases.iter().any(|p| matches!(p, Phase::Thermal { .. })) {
                 let mut sim = crate::sim::Simulation::new(s, false);
                 let models = crate::thermal::install_heat_with(&mut sim, s, 0.4, registry())?;

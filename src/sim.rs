@@ -92,7 +92,17 @@ impl Simulation {
         world.insert_resource(ParticleCount::default());
         world.insert_resource(NarrowphaseSettings { r_eff_cap: s.contact.r_eff_cap });
         world.insert_resource(NarrowphaseStats::default());
-        let schedule = build_step_schedule(StepOptions { mechanics: true, timings });
+        let mut schedule = build_step_schedule(StepOptions { mechanics: true, timings });
+        // Van der Waals only when the scene has it (fine particles): its own system.
+        if s.contact.van_der_waals.is_some() {
+            use thermobed_systems::contact_force::{contact_force, gather_forces, van_der_waals_force};
+            schedule.add_systems(
+                van_der_waals_force
+                    .after(contact_force)
+                    .before(gather_forces)
+                    .in_set(thermobed_systems::schedule::StepSet::ContactForce),
+            );
+        }
         Simulation { world, schedule, time_step: TimeStepInfo::default(), steps: 0 }
     }
 

@@ -64,9 +64,6 @@ fn pair_force(
     } else {
         *history = DVec3::ZERO;
     }
-    if let Some(v) = &p.vdw {
-        force += van_der_waals(v, gap, r_eff) * normal;
-    }
     (force, torque)
 }
 
@@ -218,6 +215,51 @@ pub fn contact_force(
         b0[1] += c.lever.cross(f) + t;
     }
     buffers.touching = touching;
+}
+
+/// Van der Waals attraction (fine particles; scheduled only when the contact law has it): the
+/// Hamaker force A R_eff/(6 h²) along the normal of every recorded pair and wall contact within the
+/// cut-off (held at h = min_gap in contact), added to the first force buffer in contact order and
+/// to the contacts' normal force.
+pub fn van_der_waals_force(
+    bodies: Res<Bodies>,
+    table: Res<MaterialTable>,
+    mut contacts: ResMut<ContactList>,
+    mut walls: ResMut<WallContactList>,
+    mut buffers: ResMut<ForceBuffers>,
+) {
+    let b = &*bodies;
+    let buffers = buffers.bypass_change_detection();
+    let Some(buf) = buffers.parts.first_mut() else { return };
+    for c in contacts.bypass_change_detection().iter_mut() {
+        let (i, j) = (c.i as usize, c.j as usize);
+        if b.inv_mass[i] + b.inv_mass[j] == 0.0 {
+            continue;
+        }
+        let Some(v) = &table.pair(b.material[i], b.material[j]).vdw else { continue };
+        let f = van_der_waals(v, c.gap, c.r_eff) * c.normal;
+        if f == DVec3::ZERO {
+            continue;
+        }
+        c.normal_force -= f.dot(c.normal);
+        let lever_j = c.lever_j();
+        buf[i][0] += f;
+        buf[i][1] += c.lever_i.cross(f);
+        buf[j][0] -= f;
+        buf[j][1] -= lever_j.cross(f);
+    }
+    for c in walls.bypass_change_detection().contacts.iter_mut() {
+        let i = c.particle as usize;
+        if b.inv_mass[i] == 0.0 {
+            continue;
+        }
+        let Some(v) = &table.wall(b.material[i]).vdw else { continue };
+        let f = van_der_waals(v, c.gap, c.r_eff) * c.normal;
+        c.force += f;
+        c.normal_force -= f.dot(c.normal);
+        buf[i][0] += f;
+        buf[i][1] += c.lever.cross(f);
+    }
 }
 
 /// Sum contact forces and gravity into each particle's [`Accumulators`] (overwriting them: this is
