@@ -132,14 +132,23 @@ impl Simulation {
         let mut q = self.world.query::<(&Shape, &MassProps, &MaterialId)>();
         let mut dmin = f64::INFINITY;
         let mut non_spherical = false;
-        let mut mob_cache: Vec<(Shape, (f64, f64))> = Vec::new();
+        // Mobility factors do not depend on size (r scales with L, I/m with L²): cached by the axis
+        // ratios, so a size distribution computes them once per shape kind.
+        let mut mob_cache: Vec<([i64; 3], (f64, f64))> = Vec::new();
         for (shape, mass, mat) in q.iter(&self.world) {
             non_spherical |= !shape.is_sphere();
-            let mob = match mob_cache.iter().find(|(s, _)| s == shape) {
+            let key = match *shape {
+                Shape::Sphere { .. } => [0; 3],
+                Shape::Ellipsoid { semi_axes: a } => {
+                    let m = a.max_element();
+                    [(a.x / m * 1e9).round() as i64, (a.y / m * 1e9).round() as i64, (a.z / m * 1e9).round() as i64]
+                }
+            };
+            let mob = match mob_cache.iter().find(|(k, _)| *k == key) {
                 Some(&(_, m)) => m,
                 None => {
                     let m = shape.mobility_factors();
-                    mob_cache.push((*shape, m));
+                    mob_cache.push((key, m));
                     m
                 }
             };
