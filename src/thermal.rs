@@ -232,8 +232,13 @@ pub fn heat_models(s: &Scenario, registry: &ModelRegistry) -> Result<Vec<Box<dyn
 /// models; returns the enabled built-in paths.
 pub fn install_heat(sim: &mut Simulation, s: &Scenario, porosity: f64) -> Result<HeatPaths> {
     let models = install_heat_with(sim, s, porosity, &ModelRegistry::builtin())?;
+    Ok(paths_of(&models))
+}
+
+/// Which built-in paths are among `models`.
+fn paths_of(models: &[Box<dyn HeatModel>]) -> HeatPaths {
     let has = |n: &str| models.iter().any(|m| m.name() == n);
-    Ok(HeatPaths { contact: has("contact_conduction"), gas_gap: has("gas_gap"), radiation: has("radiation") })
+    HeatPaths { contact: has("contact_conduction"), gas_gap: has("gas_gap"), radiation: has("radiation") }
 }
 
 /// [`install_heat`] with a model registry; returns the installed models (their systems still to be
@@ -341,11 +346,7 @@ pub fn run_thermal_with(
     registry: &ModelRegistry,
 ) -> Result<ThermalResults> {
     let models = install_heat_with(sim, s, porosity, registry)?;
-    let paths = HeatPaths {
-        contact: models.iter().any(|m| m.name() == "contact_conduction"),
-        gas_gap: models.iter().any(|m| m.name() == "gas_gap"),
-        radiation: models.iter().any(|m| m.name() == "radiation"),
-    };
+    let paths = paths_of(&models);
     // Record every pair the heat paths need, then freeze.
     crate::run::refresh_contacts(&mut sim.world);
     let r_max = sim.world.resource::<Bodies>().shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);

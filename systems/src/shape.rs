@@ -122,16 +122,12 @@ impl Shape {
         (f_n, f_t)
     }
 
-    /// Surface area [m²]: exact for spheres, Knud Thomsen's approximation (p = 1.6075, within about
-    /// 1.1%) for ellipsoids.
+    /// Surface area [m²]: exact for spheres, Knud Thomsen's approximation (p = 1.6075, within 0.75 %
+    /// for spheroids of α 0.2–5) for ellipsoids.
     pub fn surface_area(&self) -> f64 {
         match *self {
             Shape::Sphere { radius } => 4.0 * std::f64::consts::PI * radius * radius,
-            Shape::Ellipsoid { semi_axes: s } => {
-                let p = 1.6075;
-                let (a, b, c) = (s.x.powf(p), s.y.powf(p), s.z.powf(p));
-                4.0 * std::f64::consts::PI * ((a * b + a * c + b * c) / 3.0).powf(1.0 / p)
-            }
+            Shape::Ellipsoid { semi_axes: s } => crate::heat::radiation::ellipsoid_area_thomsen(s.x, s.y, s.z),
         }
     }
 

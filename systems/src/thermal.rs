@@ -419,14 +419,6 @@ pub fn gas_gap_conduction(
     }
 }
 
-/// Surface area of a particle [m²] (Knud Thomsen's approximation for ellipsoids).
-pub fn surface_area(shape: &Shape) -> f64 {
-    match *shape {
-        Shape::Sphere { radius } => 4.0 * std::f64::consts::PI * radius * radius,
-        Shape::Ellipsoid { semi_axes: s } => crate::heat::radiation::ellipsoid_area_thomsen(s.x, s.y, s.z),
-    }
-}
-
 /// Radiation system: pairs within the neighbourhood of either particle exchange
 /// w_ij (T_j⁴ − T_i⁴), w_ij = σ ½(ε_i A_i/n_i + ε_j A_j/n_j), n_i the number of neighbours of i —
 /// the local-environment model Q_i = σ ε_i A_i (T_local⁴ − T_i⁴) made pairwise, so energy is
@@ -459,10 +451,10 @@ pub fn radiation_exchange(
         let (mi, mj) = (bodies.material[i] as usize, bodies.material[j] as usize);
         let mut w = pair_weight(
             table.emissivity[mi],
-            surface_area(&bodies.shape[i]),
+            bodies.shape[i].surface_area(),
             count[i],
             table.emissivity[mj],
-            surface_area(&bodies.shape[j]),
+            bodies.shape[j].surface_area(),
             count[j],
         );
         if params.solid_resistance {

@@ -159,7 +159,7 @@ impl FluidLens {
 // ---------------------------------------------------------------------------------------------
 
 /// Gauss–Legendre nodes and weights on [−1, 1] for `n` points (Newton on Pₙ).
-fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
+pub(crate) fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
         let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();

@@ -6,6 +6,7 @@
 //! have the same ε A / n (a uniform bed) and is antisymmetric (Q_ij = −Q_ji) always.
 //! Also the surface area of an ellipsoid, which has no elementary closed form.
 
+use crate::heat::gas_gap::gauss_legendre;
 use std::f64::consts::PI;
 
 /// Stefan–Boltzmann constant σ [W m⁻² K⁻⁴] (CODATA 2018, exact in the SI).
@@ -41,31 +42,6 @@ pub fn ellipsoid_area_numerical(a: f64, b: f64, c: f64, n: usize) -> f64 {
         sum += inner;
     }
     sum * 2.0 * PI / n as f64
-}
-
-/// Gauss–Legendre nodes and weights on [−1, 1] (Newton on Pₙ).
-fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
-    (0..n)
-        .map(|i| {
-            let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (mut p0, mut p1) = (1.0, x);
-                for k in 2..=n {
-                    let p2 = ((2 * k - 1) as f64 * x * p1 - (k - 1) as f64 * p0) / k as f64;
-                    p0 = p1;
-                    p1 = p2;
-                }
-                dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
-                let dx = p1 / dp;
-                x -= dx;
-                if dx.abs() < 1e-16 {
-                    break;
-                }
-            }
-            (x, 2.0 / ((1.0 - x * x) * dp * dp))
-        })
-        .collect()
 }
 
 /// Symmetric pair weight w_ij = σ ½ (ε_i A_i/n_i + ε_j A_j/n_j) [W/K⁴]: emissivities `eps_i`,
