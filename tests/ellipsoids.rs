@@ -478,6 +478,21 @@ struct EllCollision {
 /// A prolate spheroid and a triaxial ellipsoid, fixed "random" orientations, meeting off centre
 /// without damping or friction; `r_eff_cap` overrides the scenario's cap of the effective radius.
 fn ellipsoid_collision(label: &str, r_eff_cap: Option<f64>, steps_per_contact: f64) -> EllCollision {
+    let qi = DQuat::from_axis_angle(DVec3::new(0.3, -0.8, 0.5).normalize(), 1.1);
+    let qj = DQuat::from_axis_angle(DVec3::new(-0.6, 0.2, 0.9).normalize(), 2.3);
+    ellipsoid_collision_with(label, r_eff_cap, steps_per_contact, qi, qj, DVec3::new(3.0e-3, 0.8e-3, 0.3e-3), 0.5)
+}
+
+/// The collision of [`ellipsoid_collision`] with given orientations, offset x_j − x_i and closing speed.
+fn ellipsoid_collision_with(
+    label: &str,
+    r_eff_cap: Option<f64>,
+    steps_per_contact: f64,
+    qi: DQuat,
+    qj: DQuat,
+    offset: DVec3,
+    v_rel: f64,
+) -> EllCollision {
     let mat = SOFT_GLASS;
     let o = ScenarioOpts {
         name: "ell-energy".into(),
@@ -494,11 +509,8 @@ fn ellipsoid_collision(label: &str, r_eff_cap: Option<f64>, steps_per_contact: f
     }
     let ax_i = spheroid(R, 2.0);
     let ax_j = DVec3::new(1.25e-3, 1.0e-3, 0.8e-3);
-    let qi = DQuat::from_axis_angle(DVec3::new(0.3, -0.8, 0.5).normalize(), 1.1);
-    let qj = DQuat::from_axis_angle(DVec3::new(-0.6, 0.2, 0.9).normalize(), 2.3);
     let (mi, ii) = ellipsoid_mass(ax_i, mat.density);
     let (mj, ij) = ellipsoid_mass(ax_j, mat.density);
-    let v_rel = 0.5;
     // Contact time of the equivalent spheres; the curvature radii here are within a factor of ~3
     // of R and t_c ∝ R*^(−1/5): 2,000 steps of it is ≥ 1,000 steps of any real contact time.
     let m_eff = mi * mj / (mi + mj);
@@ -506,8 +518,7 @@ fn ellipsoid_collision(label: &str, r_eff_cap: Option<f64>, steps_per_contact: f
     let dt = t_c / steps_per_contact;
     let mut sim = Simulation::new(&s, false);
     let xi = DVec3::new(0.02, 0.025, 0.025);
-    // Offset across the line of approach by ~0.8 mm: an off-centre hit.
-    let xj = xi + DVec3::new(3.0e-3, 0.8e-3, 0.3e-3);
+    let xj = xi + offset;
     let a =
         spawn(&mut sim, Shape::Ellipsoid { semi_axes: ax_i }, xi, qi, DVec3::new(0.5 * v_rel, 0.0, 0.0), DVec3::ZERO);
     let b =
@@ -579,14 +590,11 @@ fn ellipsoid_collision(label: &str, r_eff_cap: Option<f64>, steps_per_contact: f
 
 /// Momentum and angular momentum are conserved to round-off, a good share of the energy goes into
 /// rotation, and the kinetic energy after separation recovers the initial within 1e-4, with the
-/// default (curvature-based, capped at 10 R_eq) effective radius. 2,000 steps per contact time;
-/// the result is converged in the step (the same change at 500–4,000 steps per contact).
-// Known limitation, kept as an ignored test that fails today: with the curvature-based R_e varying
-// by ~1% during an off-centre collision, F = (4/3)E*√R(q)δ^{3/2} is not the gradient of a potential,
-// and the collision returns 1.5e-3 more kinetic energy than it took (the constant-R_e test below
-// conserves to 2e-9). Run with `cargo test --release --test ellipsoids -- --ignored`.
+/// default (curvature-based, capped at 10 R_eq) effective radius. 2,000 steps per contact time.
+/// With R* re-taken from the curvatures every step this collision gained 1.5e-3 (R* varies by ~1%
+/// over the contact and F = (4/3)E*√R*(q)δ^{3/2} is then not a gradient); the narrowphase now holds
+/// R* over the contact patch (see `thermobed_systems::narrowphase`).
 #[test]
-#[ignore = "known: curvature-varying Hertz radius is not energy-conserving (1.5e-3 vs the 1e-4 target)"]
 fn undamped_ellipsoid_collision_conserves_energy() {
     let c = ellipsoid_collision("curvature r_eff", None, 2000.0);
     assert!(c.rotation_share > 0.01, "the off-centre impact put almost no energy into rotation");
@@ -599,6 +607,43 @@ fn undamped_ellipsoid_collision_conserves_energy() {
         c.r_eff[0],
         c.r_eff[1]
     );
+}
+
+/// More undamped collisions, not chosen by hand: seeded random orientations of both bodies, random
+/// off-centre offsets across the line of approach (up to 1.2 mm) and closing speeds 0.1–2 m/s. Each
+/// recovers its kinetic energy within 1e-4.
+#[test]
+fn undamped_ellipsoid_collisions_random_conserve_energy() {
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut u = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut quat = |u: &mut dyn FnMut() -> f64| {
+        let axis = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5);
+        DQuat::from_axis_angle(axis.try_normalize().unwrap_or(DVec3::Z), std::f64::consts::TAU * u())
+    };
+    let mut worst = 0.0f64;
+    let mut failed = Vec::new();
+    for case in 0..10 {
+        let qi = quat(&mut u);
+        let qj = quat(&mut u);
+        let offset = DVec3::new(3.2e-3, 2.4e-3 * (u() - 0.5), 2.4e-3 * (u() - 0.5));
+        let v = 0.1 + 1.9 * u();
+        let c = ellipsoid_collision_with(&format!("random case {case}, v {v:.2} m/s"), None, 1500.0, qi, qj, offset, v);
+        assert!(c.momentum < 1e-12, "case {case}: linear momentum not conserved: {:.3e}", c.momentum);
+        if c.energy.abs() >= 1e-4 {
+            failed.push(format!(
+                "case {case}: relative change {:+.3e} (r_eff {:.4e}..{:.4e} m)",
+                c.energy, c.r_eff[0], c.r_eff[1]
+            ));
+        }
+        worst = worst.max(c.energy.abs());
+    }
+    println!("worst relative energy change over the random collisions: {worst:.2e}");
+    assert!(failed.is_empty(), "kinetic energy not recovered within 1e-4: {failed:?}");
 }
 
 /// The same collision with the effective radius held constant (capped at 0.3 R_eq, below every

@@ -26,6 +26,23 @@ pub struct PairSlot {
     pub stamp: u64,
 }
 
+/// Per-slot state of a bed with non-spherical particles.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SlotMemory {
+    /// Effective Hertz radius [m] taken when the contact formed (or last re-taken), used by the force
+    /// while the pair keeps touching; 0 if the pair did not touch at the last step. Holding it makes
+    /// the normal force a function of the overlap alone during a contact, so an elastic collision
+    /// conserves energy (a radius that follows the moving contact point is not the gradient of a
+    /// potential). See [`crate::narrowphase`] for when it is re-taken.
+    pub hertz_radius: f64,
+    /// Last common normal (world frame, i to j; zero if none yet). Single precision: it only seeds a
+    /// Newton iteration.
+    pub normal: [f32; 3],
+    /// Contact point in the body frames of i and of j [m] when `hertz_radius` was taken.
+    pub anchor_i: [f32; 3],
+    pub anchor_j: [f32; 3],
+}
+
 /// Verlet neighbour list (resource).
 #[derive(Resource, Clone, Debug, Default)]
 pub struct NeighborList {
@@ -40,10 +57,10 @@ pub struct NeighborList {
     pub builds: u64,
     /// Force a rebuild at the next step.
     pub dirty: bool,
-    /// Last common normal of each slot (world frame, i to j; zero if none yet), kept only when
-    /// `track_normals` is set (some particle is not a sphere): the warm start of the iterative
-    /// ellipsoid contact solve. Stored in single precision: it only seeds a Newton iteration.
-    pub warm: Vec<[f32; 3]>,
+    /// What each slot remembers between steps in a bed with non-spherical particles (kept only when
+    /// `track_normals` is set): the warm start of the iterative ellipsoid contact solve and the
+    /// Hertz radius held for the life of a contact.
+    pub warm: Vec<SlotMemory>,
     /// Keep `warm` (set by the simulation when the bed has non-spherical particles).
     pub track_normals: bool,
 }
@@ -195,7 +212,7 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
     );
     if list.track_normals {
         let old_warm = std::mem::take(&mut list.warm);
-        let mut warm = vec![[0.0f32; 3]; slots.len()];
+        let mut warm = vec![SlotMemory::default(); slots.len()];
         if old_warm.len() == old.len() {
             let mut k = 0;
             for (s, w) in slots.iter().zip(warm.iter_mut()) {

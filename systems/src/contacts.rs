@@ -24,7 +24,9 @@ pub struct Contact {
     pub gap: f64,
     /// Contact point relative to the centre of i [m] (midway through the overlap or gap).
     pub lever_i: DVec3,
-    /// Effective radius of curvature R* for Hertz and the heat paths [m].
+    /// Effective radius of curvature R* for Hertz and the heat paths [m]; for a touching pair in a
+    /// bed with non-spherical particles, the value held over the contact patch (see
+    /// [`crate::narrowphase`]).
     pub r_eff: f64,
     /// Principal relative curvatures (k₁, k₂) [1/m] of the gap at the contact point: near it the
     /// surface separation is h(x, y) ≈ gap + (k₁x² + k₂y²)/2 in the principal directions (Johnson's
@@ -111,8 +113,12 @@ pub struct WallContact {
     pub gap: f64,
     /// Contact point relative to the particle centre [m].
     pub lever: DVec3,
-    /// Effective radius [m] (the particle's radius of curvature there; the wall is flat).
+    /// Effective radius [m] (the particle's radius of curvature there; the wall is flat), held
+    /// while the contact point stays within the contact diameter of `anchor` (see
+    /// [`crate::narrowphase`]).
     pub r_eff: f64,
+    /// Contact point in the particle's body frame when `r_eff` was taken [m].
+    pub anchor: [f32; 3],
     pub history: DVec3,
     /// Force on the particle [N].
     pub force: DVec3,

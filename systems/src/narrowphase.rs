@@ -9,13 +9,23 @@
 //!    proves the pair is out of range with two support evaluations and no iteration;
 //! 3. the common-normal Newton solve of [`crate::geometry::ellipsoid`], warm-started from last step's
 //!    normal, with its multi-start / Perram–Wertheim fallback (counted in [`NarrowphaseStats`]).
+//!
+//! **Hertz radius held per contact.** The effective radius R* of a touching pair is taken from the
+//! curvatures when the contact forms and held (in [`SlotMemory`], or in the wall contact) while the
+//! contact point stays within the contact diameter 2a = 2√(R* δ) of where it was taken, on both
+//! surfaces; once the point has moved further (rolling, sliding: the patch now lies on surface it
+//! did not cover) R* is taken again from the current curvatures. With R* following the contact point every step, F = (4/3) E* √R*(q) δ^{3/2} is not the
+//! gradient of a potential and an undamped off-centre collision of ellipsoids gained 1.5e-3 of its
+//! energy; held over the patch, the force depends on δ alone and the collision is elastic, while a
+//! contact that rolls to a new part of the surface still gets the curvature there. Spheres (constant
+//! R*) are unaffected.
 
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
 use crate::bodies::Bodies;
-use crate::broadphase::NeighborList;
+use crate::broadphase::{NeighborList, SlotMemory};
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::geometry::{ellipsoid_pair_lean, ellipsoid_wall, Ellipsoid, ShapeMatrices};
 use crate::shape::Shape;
@@ -246,8 +256,13 @@ fn to_f32(n: DVec3) -> [f32; 3] {
 }
 
 #[inline]
+fn vec_of(w: [f32; 3]) -> DVec3 {
+    DVec3::new(w[0] as f64, w[1] as f64, w[2] as f64)
+}
+
+#[inline]
 fn from_f32(w: [f32; 3]) -> Option<DVec3> {
-    let v = DVec3::new(w[0] as f64, w[1] as f64, w[2] as f64);
+    let v = vec_of(w);
     (v.length_squared() > 0.25).then(|| v.normalize())
 }
 
@@ -273,7 +288,7 @@ pub fn narrowphase(
     let radius = &bodies.radius;
     let slots = &list.slots;
     if list.track_normals && list.warm.len() != slots.len() {
-        list.warm.resize(slots.len(), [0.0; 3]);
+        list.warm.resize(slots.len(), SlotMemory::default());
     }
     // Shape matrices of every body, once per step (only in beds with non-spherical particles).
     let sphere_stub = BodyShape {
@@ -316,17 +331,32 @@ pub fn narrowphase(
                 gap: g.gap,
                 lever: g.lever_i,
                 r_eff: g.r_eff,
+                anchor: to_f32(orient[i].inverse() * g.lever_i),
                 ..Default::default()
             });
         }
     }
-    crate::contacts::carry_over(&mut new, &old, |c| (c.particle, c.wall), |c, o| c.history = o.history);
+    crate::contacts::carry_over(
+        &mut new,
+        &old,
+        |c| (c.particle, c.wall),
+        |c, o| {
+            c.history = o.history;
+            if c.gap < 0.0 && o.gap < 0.0 {
+                let a2 = 4.0 * o.r_eff * -c.gap;
+                if (vec_of(c.anchor) - vec_of(o.anchor)).length_squared() <= a2 {
+                    c.r_eff = o.r_eff;
+                    c.anchor = o.anchor;
+                }
+            }
+        },
+    );
     wall_contacts.contacts = new;
 
     // Fixed chunks of slots, filled in parallel, each into its own vector (no copies, slot order).
     let nchunks = slots.len().div_ceil(SLOT_CHUNK);
     contacts.chunks.resize_with(nchunks, Vec::new);
-    let chunk = |c: usize, out: &mut Vec<Contact>, mut warm: Option<&mut [[f32; 3]]>| -> NarrowphaseStats {
+    let chunk = |c: usize, out: &mut Vec<Contact>, mut warm: Option<&mut [SlotMemory]>| -> NarrowphaseStats {
         let mut st = NarrowphaseStats::default();
         out.clear();
         for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
@@ -336,9 +366,12 @@ pub fn narrowphase(
             // Bounding spheres closer than the recorded gap (exact for spheres).
             let reach = radius[i] + radius[j] + near;
             if branch.length_squared() >= reach * reach {
+                if let Some(wv) = warm.as_deref_mut() {
+                    wv[k - c * SLOT_CHUNK].hertz_radius = 0.0;
+                }
                 continue;
             }
-            let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK]));
+            let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK].normal));
             let g = match pair_outcome(
                 &shape[i],
                 &shape[j],
@@ -354,14 +387,39 @@ pub fn narrowphase(
             ) {
                 PairOutcome::Near(g) => g,
                 PairOutcome::Far(n) => {
-                    if let (Some(n), Some(wv)) = (n, warm.as_deref_mut()) {
-                        wv[k - c * SLOT_CHUNK] = to_f32(n);
+                    if let Some(wv) = warm.as_deref_mut() {
+                        let m = &mut wv[k - c * SLOT_CHUNK];
+                        m.hertz_radius = 0.0;
+                        if let Some(n) = n {
+                            m.normal = to_f32(n);
+                        }
                     }
                     continue;
                 }
             };
+            let mut r_eff = g.r_eff;
             if let Some(wv) = warm.as_deref_mut() {
-                wv[k - c * SLOT_CHUNK] = to_f32(g.normal);
+                let m = &mut wv[k - c * SLOT_CHUNK];
+                m.normal = to_f32(g.normal);
+                if g.gap < 0.0 {
+                    // Contact point in each body frame; hold R* while it stays within the contact
+                    // diameter of where R* was taken (see the module documentation).
+                    let ai = orient[i].inverse() * g.lever_i;
+                    let aj = orient[j].inverse() * (g.lever_i - branch);
+                    let a2 = 4.0 * m.hertz_radius * -g.gap;
+                    if m.hertz_radius > 0.0
+                        && (ai - vec_of(m.anchor_i)).length_squared() <= a2
+                        && (aj - vec_of(m.anchor_j)).length_squared() <= a2
+                    {
+                        r_eff = m.hertz_radius;
+                    } else {
+                        m.hertz_radius = g.r_eff;
+                        m.anchor_i = to_f32(ai);
+                        m.anchor_j = to_f32(aj);
+                    }
+                } else {
+                    m.hertz_radius = 0.0;
+                }
             }
             out.push(Contact {
                 i: s.i,
@@ -371,7 +429,7 @@ pub fn narrowphase(
                 normal: g.normal,
                 gap: g.gap,
                 lever_i: g.lever_i,
-                r_eff: g.r_eff,
+                r_eff,
                 relative_curvature: g.relative_curvature,
                 surface_curvature: g.surface_curvature,
                 normal_force: 0.0,
