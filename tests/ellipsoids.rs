@@ -621,7 +621,7 @@ fn undamped_ellipsoid_collisions_random_conserve_energy() {
         seed ^= seed << 17;
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
-    let mut quat = |u: &mut dyn FnMut() -> f64| {
+    let quat = |u: &mut dyn FnMut() -> f64| {
         let axis = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5);
         DQuat::from_axis_angle(axis.try_normalize().unwrap_or(DVec3::Z), std::f64::consts::TAU * u())
     };
