@@ -22,7 +22,7 @@ use thermobed::systems::bodies::{snapshot_bodies, Bodies};
 use thermobed::systems::broadphase::NeighborList;
 use thermobed::systems::schedule::{add_heat_systems, build_step_schedule, StepOptions};
 use thermobed::systems::thermal::*;
-use thermobed::thermal::{install_heat, layers, run_thermal, set_temperatures};
+use thermobed::thermal::{install_heat, layers, run_thermal, set_temperatures, thermal_step_bound_in};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -164,19 +164,7 @@ fn main() {
     refresh_contacts(&mut sim.world);
     let b = sim.world.resource::<Bodies>().clone();
     let lay = layers(&b, 2.0);
-    let fixed: Vec<Option<f64>> = b
-        .position
-        .iter()
-        .map(|p| {
-            if p.z < lay.z_hot {
-                Some(hot)
-            } else if p.z > lay.z_cold {
-                Some(cold)
-            } else {
-                None
-            }
-        })
-        .collect();
+    let fixed = lay.fixed_temperatures(&b, hot, cold);
     set_temperatures(&mut sim.world, &fixed.iter().map(|f| f.unwrap_or(cold)).collect::<Vec<_>>());
     sim.world.resource_mut::<FixedTemperatures>().value = fixed;
     let mut sch = build_step_schedule(StepOptions { mechanics: false, timings: false });
@@ -184,15 +172,7 @@ fn main() {
     sim.world.resource_mut::<ThermalClock>().dt = 0.0;
     sch.run(&mut sim.world);
     sim.world.resource_mut::<HeatLinks>().frozen = true;
-    let bound = {
-        let w = &sim.world;
-        thermal_step_bound(
-            w.resource::<Bodies>(),
-            w.resource::<ThermalTable>(),
-            w.resource::<HeatLinks>(),
-            w.resource::<FixedTemperatures>(),
-        )
-    };
+    let bound = thermal_step_bound_in(&sim.world);
     sim.world.resource_mut::<ThermalClock>().dt = 0.9 * bound;
     let size = sim.world.resource::<thermobed::systems::walls::Domain>().size;
     let area = size.x * size.y;

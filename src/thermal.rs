@@ -119,6 +119,37 @@ pub fn thermal_table(s: &Scenario, h: &HeatSpec, table: &MaterialTable) -> Resul
     Ok(ThermalTable { conductivity, heat_capacity, emissivity, e_star_sim, e_star_real, gas })
 }
 
+impl Layers {
+    /// The held temperature of every particle: `hot` below the hot layer's inner face, `cold` above
+    /// the cold layer's, `None` (free) between.
+    pub fn fixed_temperatures(&self, bodies: &Bodies, hot: f64, cold: f64) -> Vec<Option<f64>> {
+        bodies
+            .position
+            .iter()
+            .map(|p| {
+                if p.z < self.z_hot {
+                    Some(hot)
+                } else if p.z > self.z_cold {
+                    Some(cold)
+                } else {
+                    None
+                }
+            })
+            .collect()
+    }
+}
+
+/// Stability bound of the explicit thermal step [s] for the links and held temperatures now in
+/// `world` (see [`thermal_step_bound`]).
+pub fn thermal_step_bound_in(world: &World) -> f64 {
+    thermal_step_bound(
+        world.resource::<Bodies>(),
+        world.resource::<ThermalTable>(),
+        world.resource::<HeatLinks>(),
+        world.resource::<FixedTemperatures>(),
+    )
+}
+
 /// Hot and cold layers as LAMMPS' etc.sh defines them: centres below z_min + L·d are hot, above
 /// z_max − L·d cold; z_min/z_max the lowest bottom and the highest top; d the median diameter.
 pub fn layers(bodies: &Bodies, layers_d: f64) -> Layers {
@@ -285,15 +316,7 @@ pub fn install_coupled(sim: &mut Simulation, s: &Scenario, porosity: f64, regist
     let mut probe = thermal_schedule(&models);
     sim.world.resource_mut::<ThermalClock>().dt = 0.0;
     probe.run(&mut sim.world);
-    let bound = {
-        let w = &sim.world;
-        thermal_step_bound(
-            w.resource::<Bodies>(),
-            w.resource::<ThermalTable>(),
-            w.resource::<HeatLinks>(),
-            w.resource::<FixedTemperatures>(),
-        )
-    };
+    let bound = thermal_step_bound_in(&sim.world);
     let dt = sim.time_step.time_step_s;
     if dt > bound {
         bail!("the mechanical step {dt:.3e} s is above the thermal stability bound {bound:.3e} s; use a smaller time_step");
@@ -369,19 +392,7 @@ pub fn run_thermal_with(
     if lay.hot_particles == 0 || lay.cold_particles == 0 {
         bail!("Thermal: the hot or the cold layer holds no particle");
     }
-    let fixed: Vec<Option<f64>> = bodies
-        .position
-        .iter()
-        .map(|p| {
-            if p.z < lay.z_hot {
-                Some(hot)
-            } else if p.z > lay.z_cold {
-                Some(cold)
-            } else {
-                None
-            }
-        })
-        .collect();
+    let fixed = lay.fixed_temperatures(&bodies, hot, cold);
     // Initial state: the layers at their temperatures, the rest at the cold temperature (as the
     // LAMMPS protocol); the steady solve does not depend on it.
     let initial: Vec<f64> = fixed.iter().map(|f| f.unwrap_or(cold)).collect();
@@ -406,15 +417,7 @@ pub fn run_thermal_with(
         sim.world.resource_mut::<FixedTemperatures>().value = fixed.clone();
     }
     sim.world.resource_mut::<HeatLinks>().frozen = true;
-    let bound = {
-        let w = &sim.world;
-        thermal_step_bound(
-            w.resource::<Bodies>(),
-            w.resource::<ThermalTable>(),
-            w.resource::<HeatLinks>(),
-            w.resource::<FixedTemperatures>(),
-        )
-    };
+    let bound = thermal_step_bound_in(&sim.world);
     let start = Instant::now();
     let mut res_solver = String::new();
     let (mut iterations, mut outer, mut residual, mut steps, mut dt_th) = (0usize, 0usize, 0.0, 0u64, 0.0);

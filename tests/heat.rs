@@ -25,10 +25,8 @@ use thermobed::systems::heat::library;
 use thermobed::systems::heat::network::LinkSet;
 use thermobed::systems::prelude::{DQuat, DVec3};
 use thermobed::systems::schedule::{add_heat_systems, build_step_schedule, StepOptions};
-use thermobed::systems::thermal::{
-    thermal_step_bound, FixedTemperatures, HeatLinks, ThermalClock, ThermalTable, CONTACT, GAS_GAP, RADIATION,
-};
-use thermobed::thermal::{install_heat, run_thermal, ThermalResults};
+use thermobed::systems::thermal::{HeatLinks, ThermalClock, ThermalTable, CONTACT, GAS_GAP, RADIATION};
+use thermobed::thermal::{install_heat, run_thermal, thermal_step_bound_in, ThermalResults};
 
 // ---------------------------------------------------------------------------------------------
 // Scenario text and hand-built worlds.
@@ -402,15 +400,7 @@ fn isolated_ellipsoid_bed_conserves_heat() {
         (l.set(CONTACT).unwrap().len(), l.set(GAS_GAP).unwrap().len(), l.radiation.as_ref().unwrap().len())
     };
     assert!(nc > 50 && ng > nc && nr > ng, "links: contact {nc}, gas gap {ng}, radiation {nr}");
-    let bound = {
-        let w = &sim.world;
-        thermal_step_bound(
-            w.resource::<Bodies>(),
-            w.resource::<ThermalTable>(),
-            w.resource::<HeatLinks>(),
-            w.resource::<FixedTemperatures>(),
-        )
-    };
+    let bound = thermal_step_bound_in(&sim.world);
     sim.world.resource_mut::<ThermalClock>().dt = 0.9 * bound;
     let t0 = temperatures(&mut sim);
     let heat = |t: &[f64]| t.iter().zip(&c).map(|(t, c)| t * c).sum::<f64>();
