@@ -526,96 +526,140 @@ fn ellipsoid_sphere_limit() {
     }
 }
 
+/// Distribution of relative errors: (median, 95th percentile, worst, fraction within 5 %).
+fn distribution(v: &[f64]) -> (f64, f64, f64, f64) {
+    let (m, p95, mx) = stats(v.to_vec());
+    (m, p95, mx, v.iter().filter(|&&e| e <= 0.05).count() as f64 / v.len() as f64)
+}
+
+fn rel_or_one(fast: f64, reference: f64) -> f64 {
+    if reference > 0.0 {
+        rel(fast, reference)
+    } else if fast > 0.0 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// One random near ellipsoid pair of the 10³-pair test: spheroids (a, b, b) of volume-equivalent
+/// radius 0.5 mm, α = a/b log-uniform in 0.25–4, random orientations and direction, gap: 30 %
+/// touching (overlap 1e-5–1e-3 of the smaller semi-axis), else 1e-6–0.5 of it (log-uniform).
+fn random_near_pair(rng: &mut Rng) -> (Ellipsoid, Ellipsoid, thermobed_systems::geometry::EllipsoidContact, f64, String) {
+    let alpha_i = 4f64.powf(rng.range(-1.0, 1.0));
+    let alpha_j = 4f64.powf(rng.range(-1.0, 1.0));
+    let req = 0.5e-3;
+    let axes = |al: f64| {
+        let b = req / al.cbrt();
+        DVec3::new(al * b, b, b)
+    };
+    let (si, sj) = (axes(alpha_i), axes(alpha_j));
+    let qi = random_quat(rng);
+    let qj = random_quat(rng);
+    let dir = random_quat(rng) * DVec3::X;
+    let smin = si.min_element().min(sj.min_element());
+    let target = if rng.f() < 0.3 {
+        -smin * 10f64.powf(rng.range(-5.0, -3.0))
+    } else {
+        smin * 10f64.powf(rng.range(-6.0, -0.3))
+    };
+    let ei = Ellipsoid::new(DVec3::ZERO, qi, si);
+    // Place j along dir, then correct the distance by the gap error (a few passes).
+    let mut dist = ei.support_distance(dir) + Ellipsoid::new(DVec3::ZERO, qj, sj).support_distance(-dir) + target;
+    let mut c = ellipsoid_ellipsoid(&ei, &Ellipsoid::new(dist * dir, qj, sj), None);
+    for _ in 0..6 {
+        dist += target - c.gap;
+        c = ellipsoid_ellipsoid(&ei, &Ellipsoid::new(dist * dir, qj, sj), Some(c.normal));
+    }
+    let ej = Ellipsoid::new(dist * dir, qj, sj);
+    let rc = if c.gap < 0.0 {
+        let (a, b) = hertz_contact_ellipse(-c.gap, c.relative_curvature);
+        (a * b).sqrt()
+    } else {
+        0.0
+    };
+    let what = format!("α {alpha_i:.2}/{alpha_j:.2}, gap/s_min {:.2e}", c.gap / smin);
+    (ei, ej, c, rc, what)
+}
+
+/// The criterion: for 10³ random near pairs (α 0.25–4) the fast gas-gap forms are within
+/// 5 % of the numerical integral over the true surfaces, for every pair and both models. Prints the
+/// distributions of the old equivalent-sphere form and of the fast true-surface form, and the costs.
 #[test]
 fn ellipsoid_fast_vs_true_surfaces() {
     let mut rng = Rng(2024);
     let kf = 0.026;
     let lens = FluidLens::default();
     let n_pairs = 1000;
-    let (mut el, mut ev) = (Vec::new(), Vec::new());
+    let (mut el, mut ev, mut el_old, mut ev_old) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut worst = (0.0, String::new());
     let mut worst_v = (0.0, String::new());
     let mut t_ref = 0.0;
+    let mut pairs = Vec::new();
     for _ in 0..n_pairs {
-        // Spheroids (a, b, b), volume-equivalent radius 0.5 mm, α = a/b in 0.25–4 (log-uniform).
-        let alpha_i = 4f64.powf(rng.range(-1.0, 1.0));
-        let alpha_j = 4f64.powf(rng.range(-1.0, 1.0));
-        let req = 0.5e-3;
-        let axes = |al: f64| {
-            let b = req / al.cbrt();
-            DVec3::new(al * b, b, b)
-        };
-        let (si, sj) = (axes(alpha_i), axes(alpha_j));
-        let qi = random_quat(&mut rng);
-        let qj = random_quat(&mut rng);
-        let dir = random_quat(&mut rng) * DVec3::X;
-        let smin = si.min_element().min(sj.min_element());
-        // Target gap: 30 % touching (overlap 1e-5–1e-3 of the smaller semi-axis), else 1e-6–0.5 of it.
-        let target = if rng.f() < 0.3 {
-            -smin * 10f64.powf(rng.range(-5.0, -3.0))
-        } else {
-            smin * 10f64.powf(rng.range(-6.0, -0.3))
-        };
-        let ei = Ellipsoid::new(DVec3::ZERO, qi, si);
-        // Place j along dir, then correct the distance by the gap error (a few passes).
-        let mut dist = ei.support_distance(dir) + Ellipsoid::new(DVec3::ZERO, qj, sj).support_distance(-dir) + target;
-        let mut c = ellipsoid_ellipsoid(&ei, &Ellipsoid::new(dist * dir, qj, sj), None);
-        for _ in 0..6 {
-            dist += target - c.gap;
-            c = ellipsoid_ellipsoid(&ei, &Ellipsoid::new(dist * dir, qj, sj), Some(c.normal));
-        }
-        let ej = Ellipsoid::new(dist * dir, qj, sj);
-        let rc = if c.gap < 0.0 {
-            let (a, b) = hertz_contact_ellipse(-c.gap, c.relative_curvature);
-            (a * b).sqrt()
-        } else {
-            0.0
-        };
+        let (ei, ej, c, rc, what) = random_near_pair(&mut rng);
         let local = LocalPair::from_contact(&c, rc);
         // Equal volumes: the shell (0.4 R_eq) is put on i.
-        let shell = lens.shell(req);
+        let shell = lens.shell(0.5e-3);
         let t = Instant::now();
         let lr = fluid_lens_ellipsoid_reference(&ei, &ej, &c, rc, kf, shell, lens.min_gap, true, 24);
         let vr = voronoi_cone_ellipsoid_reference(&ei, &ej, &c, &local, 1.0, 1.0, kf, 0.4, 24);
         t_ref += t.elapsed().as_secs_f64();
-        let lf = fluid_lens_local(&local, kf, shell, lens.min_gap, true);
-        let vf = voronoi_cone_local(&local, 1.0, 1.0, kf, 0.4);
-        let e_l = if lr > 0.0 {
-            rel(lf, lr)
-        } else if lf > 0.0 {
-            1.0
-        } else {
-            0.0
-        };
-        let e_v = if vr > 0.0 {
-            rel(vf, vr)
-        } else if vf > 0.0 {
-            1.0
-        } else {
-            0.0
-        };
-        let what = format!("α {alpha_i:.2}/{alpha_j:.2}, gap/s_min {:.2e}", c.gap / smin);
-        if e_l > worst.0 {
-            worst = (e_l, format!("{what}: lens fast {lf:.3e} ref {lr:.3e}"));
+        let lf = fluid_lens_ellipsoid(&ei, &ej, c.point_i, c.normal, &local, kf, shell, lens.min_gap, true);
+        let vf = voronoi_cone_ellipsoid(&ei, &ej, c.point_i, c.normal, &local, 1.0, 1.0, kf, 0.4);
+        el_old.push(rel_or_one(fluid_lens_local(&local, kf, shell, lens.min_gap, true), lr));
+        ev_old.push(rel_or_one(voronoi_cone_local(&local, 1.0, 1.0, kf, 0.4), vr));
+        let (e_l, e_v) = (rel_or_one(lf, lr), rel_or_one(vf, vr));
+        if e_l >= worst.0 {
+            worst = (e_l, format!("{what}: lens fast {lf:.4e} ref {lr:.4e}"));
         }
-        if e_v > worst_v.0 {
-            worst_v = (e_v, format!("{what}: cone fast {vf:.3e} ref {vr:.3e}"));
+        if e_v >= worst_v.0 {
+            worst_v = (e_v, format!("{what}: cone fast {vf:.4e} ref {vr:.4e}"));
         }
         el.push(e_l);
         ev.push(e_v);
+        pairs.push((ei, ej, c, local, shell));
     }
-    let (m, p95, mx) = stats(el.clone());
-    let within = el.iter().filter(|&&e| e < 0.05).count();
-    println!("ellipsoids ({n_pairs} pairs), fluid lens local vs true surfaces: median {m:.2e}, 95% {p95:.2e}, max {mx:.2e}, within 5 %: {within}");
+    let show = |name: &str, v: &[f64]| {
+        let (m, p95, mx, f) = distribution(v);
+        println!(
+            "ellipsoids ({n_pairs} pairs), {name}: median {:.2} %, 95th {:.2} %, worst {:.2} %, within 5 %: {:.1} %",
+            100.0 * m,
+            100.0 * p95,
+            100.0 * mx,
+            100.0 * f
+        );
+    };
+    show("fluid lens, equivalent spheres (old)", &el_old);
+    show("fluid lens, fast true surfaces", &el);
     println!("  worst: {}", worst.1);
-    let (m, p95, mx) = stats(ev.clone());
-    let within_v = ev.iter().filter(|&&e| e < 0.05).count();
-    println!("ellipsoids ({n_pairs} pairs), Voronoi cone local vs true surfaces: median {m:.2e}, 95% {p95:.2e}, max {mx:.2e}, within 5 %: {within_v}");
+    show("Voronoi cone, equivalent spheres (old)", &ev_old);
+    show("Voronoi cone, fast true surfaces", &ev);
     println!("  worst: {}", worst_v.1);
-    println!("  reference integrals: {t_ref:.2} s");
-    // Measured (seed 2024): lens median 1.8 %, 95 % 9 %, max 39 %, 84 % of pairs within 5 %; cone median
-    // 3.0 %, 95 % 23 %, max 91 %, 63 % within 5 %. The 5 % goal holds for the bulk only: the local
-    // (equivalent-sphere) form misses the shape away from the contact point (large gaps, flat faces).
-    assert!(stats(el).0 < 0.03 && stats(ev).0 < 0.05);
-    assert!(within >= 800);
+    // Costs per pair.
+    let reps = 5;
+    let time = |f: &dyn Fn(&(Ellipsoid, Ellipsoid, thermobed_systems::geometry::EllipsoidContact, LocalPair, f64)) -> f64| {
+        let t = Instant::now();
+        let mut acc = 0.0;
+        for _ in 0..reps {
+            for p in &pairs {
+                acc += f(std::hint::black_box(p));
+            }
+        }
+        (t.elapsed().as_secs_f64() * 1e9 / (reps * pairs.len()) as f64, acc)
+    };
+    let (t_lo, _) = time(&|(_, _, _, local, shell)| fluid_lens_local(local, kf, *shell, lens.min_gap, true));
+    let (t_ln, _) = time(&|(ei, ej, c, local, shell)| {
+        fluid_lens_ellipsoid(ei, ej, c.point_i, c.normal, local, kf, *shell, lens.min_gap, true)
+    });
+    let (t_vo, _) = time(&|(_, _, _, local, _)| voronoi_cone_local(local, 1.0, 1.0, kf, 0.4));
+    let (t_vn, _) = time(&|(ei, ej, c, local, _)| voronoi_cone_ellipsoid(ei, ej, c.point_i, c.normal, local, 1.0, 1.0, kf, 0.4));
+    println!(
+        "  cost per pair: lens {t_lo:.0} ns (equivalent spheres) → {t_ln:.0} ns (fast true surfaces); cone {t_vo:.0} → {t_vn:.0} ns; both references {:.0} µs",
+        t_ref * 1e6 / n_pairs as f64
+    );
+    for (name, v) in [("fluid lens", &el), ("Voronoi cone", &ev)] {
+        let bad = v.iter().filter(|&&e| e > 0.05).count();
+        assert!(bad == 0, "{name}: {bad} of {n_pairs} pairs beyond 5 % of the true-surface integral");
+    }
 }

@@ -795,3 +795,421 @@ pub fn voronoi_cone_ellipsoid_reference(
     }
     total * 2.0 * PI / n_theta as f64
 }
+
+// ---------------------------------------------------------------------------------------------
+// Ellipsoid pairs: fast form over the true surfaces
+// ---------------------------------------------------------------------------------------------
+
+/// Angular points of the fast ellipsoid forms (trapezoid, periodic) in the stretched coordinates.
+const ELL_NPHI: usize = 8;
+
+/// One body seen from the contact frame: a ray o + ρu + t n meets the ellipsoid where the
+/// quadratic a t² + 2b t + c = 0 in the body's scaled coordinates, with b linear and c quadratic in ρ.
+#[derive(Clone, Copy, Debug)]
+struct BodyRays {
+    /// Scaled body coordinates of the origin, of the two frame tangents and of the normal.
+    p0: DVec3,
+    t1: DVec3,
+    t2: DVec3,
+    v: DVec3,
+    /// Semi-axes [m].
+    s: DVec3,
+}
+
+impl BodyRays {
+    fn new(e: &Ellipsoid, o: DVec3, t1: DVec3, t2: DVec3, n: DVec3) -> Self {
+        let inv = e.orientation.inverse();
+        let s = e.semi_axes;
+        Self { p0: inv * (o - e.center) / s, t1: inv * t1 / s, t2: inv * t2 / s, v: inv * n / s, s }
+    }
+
+    /// The rays along the frame direction u = ux t₁ + uy t₂ (not necessarily unit).
+    fn line(&self, ux: f64, uy: f64) -> Line {
+        let u = ux * self.t1 + uy * self.t2;
+        let a = self.v.length_squared();
+        Line {
+            p0: self.p0,
+            u,
+            v: self.v,
+            s: self.s,
+            a,
+            b0: self.p0.dot(self.v),
+            b1: u.dot(self.v),
+            c0: self.p0.length_squared() - 1.0,
+            c1: 2.0 * self.p0.dot(u),
+            c2: u.length_squared(),
+        }
+    }
+}
+
+/// Ray heights along one direction of the contact plane: t(ρ) roots of a t² + 2b(ρ)t + c(ρ) = 0.
+#[derive(Clone, Copy, Debug)]
+struct Line {
+    /// Scaled body coordinates of the origin, the direction and the normal; semi-axes [m].
+    p0: DVec3,
+    u: DVec3,
+    v: DVec3,
+    s: DVec3,
+    a: f64,
+    b0: f64,
+    b1: f64,
+    c0: f64,
+    c1: f64,
+    c2: f64,
+}
+
+impl Line {
+    /// (entry, exit) heights at ρ (the discriminant clamped at 0 past the silhouette).
+    #[inline]
+    fn roots(&self, r: f64) -> (f64, f64) {
+        let b = self.b0 + self.b1 * r;
+        let c = self.c0 + r * (self.c1 + r * self.c2);
+        let sq = (b * b - self.a * c).max(0.0).sqrt();
+        let qn = if b >= 0.0 { -(b + sq) } else { -b + sq };
+        if qn == 0.0 {
+            return (0.0, 0.0);
+        }
+        let (x1, x2) = (qn / self.a, c / qn);
+        (x1.min(x2), x1.max(x2))
+    }
+
+    /// Body-frame position [m] of the point at (ρ, t).
+    #[inline]
+    fn body_point(&self, r: f64, t: f64) -> DVec3 {
+        self.s * (self.p0 + r * self.u + t * self.v)
+    }
+
+    #[inline]
+    fn exit(&self, r: f64) -> f64 {
+        self.roots(r).1
+    }
+
+    #[inline]
+    fn entry(&self, r: f64) -> f64 {
+        self.roots(r).0
+    }
+
+    /// The ρ > 0 where the rays leave the body's shadow (discriminant (b₁² − a c₂)ρ² + (2b₀b₁ −
+    /// a c₁)ρ + b₀² − a c₀ = 0, concave with a non-negative value at 0).
+    fn silhouette(&self) -> f64 {
+        let qa = (self.b1 * self.b1 - self.a * self.c2).min(-1e-300);
+        let qb = 2.0 * self.b0 * self.b1 - self.a * self.c1;
+        let qc = (self.b0 * self.b0 - self.a * self.c0).max(0.0);
+        let sq = (qb * qb - 4.0 * qa * qc).max(0.0).sqrt();
+        if qb >= 0.0 {
+            (qb + sq) / (-2.0 * qa)
+        } else {
+            2.0 * qc / (sq - qb)
+        }
+    }
+}
+
+/// A pair of ellipsoids in the contact frame, in the *stretched* coordinates of the gap: near the
+/// contact h ≈ h₀ + ρ²/2 in every direction φ (x = ρ cos φ/√λ₁ along e₁, y = ρ sin φ/√λ₂ along
+/// e₂, λ the eigenvalues of the gap's Hessian measured on the true surfaces), so the near-contact
+/// peak, which dominates, is isotropic and a few trapezoid points in φ integrate it exactly.
+struct StretchedPair {
+    i: BodyRays,
+    j: BodyRays,
+    /// Principal directions (frame components) and curvatures λ of the gap.
+    e1: [f64; 2],
+    e2: [f64; 2],
+    lam: [f64; 2],
+}
+
+impl StretchedPair {
+    fn new(ei: &Ellipsoid, ej: &Ellipsoid, point_i: DVec3, normal: DVec3) -> Self {
+        let (t1, t2) = normal.any_orthonormal_pair();
+        let bi = BodyRays::new(ei, point_i, t1, t2, normal);
+        let bj = BodyRays::new(ej, point_i, t1, t2, normal);
+        // Hessian of h = t_j,entry − t_i,exit at the origin by symmetric differences along three
+        // directions (error O(ε²) relative).
+        let eps = 1e-3 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
+        let h = |ux: f64, uy: f64, r: f64| bj.line(ux, uy).entry(r) - bi.line(ux, uy).exit(r);
+        let h00 = h(1.0, 0.0, 0.0);
+        let d2 = |ux: f64, uy: f64| (h(ux, uy, eps) + h(ux, uy, -eps) - 2.0 * h00) / (eps * eps);
+        let hxx = d2(1.0, 0.0);
+        let hyy = d2(0.0, 1.0);
+        let hxy = d2(std::f64::consts::FRAC_1_SQRT_2, std::f64::consts::FRAC_1_SQRT_2) - 0.5 * (hxx + hyy);
+        let psi = 0.5 * (2.0 * hxy).atan2(hxx - hyy);
+        let (s, c) = psi.sin_cos();
+        let l1 = hxx * c * c + 2.0 * hxy * s * c + hyy * s * s;
+        let l2 = hxx * s * s - 2.0 * hxy * s * c + hyy * c * c;
+        let floor = 1e-6 * (l1.abs() + l2.abs());
+        Self { i: bi, j: bj, e1: [c, s], e2: [-s, c], lam: [l1.max(floor), l2.max(floor)] }
+    }
+
+    /// Lines of i and j along the stretched direction φ, and the frame direction u(φ).
+    fn lines(&self, phi: f64) -> (Line, Line, f64) {
+        let (s, c) = phi.sin_cos();
+        let (a, b) = (c / self.lam[0].sqrt(), s / self.lam[1].sqrt());
+        let ux = a * self.e1[0] + b * self.e2[0];
+        let uy = a * self.e1[1] + b * self.e2[1];
+        (self.i.line(ux, uy), self.j.line(ux, uy), (ux * ux + uy * uy).sqrt())
+    }
+
+    /// Area per (ρ dρ dφ) [1].
+    fn jacobian(&self) -> f64 {
+        1.0 / (self.lam[0] * self.lam[1]).sqrt()
+    }
+}
+
+/// Root of the increasing `f` on [lo, hi] (f(lo) < 0 < f(hi)), started from `guess`:
+/// Illinois regula falsi, relative tolerance `tol` of the bracket.
+fn root_increasing(f: impl Fn(f64) -> f64, lo: f64, hi: f64, guess: f64, tol: f64) -> f64 {
+    let (mut a, mut b) = (lo, hi);
+    let (mut fa, mut fb) = (f(a), f(b));
+    // Tighten the bracket around the guess (usually excellent: the quadratic gap).
+    if guess > a && guess < b {
+        let dg = 1e-3 * (guess - a).max(1e-12 * (b - a));
+        for x in [guess - dg, guess + dg] {
+            if x > a && x < b {
+                let fx = f(x);
+                if fx < 0.0 {
+                    a = x;
+                    fa = fx;
+                } else {
+                    b = x;
+                    fb = fx;
+                }
+            }
+        }
+    }
+    let mut side = 0;
+    for _ in 0..60 {
+        if b - a <= tol * b.abs().max(1e-300) {
+            break;
+        }
+        let x = (a * fb - b * fa) / (fb - fa);
+        let x = if x > a && x < b { x } else { 0.5 * (a + b) };
+        let fx = f(x);
+        if fx < 0.0 {
+            a = x;
+            fa = fx;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = x;
+            fb = fx;
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    if fa.abs() < fb.abs() {
+        a
+    } else {
+        b
+    }
+}
+
+/// ∫ over s ∈ [a, b] of `f` in the variable u with s = b − (b − a)(1 − u)²... : the panel that ends
+/// at a silhouette, where the heights behave like √(ρ_sil − ρ). Written in ρ: ρ = ρ_b − v²,
+/// ∫ f(ρ) ρ dρ = ∫ f 2vρ dv.
+#[inline]
+fn gl_silhouette(rho_a: f64, rho_b: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let vmax = (rho_b - rho_a).max(0.0).sqrt();
+    gl_panel(0.0, vmax, |v| {
+        let r = rho_b - v * v;
+        2.0 * v * r * f(r)
+    })
+}
+
+/// Distance [m] of the body-frame point `y` [m] from the ellipsoid of semi-axes `s` [m] (0 inside):
+/// Newton on Eberly's secular equation from t = 0 (monotone), to 1e-10 relative — the shell edge
+/// of the fast lens needs far less.
+#[inline]
+fn shell_distance(y: DVec3, s: DVec3) -> f64 {
+    let y = y.abs();
+    if (y / s).length_squared() <= 1.0 {
+        return 0.0;
+    }
+    let s2 = s * s;
+    let mut t = 0.0;
+    for _ in 0..40 {
+        let den = DVec3::splat(t) + s2;
+        let r = s * y / den;
+        let f = r.length_squared() - 1.0;
+        let df = -2.0 * (r * r / den).element_sum();
+        let step = f / df;
+        t -= step;
+        if step.abs() <= 1e-10 * t.abs().max(s2.min_element()) {
+            break;
+        }
+    }
+    let xc = s2 * y / (DVec3::splat(t) + s2);
+    (xc - y).length()
+}
+
+/// Fast fluid-lens conductance [W/K] of two ellipsoids over their true surfaces (the model of
+/// [`fluid_lens_ellipsoid_reference`], integrated by a fixed rule): the gap h(ρ, φ) by closed-form
+/// ray casts along `normal` from `point_i` (the contact point on i), in the stretched coordinates
+/// of [`StretchedPair`]; in each of 8 directions φ the lens edge (the shell criterion, or the
+/// silhouette of a body), the contact edge and the level h = l by a few regula-falsi steps, and the
+/// radial integral in s = ρ²/2 (where h ≈ h₀ + s) as in the sphere form: the part below l in closed
+/// form, a graded and an outer Gauss–Legendre panel. `local`: the contact's gap, relative
+/// curvatures (they set the touching shift) and contact radius; `kf` [W/(m K)], `shell` δ_f [m]
+/// around i if `shell_on_i` else j, `min_gap` l [m]. Two spheres: exactly [`fluid_lens_local`].
+#[allow(clippy::too_many_arguments)]
+pub fn fluid_lens_ellipsoid(
+    ei: &Ellipsoid,
+    ej: &Ellipsoid,
+    point_i: DVec3,
+    normal: DVec3,
+    local: &LocalPair,
+    kf: f64,
+    shell: f64,
+    min_gap: f64,
+    shell_on_i: bool,
+) -> f64 {
+    if ei.is_sphere() && ej.is_sphere() {
+        return fluid_lens_local(local, kf, shell, min_gap, shell_on_i);
+    }
+    let sp = StretchedPair::new(ei, ej, point_i, normal);
+    let shift = if local.gap < 0.0 {
+        let re = 1.0 / (local.relative_curvature[0] * local.relative_curvature[1]).sqrt();
+        -local.gap - local.contact_radius * local.contact_radius / (2.0 * re)
+    } else {
+        0.0
+    };
+    let l = min_gap;
+    let mut total = 0.0;
+    for m in 0..ELL_NPHI {
+        let phi = 2.0 * PI * (m as f64 + 0.5) / ELL_NPHI as f64;
+        let (li, lj, _) = sp.lines(phi);
+        let rho_sil = li.silhouette().min(lj.silhouette());
+        let g = |r: f64| lj.entry(r) - li.exit(r) + shift;
+        // Shell criterion: distance of the other body's point from the shell body, minus δ_f.
+        let excess = |r: f64| {
+            let (ti, tj) = (li.exit(r), lj.entry(r));
+            if shell_on_i {
+                shell_distance(li.body_point(r, tj), li.s) - shell
+            } else {
+                shell_distance(lj.body_point(r, ti), lj.s) - shell
+            }
+        };
+        if excess(0.0) > 0.0 {
+            continue;
+        }
+        let (rho_out, at_sil) = if excess(rho_sil) <= 0.0 {
+            (rho_sil, true)
+        } else {
+            (root_increasing(excess, 0.0, rho_sil, f64::NAN, 1e-5), false)
+        };
+        let s_out = 0.5 * rho_out * rho_out;
+        // In s = ρ²/2: g ≈ g(0) + s.
+        let gs = |s: f64| g((2.0 * s).sqrt());
+        let g0 = g(0.0);
+        let s_in = if g0 < 0.0 {
+            if gs(s_out) <= 0.0 {
+                continue;
+            }
+            root_increasing(gs, 0.0, s_out, -g0, 1e-10)
+        } else {
+            0.0
+        };
+        let mut sl = s_in;
+        let mut part = 0.0;
+        if gs(s_in).max(0.0) < l {
+            if gs(s_out) <= l {
+                total += (s_out - s_in) / l;
+                continue;
+            }
+            sl = root_increasing(|s| gs(s) - l, s_in, s_out, s_in + l - gs(s_in).max(0.0), 1e-10);
+            part += (sl - s_in) / l;
+        }
+        let sm = sl + 0.5 * (s_out - sl);
+        let gl_ = gs(sl).max(l);
+        let w = gl_.min(sm - sl).max(1e-9 * (sm - sl));
+        part += gl_graded(sl, sm, w, |s| 1.0 / gs(s).max(l));
+        let rho_m = (2.0 * sm).sqrt();
+        part += if at_sil {
+            gl_silhouette(rho_m, rho_out, |r| 1.0 / g(r).max(l))
+        } else {
+            gl_panel(rho_m, rho_out, |r| r / g(r).max(l))
+        };
+        total += part;
+    }
+    kf * total * sp.jacobian() * 2.0 * PI / ELL_NPHI as f64
+}
+
+/// Fast Voronoi-cone conductance [W/K] of two ellipsoids over their true surfaces (the model of
+/// [`voronoi_cone_ellipsoid_reference`]: the cone of the [`LocalPair::equivalent_spheres`], the
+/// gas gap and the solid path lengths of the true surfaces, nothing where a ray misses a body),
+/// integrated by a fixed rule: in each of 8 directions φ of the stretched coordinates
+/// ([`StretchedPair`]) the radial integral in s = ρ²/2 on a panel over the overlap (touching), a
+/// graded panel from the edge of the overlap and an outer panel to the cone edge or the
+/// silhouette. `point_i`, `normal` as in [`fluid_lens_ellipsoid`]; `ki`, `kj`, `kf` [W/(m K)],
+/// `porosity` dimensionless. Two spheres: exactly [`voronoi_cone_local`].
+#[allow(clippy::too_many_arguments)]
+pub fn voronoi_cone_ellipsoid(
+    ei: &Ellipsoid,
+    ej: &Ellipsoid,
+    point_i: DVec3,
+    normal: DVec3,
+    local: &LocalPair,
+    ki: f64,
+    kj: f64,
+    kf: f64,
+    porosity: f64,
+) -> f64 {
+    if ei.is_sphere() && ej.is_sphere() {
+        return voronoi_cone_local(local, ki, kj, kf, porosity);
+    }
+    let eq = local.equivalent_spheres();
+    let Some(cone) = cone_geometry(&eq, porosity) else { return 0.0 };
+    let (s1, s2) = (cone.d1 / cone.f1, cone.d2 / cone.f2);
+    let (r1, r2, h0) = (eq.r1, eq.r2, local.gap);
+    let (iki, ikj, ikf) = (1.0 / ki, 1.0 / kj, 1.0 / kf);
+    let sp = StretchedPair::new(ei, ej, point_i, normal);
+    let mut total = 0.0;
+    for m in 0..ELL_NPHI {
+        let phi = 2.0 * PI * (m as f64 + 0.5) / ELL_NPHI as f64;
+        let (li, lj, un) = sp.lines(phi);
+        let rho_sil = li.silhouette().min(lj.silhouette());
+        let rho_sf = cone.rsf / un;
+        let rho_in = cone.rin / un;
+        let (rho_out, at_sil) = if rho_sil < rho_sf { (rho_sil, true) } else { (rho_sf, false) };
+        if rho_out <= rho_in {
+            continue;
+        }
+        let den = |r: f64| {
+            let (ti, tj) = (li.exit(r), lj.entry(r));
+            let x = r * un;
+            let sol_i = (r1 + ti - x * s1).max(0.0);
+            let sol_j = (h0 + r2 - x * s2 - tj).max(0.0);
+            let gas = (tj - ti).max(0.0);
+            sol_i * iki + sol_j * ikj + gas * ikf
+        };
+        let (s_in, s_out) = (0.5 * rho_in * rho_in, 0.5 * rho_out * rho_out);
+        let gas_s = |s: f64| {
+            let r = (2.0 * s).sqrt();
+            lj.entry(r) - li.exit(r)
+        };
+        let fs = |s: f64| 1.0 / den((2.0 * s).sqrt());
+        let mut part = 0.0;
+        // Edge of the overlap (touching): the kink of max(0, gas).
+        let mut a = s_in;
+        if gas_s(s_in) < 0.0 {
+            let s0 = if gas_s(s_out) <= 0.0 { s_out } else { root_increasing(gas_s, s_in, s_out, -h0, 1e-10) };
+            part += gl_panel(s_in, s0, fs);
+            a = s0;
+        }
+        if s_out > a {
+            let sm = a + 0.5 * (s_out - a);
+            let w = (kf * den((2.0 * a).sqrt())).min(sm - a).max(1e-6 * (sm - a));
+            part += gl_graded(a, sm, w, fs);
+            let rho_m = (2.0 * sm).sqrt();
+            part += if at_sil {
+                gl_silhouette(rho_m, rho_out, |r| 1.0 / den(r))
+            } else {
+                gl_panel(rho_m, rho_out, |r| r / den(r))
+            };
+        }
+        total += part;
+    }
+    total * sp.jacobian() * 2.0 * PI / ELL_NPHI as f64
+}
