@@ -639,14 +639,17 @@ fn ellipsoid_fast_vs_true_surfaces() {
     // Costs per pair.
     let reps = 5;
     let time = |f: &dyn Fn(&(Ellipsoid, Ellipsoid, thermobed_systems::geometry::EllipsoidContact, LocalPair, f64)) -> f64| {
-        let t = Instant::now();
+        // Best of `reps` sweeps (the machine may be shared).
+        let mut best = f64::INFINITY;
         let mut acc = 0.0;
         for _ in 0..reps {
+            let t = Instant::now();
             for p in &pairs {
                 acc += f(std::hint::black_box(p));
             }
+            best = best.min(t.elapsed().as_secs_f64() * 1e9 / pairs.len() as f64);
         }
-        (t.elapsed().as_secs_f64() * 1e9 / (reps * pairs.len()) as f64, acc)
+        (best, acc)
     };
     let (t_lo, _) = time(&|(_, _, _, local, shell)| fluid_lens_local(local, kf, *shell, lens.min_gap, true));
     let (t_ln, _) = time(&|(ei, ej, c, local, shell)| {
@@ -662,4 +665,44 @@ fn ellipsoid_fast_vs_true_surfaces() {
         let bad = v.iter().filter(|&&e| e > 0.05).count();
         assert!(bad == 0, "{name}: {bad} of {n_pairs} pairs beyond 5 % of the true-surface integral");
     }
+}
+
+/// Convergence of the true-surface references (θ points) and of the fast forms (directions φ,
+/// points per panel), on the first pairs of the 10³-pair test. Prints; asserts the reference's
+/// own error is far below the 5 % criterion.
+#[test]
+fn ellipsoid_gas_gap_convergence() {
+    let mut rng = Rng(2024);
+    let kf = 0.026;
+    let lens = FluidLens::default();
+    let shell = lens.shell(0.5e-3);
+    let n = 300;
+    let fast_cfg = [(6, 6), (8, 6), (8, 8), (12, 6), (32, 16)];
+    let mut ref_err = (Vec::new(), Vec::new());
+    let mut fast_err: Vec<(Vec<f64>, Vec<f64>)> = vec![(Vec::new(), Vec::new()); fast_cfg.len()];
+    for _ in 0..n {
+        let (ei, ej, c, rc, _) = random_near_pair(&mut rng);
+        let local = LocalPair::from_contact(&c, rc);
+        let lr = fluid_lens_ellipsoid_reference(&ei, &ej, &c, rc, kf, shell, lens.min_gap, true, 24);
+        let vr = voronoi_cone_ellipsoid_reference(&ei, &ej, &c, &local, 1.0, 1.0, kf, 0.4, 24);
+        let lr2 = fluid_lens_ellipsoid_reference(&ei, &ej, &c, rc, kf, shell, lens.min_gap, true, 96);
+        let vr2 = voronoi_cone_ellipsoid_reference(&ei, &ej, &c, &local, 1.0, 1.0, kf, 0.4, 96);
+        ref_err.0.push(rel_or_one(lr, lr2));
+        ref_err.1.push(rel_or_one(vr, vr2));
+        for (k, &(np, ng)) in fast_cfg.iter().enumerate() {
+            let lf = fluid_lens_ellipsoid_with(&ei, &ej, c.point_i, c.normal, &local, kf, shell, lens.min_gap, true, np, ng);
+            let vf = voronoi_cone_ellipsoid_with(&ei, &ej, c.point_i, c.normal, &local, 1.0, 1.0, kf, 0.4, np, ng);
+            fast_err[k].0.push(rel_or_one(lf, lr2));
+            fast_err[k].1.push(rel_or_one(vf, vr2));
+        }
+    }
+    let p = |v: &[f64]| {
+        let (m, p95, mx, _) = distribution(v);
+        format!("median {:.3} %, 95th {:.3} %, worst {:.3} %", 100.0 * m, 100.0 * p95, 100.0 * mx)
+    };
+    println!("reference 24 vs 96 θ points ({n} pairs): lens {}; cone {}", p(&ref_err.0), p(&ref_err.1));
+    for (k, &(np, ng)) in fast_cfg.iter().enumerate() {
+        println!("fast {np} φ × {ng} GL vs reference(96): lens {}; cone {}", p(&fast_err[k].0), p(&fast_err[k].1));
+    }
+    assert!(distribution(&ref_err.0).2 < 0.01 && distribution(&ref_err.1).2 < 0.01);
 }

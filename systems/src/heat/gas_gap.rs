@@ -199,6 +199,30 @@ fn gl_panel(a: f64, b: f64, f: impl Fn(f64) -> f64) -> f64 {
     gl16().iter().map(|&(x, w)| w * f(c + h * x)).sum::<f64>() * h
 }
 
+/// Gauss–Legendre rule of `n` ≤ 24 points on [−1, 1], cached.
+fn gl_rule(n: usize) -> &'static [(f64, f64)] {
+    static T: OnceLock<Vec<Vec<(f64, f64)>>> = OnceLock::new();
+    &T.get_or_init(|| (0..=24).map(gauss_legendre).collect())[n]
+}
+
+/// ∫_a^b f with the rule `rule`.
+#[inline]
+fn gl_panel_with(rule: &[(f64, f64)], a: f64, b: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let h = 0.5 * (b - a);
+    let c = 0.5 * (b + a);
+    rule.iter().map(|&(x, w)| w * f(c + h * x)).sum::<f64>() * h
+}
+
+/// [`gl_graded`] with the rule `rule`.
+#[inline]
+fn gl_graded_with(rule: &[(f64, f64)], a: f64, b: f64, w: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let tau = ((b - a) / w).ln_1p();
+    gl_panel_with(rule, 0.0, tau, |t| {
+        let et = t.exp();
+        w * et * f(a + w * (et - 1.0))
+    })
+}
+
 /// ∫_a^b f with the exponential grading x = a + w(e^τ − 1), τ ∈ [0, ln(1 + (b − a)/w)].
 #[inline]
 fn gl_graded(a: f64, b: f64, w: f64, f: impl Fn(f64) -> f64) -> f64 {
@@ -801,7 +825,11 @@ pub fn voronoi_cone_ellipsoid_reference(
 // ---------------------------------------------------------------------------------------------
 
 /// Angular points of the fast ellipsoid forms (trapezoid, periodic) in the stretched coordinates.
-const ELL_NPHI: usize = 8;
+pub const ELL_NPHI: usize = 8;
+/// Gauss–Legendre points per radial panel of the fast ellipsoid forms.
+pub const ELL_NGL: usize = 6;
+/// Stretch exponent of the cone's coordinates (λ^¼: see [`voronoi_cone_ellipsoid_with`]).
+const CONE_STRETCH: f64 = 0.25;
 
 /// One body seen from the contact frame: a ray o + ρu + t n meets the ellipsoid where the
 /// quadratic a t² + 2b t + c = 0 in the body's scaled coordinates, with b linear and c quadratic in ρ.
@@ -860,7 +888,7 @@ struct Line {
 
 impl Line {
     /// (entry, exit) heights at ρ (the discriminant clamped at 0 past the silhouette).
-    #[inline]
+    #[cfg(test)]
     fn roots(&self, r: f64) -> (f64, f64) {
         let b = self.b0 + self.b1 * r;
         let c = self.c0 + r * (self.c1 + r * self.c2);
@@ -879,14 +907,37 @@ impl Line {
         self.s * (self.p0 + r * self.u + t * self.v)
     }
 
+    /// Exit height at ρ (the larger root; one division).
     #[inline]
     fn exit(&self, r: f64) -> f64 {
-        self.roots(r).1
+        let b = self.b0 + self.b1 * r;
+        let c = self.c0 + r * (self.c1 + r * self.c2);
+        let sq = (b * b - self.a * c).max(0.0).sqrt();
+        if b >= 0.0 {
+            // Larger root −c/(b + √D): no cancellation.
+            if b + sq == 0.0 {
+                0.0
+            } else {
+                -c / (b + sq)
+            }
+        } else {
+            (sq - b) / self.a
+        }
     }
 
+    /// Entry height at ρ (the smaller root; one division).
     #[inline]
     fn entry(&self, r: f64) -> f64 {
-        self.roots(r).0
+        let b = self.b0 + self.b1 * r;
+        let c = self.c0 + r * (self.c1 + r * self.c2);
+        let sq = (b * b - self.a * c).max(0.0).sqrt();
+        if b >= 0.0 {
+            -(b + sq) / self.a
+        } else if sq - b == 0.0 {
+            0.0
+        } else {
+            c / (sq - b)
+        }
     }
 
     /// The ρ > 0 where the rays leave the body's shadow (discriminant (b₁² − a c₂)ρ² + (2b₀b₁ −
@@ -915,10 +966,13 @@ struct StretchedPair {
     e1: [f64; 2],
     e2: [f64; 2],
     lam: [f64; 2],
+    /// Stretch factors λ₁^p, λ₂^p of the coordinates (p = ½: the gap is isotropic).
+    st: [f64; 2],
 }
 
 impl StretchedPair {
-    fn new(ei: &Ellipsoid, ej: &Ellipsoid, point_i: DVec3, normal: DVec3) -> Self {
+    /// The pair seen from `point_i` along `normal`, coordinates stretched by λ^`p`.
+    fn new(ei: &Ellipsoid, ej: &Ellipsoid, point_i: DVec3, normal: DVec3, p: f64) -> Self {
         let (t1, t2) = normal.any_orthonormal_pair();
         let bi = BodyRays::new(ei, point_i, t1, t2, normal);
         let bj = BodyRays::new(ej, point_i, t1, t2, normal);
@@ -936,21 +990,25 @@ impl StretchedPair {
         let l1 = hxx * c * c + 2.0 * hxy * s * c + hyy * s * s;
         let l2 = hxx * s * s - 2.0 * hxy * s * c + hyy * c * c;
         let floor = 1e-6 * (l1.abs() + l2.abs());
-        Self { i: bi, j: bj, e1: [c, s], e2: [-s, c], lam: [l1.max(floor), l2.max(floor)] }
+        let lam = [l1.max(floor), l2.max(floor)];
+        let st = if p == 0.5 { [lam[0].sqrt(), lam[1].sqrt()] } else { [lam[0].powf(p), lam[1].powf(p)] };
+        Self { i: bi, j: bj, e1: [c, s], e2: [-s, c], lam, st }
     }
 
-    /// Lines of i and j along the stretched direction φ, and the frame direction u(φ).
-    fn lines(&self, phi: f64) -> (Line, Line, f64) {
+    /// Lines of i and j along the stretched direction φ, the length |u(φ)| of the frame direction
+    /// per unit ρ, and the curvature k_φ of the gap in ρ (h ≈ h₀ + k_φρ²/2; 1 for p = ½).
+    fn lines(&self, phi: f64) -> (Line, Line, f64, f64) {
         let (s, c) = phi.sin_cos();
-        let (a, b) = (c / self.lam[0].sqrt(), s / self.lam[1].sqrt());
+        let (a, b) = (c / self.st[0], s / self.st[1]);
         let ux = a * self.e1[0] + b * self.e2[0];
         let uy = a * self.e1[1] + b * self.e2[1];
-        (self.i.line(ux, uy), self.j.line(ux, uy), (ux * ux + uy * uy).sqrt())
+        let k = self.lam[0] * a * a + self.lam[1] * b * b;
+        (self.i.line(ux, uy), self.j.line(ux, uy), (ux * ux + uy * uy).sqrt(), k)
     }
 
     /// Area per (ρ dρ dφ) [1].
     fn jacobian(&self) -> f64 {
-        1.0 / (self.lam[0] * self.lam[1]).sqrt()
+        1.0 / (self.st[0] * self.st[1])
     }
 }
 
@@ -961,7 +1019,7 @@ fn root_increasing(f: impl Fn(f64) -> f64, lo: f64, hi: f64, guess: f64, tol: f6
     let (mut fa, mut fb) = (f(a), f(b));
     // Tighten the bracket around the guess (usually excellent: the quadratic gap).
     if guess > a && guess < b {
-        let dg = 1e-3 * (guess - a).max(1e-12 * (b - a));
+        let dg = 1e-3 * (guess - a).max(1e-12 * (b - a)) * if tol > 1e-6 { 20.0 } else { 1.0 };
         for x in [guess - dg, guess + dg] {
             if x > a && x < b {
                 let fx = f(x);
@@ -1006,40 +1064,41 @@ fn root_increasing(f: impl Fn(f64) -> f64, lo: f64, hi: f64, guess: f64, tol: f6
     }
 }
 
-/// ∫ over s ∈ [a, b] of `f` in the variable u with s = b − (b − a)(1 − u)²... : the panel that ends
-/// at a silhouette, where the heights behave like √(ρ_sil − ρ). Written in ρ: ρ = ρ_b − v²,
-/// ∫ f(ρ) ρ dρ = ∫ f 2vρ dv.
+/// ∫_{ρ_a}^{ρ_b} f(ρ) ρ dρ for a panel that ends at a silhouette, where the heights behave like
+/// √(ρ_b − ρ): in v with ρ = ρ_b − v², ∫ f 2vρ dv, smooth.
 #[inline]
-fn gl_silhouette(rho_a: f64, rho_b: f64, f: impl Fn(f64) -> f64) -> f64 {
+fn gl_silhouette(rule: &[(f64, f64)], rho_a: f64, rho_b: f64, f: impl Fn(f64) -> f64) -> f64 {
     let vmax = (rho_b - rho_a).max(0.0).sqrt();
-    gl_panel(0.0, vmax, |v| {
+    gl_panel_with(rule, 0.0, vmax, |v| {
         let r = rho_b - v * v;
         2.0 * v * r * f(r)
     })
 }
 
 /// Distance [m] of the body-frame point `y` [m] from the ellipsoid of semi-axes `s` [m] (0 inside):
-/// Newton on Eberly's secular equation from t = 0 (monotone), to 1e-10 relative — the shell edge
-/// of the fast lens needs far less.
+/// Newton on Eberly's secular equation F(t) = Σ (sᵢyᵢ/(t + sᵢ²))² − 1, convex and decreasing for
+/// t > −s_min², from the warm start `*t0` (clamped to ≥ 0; a start right of the root lands left of
+/// it after one step, then converges monotonically), to 1e-10 relative; `*t0` is updated.
 #[inline]
-fn shell_distance(y: DVec3, s: DVec3) -> f64 {
+fn shell_distance(y: DVec3, s: DVec3, t0: &mut f64) -> f64 {
     let y = y.abs();
     if (y / s).length_squared() <= 1.0 {
         return 0.0;
     }
     let s2 = s * s;
-    let mut t = 0.0;
+    let mut t = t0.max(0.0);
     for _ in 0..40 {
         let den = DVec3::splat(t) + s2;
         let r = s * y / den;
         let f = r.length_squared() - 1.0;
         let df = -2.0 * (r * r / den).element_sum();
         let step = f / df;
-        t -= step;
+        t = (t - step).max(0.0);
         if step.abs() <= 1e-10 * t.abs().max(s2.min_element()) {
             break;
         }
     }
+    *t0 = t;
     let xc = s2 * y / (DVec3::splat(t) + s2);
     (xc - y).length()
 }
@@ -1047,12 +1106,13 @@ fn shell_distance(y: DVec3, s: DVec3) -> f64 {
 /// Fast fluid-lens conductance [W/K] of two ellipsoids over their true surfaces (the model of
 /// [`fluid_lens_ellipsoid_reference`], integrated by a fixed rule): the gap h(ρ, φ) by closed-form
 /// ray casts along `normal` from `point_i` (the contact point on i), in the stretched coordinates
-/// of [`StretchedPair`]; in each of 8 directions φ the lens edge (the shell criterion, or the
-/// silhouette of a body), the contact edge and the level h = l by a few regula-falsi steps, and the
-/// radial integral in s = ρ²/2 (where h ≈ h₀ + s) as in the sphere form: the part below l in closed
-/// form, a graded and an outer Gauss–Legendre panel. `local`: the contact's gap, relative
-/// curvatures (they set the touching shift) and contact radius; `kf` [W/(m K)], `shell` δ_f [m]
-/// around i if `shell_on_i` else j, `min_gap` l [m]. Two spheres: exactly [`fluid_lens_local`].
+/// of [`StretchedPair`]; in each of [`ELL_NPHI`] directions φ the lens edge (the shell criterion,
+/// or the silhouette of a body), the contact edge and the level h = l by a few regula-falsi steps,
+/// and the radial integral in s = ρ²/2 (where h ≈ h₀ + s) as in the sphere form: the part below l
+/// in closed form, a graded and an outer Gauss–Legendre panel ([`ELL_NGL`] points). `local`: the
+/// contact's gap, relative curvatures (they set the touching shift) and contact radius; `kf`
+/// [W/(m K)], `shell` δ_f [m] around i if `shell_on_i` else j, `min_gap` l [m]. Two spheres:
+/// exactly [`fluid_lens_local`].
 #[allow(clippy::too_many_arguments)]
 pub fn fluid_lens_ellipsoid(
     ei: &Ellipsoid,
@@ -1068,7 +1128,35 @@ pub fn fluid_lens_ellipsoid(
     if ei.is_sphere() && ej.is_sphere() {
         return fluid_lens_local(local, kf, shell, min_gap, shell_on_i);
     }
-    let sp = StretchedPair::new(ei, ej, point_i, normal);
+    fluid_lens_ellipsoid_with(ei, ej, point_i, normal, local, kf, shell, min_gap, shell_on_i, ELL_NPHI, ELL_NGL)
+}
+
+/// [`fluid_lens_ellipsoid`] with `n_phi` directions and `n_gl` points per panel, and no sphere
+/// shortcut (convergence studies).
+#[allow(clippy::too_many_arguments)]
+pub fn fluid_lens_ellipsoid_with(
+    ei: &Ellipsoid,
+    ej: &Ellipsoid,
+    point_i: DVec3,
+    normal: DVec3,
+    local: &LocalPair,
+    kf: f64,
+    shell: f64,
+    min_gap: f64,
+    shell_on_i: bool,
+    n_phi: usize,
+    n_gl: usize,
+) -> f64 {
+    let rule = gl_rule(n_gl);
+    let sp = StretchedPair::new(ei, ej, point_i, normal, 0.5);
+    // The lens edge of the equivalent spheres, in ρ (h − h₀ ≈ ρ²/2): the first guess.
+    let eq = local.equivalent_spheres();
+    let r_sf = if shell_on_i {
+        lens_outer_radius(eq.r1, eq.r2, eq.distance, shell)
+    } else {
+        lens_outer_radius(eq.r2, eq.r1, eq.distance, shell)
+    };
+    let mut rho_guess = r_sf * (1.0 / eq.r1 + 1.0 / eq.r2).sqrt();
     let shift = if local.gap < 0.0 {
         let re = 1.0 / (local.relative_curvature[0] * local.relative_curvature[1]).sqrt();
         -local.gap - local.contact_radius * local.contact_radius / (2.0 * re)
@@ -1077,28 +1165,35 @@ pub fn fluid_lens_ellipsoid(
     };
     let l = min_gap;
     let mut total = 0.0;
-    for m in 0..ELL_NPHI {
-        let phi = 2.0 * PI * (m as f64 + 0.5) / ELL_NPHI as f64;
-        let (li, lj, _) = sp.lines(phi);
+    let mut t_warm = 0.0;
+    for m in 0..n_phi {
+        let phi = 2.0 * PI * (m as f64 + 0.5) / n_phi as f64;
+        let (li, lj, _, _) = sp.lines(phi);
         let rho_sil = li.silhouette().min(lj.silhouette());
         let g = |r: f64| lj.entry(r) - li.exit(r) + shift;
         // Shell criterion: distance of the other body's point from the shell body, minus δ_f.
+        let warm = std::cell::Cell::new(t_warm);
         let excess = |r: f64| {
-            let (ti, tj) = (li.exit(r), lj.entry(r));
-            if shell_on_i {
-                shell_distance(li.body_point(r, tj), li.s) - shell
+            let mut t = warm.get();
+            let d = if shell_on_i {
+                shell_distance(li.body_point(r, lj.entry(r)), li.s, &mut t)
             } else {
-                shell_distance(lj.body_point(r, ti), lj.s) - shell
-            }
+                shell_distance(lj.body_point(r, li.exit(r)), lj.s, &mut t)
+            };
+            warm.set(t);
+            d - shell
         };
-        if excess(0.0) > 0.0 {
+        // At ρ = 0 the other body's point is the closest point: its distance is the gap.
+        if local.gap > shell {
             continue;
         }
         let (rho_out, at_sil) = if excess(rho_sil) <= 0.0 {
             (rho_sil, true)
         } else {
-            (root_increasing(excess, 0.0, rho_sil, f64::NAN, 1e-5), false)
+            (root_increasing(excess, 0.0, rho_sil, rho_guess, 1e-4), false)
         };
+        rho_guess = rho_out;
+        t_warm = warm.get();
         let s_out = 0.5 * rho_out * rho_out;
         // In s = ρ²/2: g ≈ g(0) + s.
         let gs = |s: f64| g((2.0 * s).sqrt());
@@ -1107,39 +1202,37 @@ pub fn fluid_lens_ellipsoid(
             if gs(s_out) <= 0.0 {
                 continue;
             }
-            root_increasing(gs, 0.0, s_out, -g0, 1e-10)
+            root_increasing(gs, 0.0, s_out, -g0, 1e-9)
         } else {
             0.0
         };
         let mut sl = s_in;
-        let mut part = 0.0;
-        if gs(s_in).max(0.0) < l {
+        let g_in = gs(s_in).max(0.0);
+        if g_in < l {
             if gs(s_out) <= l {
                 total += (s_out - s_in) / l;
                 continue;
             }
-            sl = root_increasing(|s| gs(s) - l, s_in, s_out, s_in + l - gs(s_in).max(0.0), 1e-10);
-            part += (sl - s_in) / l;
+            sl = root_increasing(|s| gs(s) - l, s_in, s_out, s_in + l - g_in, 1e-9);
+            total += (sl - s_in) / l;
         }
         let sm = sl + 0.5 * (s_out - sl);
-        let gl_ = gs(sl).max(l);
-        let w = gl_.min(sm - sl).max(1e-9 * (sm - sl));
-        part += gl_graded(sl, sm, w, |s| 1.0 / gs(s).max(l));
+        let w = gs(sl).max(l).min(sm - sl).max(1e-9 * (sm - sl));
+        total += gl_graded_with(rule, sl, sm, w, |s| 1.0 / gs(s).max(l));
         let rho_m = (2.0 * sm).sqrt();
-        part += if at_sil {
-            gl_silhouette(rho_m, rho_out, |r| 1.0 / g(r).max(l))
+        total += if at_sil {
+            gl_silhouette(rule, rho_m, rho_out, |r| 1.0 / g(r).max(l))
         } else {
-            gl_panel(rho_m, rho_out, |r| r / g(r).max(l))
+            gl_panel_with(rule, rho_m, rho_out, |r| r / g(r).max(l))
         };
-        total += part;
     }
-    kf * total * sp.jacobian() * 2.0 * PI / ELL_NPHI as f64
+    kf * total * sp.jacobian() * 2.0 * PI / n_phi as f64
 }
 
 /// Fast Voronoi-cone conductance [W/K] of two ellipsoids over their true surfaces (the model of
 /// [`voronoi_cone_ellipsoid_reference`]: the cone of the [`LocalPair::equivalent_spheres`], the
 /// gas gap and the solid path lengths of the true surfaces, nothing where a ray misses a body),
-/// integrated by a fixed rule: in each of 8 directions φ of the stretched coordinates
+/// integrated by a fixed rule: in each of [`ELL_NPHI`] directions φ of the stretched coordinates
 /// ([`StretchedPair`]) the radial integral in s = ρ²/2 on a panel over the overlap (touching), a
 /// graded panel from the edge of the overlap and an outer panel to the cone edge or the
 /// silhouette. `point_i`, `normal` as in [`fluid_lens_ellipsoid`]; `ki`, `kj`, `kf` [W/(m K)],
@@ -1159,16 +1252,38 @@ pub fn voronoi_cone_ellipsoid(
     if ei.is_sphere() && ej.is_sphere() {
         return voronoi_cone_local(local, ki, kj, kf, porosity);
     }
+    voronoi_cone_ellipsoid_with(ei, ej, point_i, normal, local, ki, kj, kf, porosity, ELL_NPHI, ELL_NGL)
+}
+
+/// [`voronoi_cone_ellipsoid`] with `n_phi` directions and `n_gl` points per panel, and no sphere
+/// shortcut (convergence studies).
+#[allow(clippy::too_many_arguments)]
+pub fn voronoi_cone_ellipsoid_with(
+    ei: &Ellipsoid,
+    ej: &Ellipsoid,
+    point_i: DVec3,
+    normal: DVec3,
+    local: &LocalPair,
+    ki: f64,
+    kj: f64,
+    kf: f64,
+    porosity: f64,
+    n_phi: usize,
+    n_gl: usize,
+) -> f64 {
+    let rule = gl_rule(n_gl);
     let eq = local.equivalent_spheres();
     let Some(cone) = cone_geometry(&eq, porosity) else { return 0.0 };
     let (s1, s2) = (cone.d1 / cone.f1, cone.d2 / cone.f2);
     let (r1, r2, h0) = (eq.r1, eq.r2, local.gap);
     let (iki, ikj, ikf) = (1.0 / ki, 1.0 / kj, 1.0 / kf);
-    let sp = StretchedPair::new(ei, ej, point_i, normal);
+    // Half-stretched coordinates: the gap's anisotropy (near peak) and the cone's circular edge
+    // are then equally anisotropic, by the square root of the curvature ratio each.
+    let sp = StretchedPair::new(ei, ej, point_i, normal, CONE_STRETCH);
     let mut total = 0.0;
-    for m in 0..ELL_NPHI {
-        let phi = 2.0 * PI * (m as f64 + 0.5) / ELL_NPHI as f64;
-        let (li, lj, un) = sp.lines(phi);
+    for m in 0..n_phi {
+        let phi = 2.0 * PI * (m as f64 + 0.5) / n_phi as f64;
+        let (li, lj, un, kphi) = sp.lines(phi);
         let rho_sil = li.silhouette().min(lj.silhouette());
         let rho_sf = cone.rsf / un;
         let rho_in = cone.rin / un;
@@ -1190,26 +1305,24 @@ pub fn voronoi_cone_ellipsoid(
             lj.entry(r) - li.exit(r)
         };
         let fs = |s: f64| 1.0 / den((2.0 * s).sqrt());
-        let mut part = 0.0;
         // Edge of the overlap (touching): the kink of max(0, gas).
         let mut a = s_in;
         if gas_s(s_in) < 0.0 {
-            let s0 = if gas_s(s_out) <= 0.0 { s_out } else { root_increasing(gas_s, s_in, s_out, -h0, 1e-10) };
-            part += gl_panel(s_in, s0, fs);
+            let s0 = if gas_s(s_out) <= 0.0 { s_out } else { root_increasing(gas_s, s_in, s_out, -h0 / kphi, 1e-9) };
+            total += gl_panel_with(rule, s_in, s0, fs);
             a = s0;
         }
         if s_out > a {
             let sm = a + 0.5 * (s_out - a);
-            let w = (kf * den((2.0 * a).sqrt())).min(sm - a).max(1e-6 * (sm - a));
-            part += gl_graded(a, sm, w, fs);
+            let w = (kf * den((2.0 * a).sqrt()) / kphi).min(sm - a).max(1e-6 * (sm - a));
+            total += gl_graded_with(rule, a, sm, w, fs);
             let rho_m = (2.0 * sm).sqrt();
-            part += if at_sil {
-                gl_silhouette(rho_m, rho_out, |r| 1.0 / den(r))
+            total += if at_sil {
+                gl_silhouette(rule, rho_m, rho_out, |r| 1.0 / den(r))
             } else {
-                gl_panel(rho_m, rho_out, |r| r / den(r))
+                gl_panel_with(rule, rho_m, rho_out, |r| r / den(r))
             };
         }
-        total += part;
     }
-    total * sp.jacobian() * 2.0 * PI / ELL_NPHI as f64
+    total * sp.jacobian() * 2.0 * PI / n_phi as f64
 }
