@@ -1078,7 +1078,7 @@ fn gl_silhouette(rule: &[(f64, f64)], rho_a: f64, rho_b: f64, f: impl Fn(f64) ->
 /// Distance [m] of the body-frame point `y` [m] from the ellipsoid of semi-axes `s` [m] (0 inside):
 /// Newton on Eberly's secular equation F(t) = Σ (sᵢyᵢ/(t + sᵢ²))² − 1, convex and decreasing for
 /// t > −s_min², from the warm start `*t0` (clamped to ≥ 0; a start right of the root lands left of
-/// it after one step, then converges monotonically), to 1e-10 relative; `*t0` is updated.
+/// it after one step, then converges monotonically), to 1e-8 relative; `*t0` is updated.
 #[inline]
 fn shell_distance(y: DVec3, s: DVec3, t0: &mut f64) -> f64 {
     let y = y.abs();
@@ -1087,14 +1087,16 @@ fn shell_distance(y: DVec3, s: DVec3, t0: &mut f64) -> f64 {
     }
     let s2 = s * s;
     let mut t = t0.max(0.0);
+    let sy = s * y;
     for _ in 0..40 {
-        let den = DVec3::splat(t) + s2;
-        let r = s * y / den;
-        let f = r.length_squared() - 1.0;
-        let df = -2.0 * (r * r / den).element_sum();
+        let inv = (DVec3::splat(t) + s2).recip();
+        let r = sy * inv;
+        let r2 = r * r;
+        let f = r2.element_sum() - 1.0;
+        let df = -2.0 * (r2 * inv).element_sum();
         let step = f / df;
         t = (t - step).max(0.0);
-        if step.abs() <= 1e-10 * t.abs().max(s2.min_element()) {
+        if step.abs() <= 1e-8 * t.abs().max(s2.min_element()) {
             break;
         }
     }
@@ -1190,7 +1192,7 @@ pub fn fluid_lens_ellipsoid_with(
         let (rho_out, at_sil) = if excess(rho_sil) <= 0.0 {
             (rho_sil, true)
         } else {
-            (root_increasing(excess, 0.0, rho_sil, rho_guess, 1e-4), false)
+            (root_increasing(excess, 0.0, rho_sil, rho_guess, 1e-3), false)
         };
         rho_guess = rho_out;
         t_warm = warm.get();
