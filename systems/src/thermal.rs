@@ -20,7 +20,9 @@ use crate::contacts::{Contact, ContactList};
 use crate::heat::conduction::{
     contact_conductance, contact_conductance_ellipse, hertz_contact_ellipse, StiffnessCorrection,
 };
-use crate::heat::gas_gap::{FluidLens, LocalPair, SpherePair, VoronoiCone};
+use crate::geometry::Ellipsoid;
+use glam::{DQuat, DVec3};
+use crate::heat::gas_gap::{fluid_lens_ellipsoid, voronoi_cone_ellipsoid, FluidLens, LocalPair, SpherePair, VoronoiCone};
 use crate::heat::library::GasConductivity;
 use crate::heat::network::LinkSet;
 use crate::heat::radiation::{pair_weight, STEFAN_BOLTZMANN};
@@ -317,36 +319,54 @@ pub fn contact_conduction(
 }
 
 /// The two spheres a contact stands for in the gas-gap models: the spheres themselves, or the
-/// equivalent spheres of the local geometry (ellipsoids).
+/// equivalent spheres of the local geometry (ellipsoids; they set the Voronoi cone's construction).
 #[inline]
 pub fn gas_gap_pair(c: &Contact, si: &Shape, sj: &Shape, contact_radius: f64) -> SpherePair {
     match (si, sj) {
         (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) => {
             SpherePair::new(*ri, *rj, c.branch.length(), contact_radius)
         }
-        _ => {
-            let [gi, gj] = c.surface_curvature;
-            LocalPair {
-                gap: c.gap,
-                contact_radius,
-                relative_curvature: c.relative_curvature,
-                curvature_i: [gi, gi],
-                curvature_j: [gj, gj],
-            }
-            .equivalent_spheres()
-        }
+        _ => gas_gap_local(c, contact_radius).equivalent_spheres(),
     }
 }
 
-/// Gas-gap conductance [W/K] of one contact record.
+/// The local geometry of a contact record for the gas-gap models.
 #[inline]
+fn gas_gap_local(c: &Contact, contact_radius: f64) -> LocalPair {
+    let [gi, gj] = c.surface_curvature;
+    LocalPair {
+        gap: c.gap,
+        contact_radius,
+        relative_curvature: c.relative_curvature,
+        curvature_i: [gi, gi],
+        curvature_j: [gj, gj],
+    }
+}
+
+/// A body as an ellipsoid centred at `center` with orientation `q` (spheres: equal axes).
+#[inline]
+fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Ellipsoid {
+    match *shape {
+        Shape::Sphere { radius } => Ellipsoid::sphere(center, radius),
+        Shape::Ellipsoid { semi_axes } => Ellipsoid::new(center, q, semi_axes),
+    }
+}
+
+/// Gas-gap conductance [W/K] of one contact record. Sphere pairs: the sphere formulas. Other
+/// pairs: the fast forms over the true surfaces ([`fluid_lens_ellipsoid`],
+/// [`voronoi_cone_ellipsoid`]), with body i at the origin, j at the contact's branch vector
+/// (minimum image), orientations `qi`, `qj`, and the surface point of i at lever_i − ½ gap · n
+/// (equal-axis ellipsoids reduce to the sphere formulas exactly).
 /// `factor` is the contact conduction's stiffness correction of the contact radius (1 if none), so
 /// the two paths meet at the same radius.
+#[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn gas_gap_link(
     c: &Contact,
     si: &Shape,
     sj: &Shape,
+    qi: DQuat,
+    qj: DQuat,
     k_i: f64,
     k_j: f64,
     k_f: f64,
@@ -358,17 +378,39 @@ pub fn gas_gap_link(
         return 0.0;
     }
     let r_c = if c.touching() { contact_ellipse(c, factor) } else { (0.0, 0.0) };
-    let pair = gas_gap_pair(c, si, sj, (r_c.0 * r_c.1).sqrt());
+    let rc = (r_c.0 * r_c.1).sqrt();
+    let spheres = matches!((si, sj), (Shape::Sphere { .. }, Shape::Sphere { .. }));
+    // Shell around the larger particle (by equivalent radius), thickness in its units.
+    let larger_i = si.equivalent_radius() >= sj.equivalent_radius();
+    let r_large = si.equivalent_radius().max(sj.equivalent_radius());
+    if spheres {
+        let pair = gas_gap_pair(c, si, sj, rc);
+        return match model.model {
+            GasGapModel::VoronoiCone { porosity, cutoff_gap } => {
+                VoronoiCone { porosity, cutoff_gap }.conductance(&pair, k_i, k_j, k_f, model.bed_porosity)
+            }
+            GasGapModel::FluidLens { shell_thickness, min_gap } => {
+                let l = FluidLens { shell_thickness, min_gap };
+                crate::heat::gas_gap::fluid_lens_shell(&pair, k_f, l.shell(r_large), l.min_gap, larger_i)
+            }
+        };
+    }
+    let local = gas_gap_local(c, rc);
+    let ei = as_ellipsoid(si, DVec3::ZERO, qi);
+    let ej = as_ellipsoid(sj, c.branch, qj);
+    let point_i = c.lever_i - 0.5 * c.gap * c.normal;
     match model.model {
         GasGapModel::VoronoiCone { porosity, cutoff_gap } => {
-            VoronoiCone { porosity, cutoff_gap }.conductance(&pair, k_i, k_j, k_f, model.bed_porosity)
+            let eq = local.equivalent_spheres();
+            if eq.gap() > cutoff_gap * 0.5 * (eq.r1 + eq.r2) {
+                return 0.0;
+            }
+            let eps = porosity.unwrap_or(model.bed_porosity);
+            voronoi_cone_ellipsoid(&ei, &ej, point_i, c.normal, &local, k_i, k_j, k_f, eps)
         }
         GasGapModel::FluidLens { shell_thickness, min_gap } => {
             let l = FluidLens { shell_thickness, min_gap };
-            // Shell around the larger particle (by equivalent radius), thickness in its units.
-            let larger_i = si.equivalent_radius() >= sj.equivalent_radius();
-            let r_large = si.equivalent_radius().max(sj.equivalent_radius());
-            crate::heat::gas_gap::fluid_lens_shell(&pair, k_f, l.shell(r_large), l.min_gap, larger_i)
+            fluid_lens_ellipsoid(&ei, &ej, point_i, c.normal, &local, k_f, l.shell(r_large), l.min_gap, larger_i)
         }
     }
 }
@@ -384,7 +426,7 @@ pub fn gas_gap_conduction(
 ) {
     let Some(set) = links.bypass_change_detection().rebuild(GAS_GAP) else { return };
     let correction = contact.map(|c| c.stiffness_correction).unwrap_or_default();
-    // Each pair costs a quadrature (~0.5 µs): parallel over the contact-list chunks, then appended
+    // Each pair costs a quadrature (~0.5 µs for spheres, a few µs for ellipsoids): parallel over the contact-list chunks, then appended
     // in chunk order (deterministic).
     let b = &*bodies;
     let per_chunk: Vec<Vec<(u32, u32, f64)>> = contacts
@@ -403,6 +445,8 @@ pub fn gas_gap_conduction(
                         c,
                         &b.shape[i],
                         &b.shape[j],
+                        b.orientation[i],
+                        b.orientation[j],
                         table.conductivity[mi],
                         table.conductivity[mj],
                         kf,
