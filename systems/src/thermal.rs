@@ -17,16 +17,18 @@ use serde::{Deserialize, Serialize};
 use crate::bodies::Bodies;
 use crate::components::{MaterialId, ParticleIndex, Temperature};
 use crate::contacts::{Contact, ContactList};
+use crate::geometry::Ellipsoid;
 use crate::heat::conduction::{
     contact_conductance, contact_conductance_ellipse, hertz_contact_ellipse, StiffnessCorrection,
 };
-use crate::geometry::Ellipsoid;
-use glam::{DQuat, DVec3};
-use crate::heat::gas_gap::{fluid_lens_ellipsoid, voronoi_cone_ellipsoid, FluidLens, LocalPair, SpherePair, VoronoiCone};
+use crate::heat::gas_gap::{
+    fluid_lens_ellipsoid, voronoi_cone_ellipsoid, FluidLens, LocalPair, SpherePair, VoronoiCone,
+};
 use crate::heat::library::GasConductivity;
 use crate::heat::network::LinkSet;
 use crate::heat::radiation::{pair_weight, STEFAN_BOLTZMANN};
 use crate::shape::Shape;
+use glam::{DQuat, DVec3};
 
 /// Thermal properties of the materials and of the gas (resource).
 #[derive(Resource, Clone, Debug)]

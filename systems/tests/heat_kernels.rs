@@ -545,7 +545,9 @@ fn rel_or_one(fast: f64, reference: f64) -> f64 {
 /// One random near ellipsoid pair of the 10³-pair test: spheroids (a, b, b) of volume-equivalent
 /// radius 0.5 mm, α = a/b log-uniform in 0.25–4, random orientations and direction, gap: 30 %
 /// touching (overlap 1e-5–1e-3 of the smaller semi-axis), else 1e-6–0.5 of it (log-uniform).
-fn random_near_pair(rng: &mut Rng) -> (Ellipsoid, Ellipsoid, thermobed_systems::geometry::EllipsoidContact, f64, String) {
+fn random_near_pair(
+    rng: &mut Rng,
+) -> (Ellipsoid, Ellipsoid, thermobed_systems::geometry::EllipsoidContact, f64, String) {
     let alpha_i = 4f64.powf(rng.range(-1.0, 1.0));
     let alpha_j = 4f64.powf(rng.range(-1.0, 1.0));
     let req = 0.5e-3;
@@ -581,6 +583,9 @@ fn random_near_pair(rng: &mut Rng) -> (Ellipsoid, Ellipsoid, thermobed_systems::
     let what = format!("α {alpha_i:.2}/{alpha_j:.2}, gap/s_min {:.2e}", c.gap / smin);
     (ei, ej, c, rc, what)
 }
+
+/// A pair of the timing loop: bodies, contact, local geometry, shell thickness [m].
+type TimedPair = (Ellipsoid, Ellipsoid, thermobed_systems::geometry::EllipsoidContact, LocalPair, f64);
 
 /// The criterion: for 10³ random near pairs (α 0.25–4) the fast gas-gap forms are within
 /// 5 % of the numerical integral over the true surfaces, for every pair and both models. Prints the
@@ -638,7 +643,7 @@ fn ellipsoid_fast_vs_true_surfaces() {
     println!("  worst: {}", worst_v.1);
     // Costs per pair.
     let reps = 5;
-    let time = |f: &dyn Fn(&(Ellipsoid, Ellipsoid, thermobed_systems::geometry::EllipsoidContact, LocalPair, f64)) -> f64| {
+    let time = |f: &dyn Fn(&TimedPair) -> f64| {
         // Best of `reps` sweeps (the machine may be shared).
         let mut best = f64::INFINITY;
         let mut acc = 0.0;
@@ -656,7 +661,8 @@ fn ellipsoid_fast_vs_true_surfaces() {
         fluid_lens_ellipsoid(ei, ej, c.point_i, c.normal, local, kf, *shell, lens.min_gap, true)
     });
     let (t_vo, _) = time(&|(_, _, _, local, _)| voronoi_cone_local(local, 1.0, 1.0, kf, 0.4));
-    let (t_vn, _) = time(&|(ei, ej, c, local, _)| voronoi_cone_ellipsoid(ei, ej, c.point_i, c.normal, local, 1.0, 1.0, kf, 0.4));
+    let (t_vn, _) =
+        time(&|(ei, ej, c, local, _)| voronoi_cone_ellipsoid(ei, ej, c.point_i, c.normal, local, 1.0, 1.0, kf, 0.4));
     println!(
         "  cost per pair: lens {t_lo:.0} ns (equivalent spheres) → {t_ln:.0} ns (fast true surfaces); cone {t_vo:.0} → {t_vn:.0} ns; both references {:.0} µs",
         t_ref * 1e6 / n_pairs as f64
@@ -690,7 +696,8 @@ fn ellipsoid_gas_gap_convergence() {
         ref_err.0.push(rel_or_one(lr, lr2));
         ref_err.1.push(rel_or_one(vr, vr2));
         for (k, &(np, ng)) in fast_cfg.iter().enumerate() {
-            let lf = fluid_lens_ellipsoid_with(&ei, &ej, c.point_i, c.normal, &local, kf, shell, lens.min_gap, true, np, ng);
+            let lf =
+                fluid_lens_ellipsoid_with(&ei, &ej, c.point_i, c.normal, &local, kf, shell, lens.min_gap, true, np, ng);
             let vf = voronoi_cone_ellipsoid_with(&ei, &ej, c.point_i, c.normal, &local, 1.0, 1.0, kf, 0.4, np, ng);
             fast_err[k].0.push(rel_or_one(lf, lr2));
             fast_err[k].1.push(rel_or_one(vf, vr2));

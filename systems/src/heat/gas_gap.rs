@@ -32,15 +32,26 @@
 //! removes the square-root end behaviour at the equator) and a reference evaluation (adaptive
 //! Gauss–Kronrod 7/15 on the literal integrand, split at its kinks) for the tests.
 //!
-//! Ellipsoid pairs use the local geometry: the principal curvatures of the two surfaces at the
-//! contact points turn the pair into two *equivalent spheres* ([`LocalPair::equivalent_spheres`]):
-//! radii proportional to each surface's Gaussian radius of curvature 1/√(κ₁κ₂), scaled so that
-//! their relative curvature 1/R₁ + 1/R₂ equals the Gaussian mean √(k₁k₂) of the gap's relative
-//! curvatures (= 1/R_e). Near the contact the gap h ≈ h₀ + (k₁x² + k₂y²)/2 covers an area
-//! 2πR_e(t − h₀) below level t, so every integral of a function of the gap (the lens, and the gas
-//! part of the cone) is exact to leading order with R_e alone, and the sphere limit is the sphere
-//! formula itself. [`fluid_lens_ellipsoid_reference`] and [`voronoi_cone_ellipsoid_reference`]
-//! integrate over the true surfaces (ray casts along the contact normal).
+//! Ellipsoid pairs are integrated over their true surfaces. In the plane through the contact point
+//! of i normal to the contact normal, a ray along the normal meets each ellipsoid where a quadratic
+//! in its height has a root; its coefficients are linear and quadratic polynomials of the position,
+//! so the gap h(x, y) (and the solid path lengths of the cone) cost a square root and a division
+//! per body and point, and the shadow of each body is a closed-form ellipse. The integral is taken
+//! in polar coordinates stretched by the gap's Hessian (measured on the true surfaces): with
+//! x = ρ cos φ/λ₁^p, y = ρ sin φ/λ₂^p, p = ½, the near-contact peak h ≈ h₀ + ρ²/2 is the same in
+//! every direction, so 8 trapezoid points in φ integrate it exactly and only the shape away from
+//! the contact is sampled ([`fluid_lens_ellipsoid`]); the cone, whose edge is a circle of the
+//! physical plane, uses p = ¼, which splits the anisotropy between the peak and the edge
+//! ([`voronoi_cone_ellipsoid`]). Each direction is a radial integral in s = ρ²/2 with the panels
+//! of the sphere forms (6 Gauss–Legendre points each), its edges (contact edge, the level h = l,
+//! the lens shell, a silhouette) by regula falsi from the quadratic-gap guess. Two equal-axis
+//! ellipsoids take the sphere formulas. The earlier two-equivalent-spheres form
+//! ([`fluid_lens_local`], [`voronoi_cone_local`]: radii ∝ each surface's Gaussian radius of
+//! curvature, 1/R₁ + 1/R₂ = √(k₁k₂)) is kept for comparison; it is exact only near the contact
+//! (worst 39 % / 91 % over random pairs, see the tests). [`fluid_lens_ellipsoid_reference`] and
+//! [`voronoi_cone_ellipsoid_reference`] integrate the same models adaptively with generic ray
+//! casts and Euclidean distances (the test reference; it shares the models' constructions —
+//! cone geometry, shell thickness — but no ray-cast, distance or quadrature code with the fast forms).
 
 use crate::geometry::{Ellipsoid, EllipsoidContact};
 use glam::DVec3;
@@ -888,19 +899,6 @@ struct Line {
 
 impl Line {
     /// (entry, exit) heights at ρ (the discriminant clamped at 0 past the silhouette).
-    #[cfg(test)]
-    fn roots(&self, r: f64) -> (f64, f64) {
-        let b = self.b0 + self.b1 * r;
-        let c = self.c0 + r * (self.c1 + r * self.c2);
-        let sq = (b * b - self.a * c).max(0.0).sqrt();
-        let qn = if b >= 0.0 { -(b + sq) } else { -b + sq };
-        if qn == 0.0 {
-            return (0.0, 0.0);
-        }
-        let (x1, x2) = (qn / self.a, c / qn);
-        (x1.min(x2), x1.max(x2))
-    }
-
     /// Body-frame position [m] of the point at (ρ, t).
     #[inline]
     fn body_point(&self, r: f64, t: f64) -> DVec3 {
