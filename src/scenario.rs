@@ -1115,7 +1115,7 @@ fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
         )?;
     }
     match &h.gas_gap {
-        Some(GasGapModel::VoronoiCone { porosity, cutoff_gap }) => {
+        Some(GasGapModel::VoronoiCone { porosity, cutoff_gap, .. }) => {
             if let Some(e) = *porosity {
                 check(
                     e > 0.0 && e < 1.0,
@@ -1129,7 +1129,7 @@ fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
                 format_args!("the cut-off gap in mean radii must be in [0, 2], got {cutoff_gap}"),
             )?;
         }
-        Some(GasGapModel::FluidLens { shell_thickness, min_gap }) => {
+        Some(GasGapModel::FluidLens { shell_thickness, min_gap, .. }) => {
             check(
                 shell_thickness.is_finite() && *shell_thickness > 0.0 && *shell_thickness <= 2.0,
                 "heat.gas_gap.FluidLens.shell_thickness",

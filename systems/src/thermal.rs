@@ -72,9 +72,22 @@ pub struct ContactConduction {
     pub stiffness_correction: StiffnessCorrection,
 }
 
+/// How a gas-gap model treats a pair with an ellipsoid (spheres always take the sphere forms).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EllipsoidGasGap {
+    /// The model's integral over the true surfaces at a fixed low order (8 directions; within 5 % of
+    /// the adaptive reference on every tested pair, ≈ 6–35 µs per pair). The default.
+    #[default]
+    Surface,
+    /// Two equivalent spheres from the local curvatures at the contact (≈ 0.5 µs per pair; exact near
+    /// the contact, off by up to 40–90 % where the model's region reaches far from it, e.g. the flat
+    /// faces of α ≈ 0.3 oblates). For moving beds where the links are rebuilt every step.
+    EquivalentSpheres,
+}
+
 /// Gas-gap (particle–fluid–particle) conduction model. In RON: `VoronoiCone()` or
-/// `VoronoiCone(porosity: Some(0.4), cutoff_gap: 0.4)`; `FluidLens()` or
-/// `FluidLens(shell_thickness: 0.4, min_gap: 27.5e-9)`.
+/// `VoronoiCone(porosity: Some(0.4), cutoff_gap: 0.4, ellipsoids: Surface)`; `FluidLens()` or
+/// `FluidLens(shell_thickness: 0.4, min_gap: 27.5e-9, ellipsoids: EquivalentSpheres)`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum GasGapModel {
@@ -87,6 +100,9 @@ pub enum GasGapModel {
         /// Largest surface gap, in mean radii of the pair [-]. Default 0.4.
         #[serde(default = "default_cutoff_gap")]
         cutoff_gap: f64,
+        /// Pairs with an ellipsoid: `Surface` (default) or `EquivalentSpheres`.
+        #[serde(default)]
+        ellipsoids: EllipsoidGasGap,
     },
     /// Fluid lens between isothermal particles (Rong & Horio 1999; Zhou, Yu, Zulli 2009).
     FluidLens {
@@ -96,6 +112,9 @@ pub enum GasGapModel {
         /// Minimum gap l [m]. Default 27.5e-9.
         #[serde(default = "default_min_gap")]
         min_gap: f64,
+        /// Pairs with an ellipsoid: `Surface` (default) or `EquivalentSpheres`.
+        #[serde(default)]
+        ellipsoids: EllipsoidGasGap,
     },
 }
 
@@ -111,7 +130,11 @@ fn default_min_gap() -> f64 {
 
 impl Default for GasGapModel {
     fn default() -> Self {
-        GasGapModel::VoronoiCone { porosity: None, cutoff_gap: default_cutoff_gap() }
+        GasGapModel::VoronoiCone {
+            porosity: None,
+            cutoff_gap: default_cutoff_gap(),
+            ellipsoids: EllipsoidGasGap::Surface,
+        }
     }
 }
 
@@ -388,10 +411,10 @@ pub fn gas_gap_link(
     if spheres {
         let pair = gas_gap_pair(c, si, sj, rc);
         return match model.model {
-            GasGapModel::VoronoiCone { porosity, cutoff_gap } => {
+            GasGapModel::VoronoiCone { porosity, cutoff_gap, .. } => {
                 VoronoiCone { porosity, cutoff_gap }.conductance(&pair, k_i, k_j, k_f, model.bed_porosity)
             }
-            GasGapModel::FluidLens { shell_thickness, min_gap } => {
+            GasGapModel::FluidLens { shell_thickness, min_gap, .. } => {
                 let l = FluidLens { shell_thickness, min_gap };
                 crate::heat::gas_gap::fluid_lens_shell(&pair, k_f, l.shell(r_large), l.min_gap, larger_i)
             }
@@ -402,17 +425,39 @@ pub fn gas_gap_link(
     let ej = as_ellipsoid(sj, c.branch, qj);
     let point_i = c.lever_i - 0.5 * c.gap * c.normal;
     match model.model {
-        GasGapModel::VoronoiCone { porosity, cutoff_gap } => {
+        GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids } => {
             let eq = local.equivalent_spheres();
             if eq.gap() > cutoff_gap * 0.5 * (eq.r1 + eq.r2) {
                 return 0.0;
             }
             let eps = porosity.unwrap_or(model.bed_porosity);
-            voronoi_cone_ellipsoid(&ei, &ej, point_i, c.normal, &local, k_i, k_j, k_f, eps)
+            match ellipsoids {
+                EllipsoidGasGap::Surface => {
+                    voronoi_cone_ellipsoid(&ei, &ej, point_i, c.normal, &local, k_i, k_j, k_f, eps)
+                }
+                EllipsoidGasGap::EquivalentSpheres => {
+                    crate::heat::gas_gap::voronoi_cone_local(&local, k_i, k_j, k_f, eps)
+                }
+            }
         }
-        GasGapModel::FluidLens { shell_thickness, min_gap } => {
+        GasGapModel::FluidLens { shell_thickness, min_gap, ellipsoids } => {
             let l = FluidLens { shell_thickness, min_gap };
-            fluid_lens_ellipsoid(&ei, &ej, point_i, c.normal, &local, k_f, l.shell(r_large), l.min_gap, larger_i)
+            match ellipsoids {
+                EllipsoidGasGap::Surface => fluid_lens_ellipsoid(
+                    &ei,
+                    &ej,
+                    point_i,
+                    c.normal,
+                    &local,
+                    k_f,
+                    l.shell(r_large),
+                    l.min_gap,
+                    larger_i,
+                ),
+                EllipsoidGasGap::EquivalentSpheres => {
+                    crate::heat::gas_gap::fluid_lens_local(&local, k_f, l.shell(r_large), l.min_gap, larger_i)
+                }
+            }
         }
     }
 }

@@ -10,7 +10,7 @@ use thermobed_systems::glam::{DQuat, DVec3};
 use thermobed_systems::heat::conduction::hertz_contact_ellipse;
 use thermobed_systems::heat::gas_gap::*;
 use thermobed_systems::shape::Shape;
-use thermobed_systems::thermal::{gas_gap_link, GasGap, GasGapModel};
+use thermobed_systems::thermal::{gas_gap_link, EllipsoidGasGap, GasGap, GasGapModel};
 
 /// SplitMix64.
 struct Rng(u64);
@@ -37,8 +37,14 @@ impl Rng {
 fn ellipsoid_links_match_true_surface_integrals() {
     let mut rng = Rng(77);
     let (kf, ks, req) = (0.026, 1.0, 0.5e-3);
-    let lens = GasGap { model: GasGapModel::FluidLens { shell_thickness: 0.4, min_gap: 27.5e-9 }, bed_porosity: 0.4 };
-    let cone = GasGap { model: GasGapModel::VoronoiCone { porosity: Some(0.4), cutoff_gap: 0.4 }, bed_porosity: 0.4 };
+    let lens = GasGap {
+        model: GasGapModel::FluidLens { shell_thickness: 0.4, min_gap: 27.5e-9, ellipsoids: Default::default() },
+        bed_porosity: 0.4,
+    };
+    let cone = GasGap {
+        model: GasGapModel::VoronoiCone { porosity: Some(0.4), cutoff_gap: 0.4, ellipsoids: Default::default() },
+        bed_porosity: 0.4,
+    };
     let mut worst: (f64, f64) = (0.0, 0.0);
     for _ in 0..100 {
         let axes = |al: f64| {
@@ -93,6 +99,21 @@ fn ellipsoid_links_match_true_surface_integrals() {
         let vr = voronoi_cone_ellipsoid_reference(&ei, &ej, &c, &local, ks, ks, kf, 0.4, 24);
         let e = |a: f64, b: f64| if b > 0.0 { ((a - b) / b).abs() } else { a };
         worst = (worst.0.max(e(gl, lr)), worst.1.max(e(gv, vr)));
+        // `ellipsoids: EquivalentSpheres` is the local form exactly.
+        let (lens_eq, cone_eq) = (
+            with_ellipsoids(&lens, EllipsoidGasGap::EquivalentSpheres),
+            with_ellipsoids(&cone, EllipsoidGasGap::EquivalentSpheres),
+        );
+        let shell = 0.4 * shi.equivalent_radius().max(shj.equivalent_radius());
+        let local_rec = LocalPair::from_contact(&c, rc);
+        assert_eq!(
+            gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &lens_eq, 1.0),
+            fluid_lens_local(&local_rec, kf, shell, 27.5e-9, on_i)
+        );
+        let eq = local_rec.equivalent_spheres();
+        let expect_cone =
+            if eq.gap() > 0.4 * 0.5 * (eq.r1 + eq.r2) { 0.0 } else { voronoi_cone_local(&local_rec, ks, ks, kf, 0.4) };
+        assert_eq!(gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &cone_eq, 1.0), expect_cone);
     }
     println!(
         "gas_gap_link vs true-surface references (100 pairs): lens worst {:.2} %, cone worst {:.2} %",
@@ -100,4 +121,59 @@ fn ellipsoid_links_match_true_surface_integrals() {
         100.0 * worst.1
     );
     assert!(worst.0 < 0.05 && worst.1 < 0.05, "{worst:?}");
+}
+
+fn with_ellipsoids(g: &GasGap, e: EllipsoidGasGap) -> GasGap {
+    let model = match g.model {
+        GasGapModel::VoronoiCone { porosity, cutoff_gap, .. } => {
+            GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids: e }
+        }
+        GasGapModel::FluidLens { shell_thickness, min_gap, .. } => {
+            GasGapModel::FluidLens { shell_thickness, min_gap, ellipsoids: e }
+        }
+    };
+    GasGap { model, ..*g }
+}
+
+/// Spheres take the sphere forms whatever `ellipsoids` says.
+#[test]
+fn sphere_links_ignore_the_ellipsoid_option() {
+    let (si, sj) = (Shape::Sphere { radius: 1e-3 }, Shape::Sphere { radius: 0.7e-3 });
+    for gap in [-1e-6, 1e-6, 1e-4] {
+        let n = DVec3::new(0.3, -0.2, 0.9).normalize();
+        let d = 1.7e-3 + gap;
+        let record = Contact {
+            i: 0,
+            j: 1,
+            slot: 0,
+            branch: d * n,
+            normal: n,
+            gap,
+            lever_i: (1e-3 + 0.5 * gap) * n,
+            r_eff: 0.7e-3 / 1.7,
+            relative_curvature: [1.7 / 0.7e-3; 2],
+            surface_curvature: [1e3, 1.0 / 0.7e-3],
+            normal_force: 0.0,
+        };
+        for model in [
+            GasGapModel::FluidLens { shell_thickness: 0.4, min_gap: 27.5e-9, ellipsoids: EllipsoidGasGap::Surface },
+            GasGapModel::VoronoiCone { porosity: None, cutoff_gap: 0.4, ellipsoids: EllipsoidGasGap::Surface },
+        ] {
+            let g = GasGap { model, bed_porosity: 0.4 };
+            let a = gas_gap_link(&record, &si, &sj, DQuat::IDENTITY, DQuat::IDENTITY, 1.0, 1.0, 0.026, &g, 1.0);
+            let b = gas_gap_link(
+                &record,
+                &si,
+                &sj,
+                DQuat::IDENTITY,
+                DQuat::IDENTITY,
+                1.0,
+                1.0,
+                0.026,
+                &with_ellipsoids(&g, EllipsoidGasGap::EquivalentSpheres),
+                1.0,
+            );
+            assert!(a > 0.0 && a == b, "{model:?} gap {gap}: {a} vs {b}");
+        }
+    }
 }
