@@ -258,6 +258,8 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
     {
         {
             let rss0 = rss_bytes().unwrap_or(0);
+            let heap0 = crate::run::heap_bytes();
+            let (anon0, file0) = (crate::run::rss_anon_bytes().unwrap_or(0), crate::run::rss_file_bytes().unwrap_or(0));
             let mut o =
                 run_scenario_with(ls, &RunOptions { out_dir: PathBuf::new(), timings, bed_only: true }, registry())?;
             let n = o.sim.particle_count();
@@ -277,6 +279,30 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.len(), cl.touching());
             let peak = peak_rss_bytes().unwrap_or(0);
             let now = rss_bytes().unwrap_or(0);
+            let (anon, file) = (crate::run::rss_anon_bytes().unwrap_or(0), crate::run::rss_file_bytes().unwrap_or(0));
+            eprintln!("rss anon {anon0} -> {anon}, file {file0} -> {file}");
+            if let (Some((h0, _)), Some((h, hpeak))) = (heap0, crate::run::heap_bytes()) {
+                let per = |b: usize| b as f64 / n.max(1) as f64;
+                eprintln!(
+                    "heap: settled {:.0} B/particle above the start, high-water {:.0} B/particle",
+                    per(h.saturating_sub(h0)),
+                    per(hpeak.saturating_sub(h0))
+                );
+                let report = o.sim.heap_report();
+                let (mut tu, mut tc) = (0, 0);
+                for (name, u, c) in &report {
+                    eprintln!("  {name:<38} {:>7.1} B/particle in use, {:>7.1} allocated", per(*u), per(*c));
+                    tu += u;
+                    tc += c;
+                }
+                eprintln!(
+                    "  {:<38} {:>7.1} B/particle in use, {:>7.1} allocated; other heap {:.1}",
+                    "listed total",
+                    per(tu),
+                    per(tc),
+                    per(h.saturating_sub(h0)) - per(tc)
+                );
+            }
             eprintln!(
                 "seconds={secs:.3} steps={steps} rss_before_bed_bytes={rss0} rss_settled_bytes={now} \
                  settled_bytes_per_particle={:.0} peak_bytes_per_particle={:.0}",

@@ -306,8 +306,24 @@ pub fn peak_rss_bytes() -> Option<u64> {
 
 /// Current resident set size [bytes] (Linux: VmRSS), if known.
 pub fn rss_bytes() -> Option<u64> {
+    status_bytes("VmRSS:")
+}
+
+/// Current resident anonymous memory [bytes] (Linux: RssAnon: heap, stacks; not the binary's
+/// code and other file-backed pages), if known.
+pub fn rss_anon_bytes() -> Option<u64> {
+    status_bytes("RssAnon:")
+}
+
+/// Current resident file-backed memory [bytes] (Linux: RssFile: mostly the pages of the binary's
+/// code touched so far), if known.
+pub fn rss_file_bytes() -> Option<u64> {
+    status_bytes("RssFile:")
+}
+
+fn status_bytes(key: &str) -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let line = s.lines().find(|l| l.starts_with(key))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
 }
@@ -322,4 +338,77 @@ fn phase_name(p: &Phase) -> &'static str {
         Phase::Freeze => "Freeze",
         Phase::Coupled { .. } => "Coupled",
     }
+}
+
+/// A global allocator that counts the live heap bytes (and their high-water mark) on top of the
+/// system allocator. The `thermobed` binary installs it so that `bench` can report heap use next
+/// to RSS (RSS also holds freed-but-kept allocator pages, touched code pages and thread stacks).
+pub struct CountingAlloc;
+
+static HEAP_LIVE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static HEAP_PEAK: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static HEAP_COUNTING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+impl CountingAlloc {
+    #[inline]
+    fn grew(by: usize) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let now = HEAP_LIVE.fetch_add(by, Relaxed) + by;
+        if now > HEAP_PEAK.load(Relaxed) {
+            HEAP_PEAK.fetch_max(now, Relaxed);
+        }
+    }
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; only counters are updated.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        let p = unsafe { std::alloc::System.alloc(l) };
+        if !p.is_null() {
+            Self::grew(l.size());
+        }
+        p
+    }
+    unsafe fn alloc_zeroed(&self, l: std::alloc::Layout) -> *mut u8 {
+        let p = unsafe { std::alloc::System.alloc_zeroed(l) };
+        if !p.is_null() {
+            Self::grew(l.size());
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) };
+        HEAP_LIVE.fetch_sub(l.size(), std::sync::atomic::Ordering::Relaxed);
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, new: usize) -> *mut u8 {
+        let q = unsafe { std::alloc::System.realloc(p, l, new) };
+        if !q.is_null() {
+            if new >= l.size() {
+                Self::grew(new - l.size());
+            } else {
+                HEAP_LIVE.fetch_sub(l.size() - new, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+        q
+    }
+}
+
+impl CountingAlloc {
+    /// Mark the counters as meaningful (call once from `main` of a binary that installs it).
+    pub fn enable() {
+        HEAP_COUNTING.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+/// Live heap bytes and their high-water mark since the last [`reset_heap_peak`], if the binary
+/// installed [`CountingAlloc`].
+pub fn heap_bytes() -> Option<(usize, usize)> {
+    use std::sync::atomic::Ordering::Relaxed;
+    HEAP_COUNTING.load(Relaxed).then(|| (HEAP_LIVE.load(Relaxed), HEAP_PEAK.load(Relaxed)))
+}
+
+/// Restart the heap high-water mark from the live bytes now.
+pub fn reset_heap_peak() {
+    use std::sync::atomic::Ordering::Relaxed;
+    HEAP_PEAK.store(HEAP_LIVE.load(Relaxed), Relaxed);
 }

@@ -106,6 +106,54 @@ impl Simulation {
         Simulation { world, schedule, time_step: TimeStepInfo::default(), steps: 0 }
     }
 
+    /// Heap held by the world's big containers, as (name, bytes in use, bytes allocated): the ECS
+    /// tables (components with their change ticks and entity ids), the `Bodies` snapshot, the
+    /// neighbour list, the contact lists and the force buffers. Smaller items (entity metadata,
+    /// archetypes, schedule, system state) are not listed.
+    pub fn heap_report(&self) -> Vec<(&'static str, usize, usize)> {
+        let w = &self.world;
+        let mut out = Vec::new();
+        let (mut used, mut cap) = (0, 0);
+        let mut seen = Vec::new();
+        for a in w.archetypes().iter() {
+            if seen.contains(&a.table_id()) {
+                continue;
+            }
+            seen.push(a.table_id());
+            let Some(t) = w.storages().tables.get(a.table_id()) else { continue };
+            // Per entity: each component, its added and changed ticks (4 B each), the entity id.
+            let per: usize = a
+                .table_components()
+                .map(|id| w.components().get_info(id).map_or(0, |i| i.layout().size()) + 8)
+                .sum::<usize>()
+                + 8;
+            used += t.entity_count() as usize * per;
+            cap += t.entity_capacity() * per;
+        }
+        out.push(("ECS tables (components + ticks + ids)", used, cap));
+        let (u, c) = w.resource::<Bodies>().heap_bytes();
+        out.push(("Bodies snapshot", u, c));
+        out.extend(w.resource::<NeighborList>().heap_report());
+        let cl = w.resource::<ContactList>();
+        let sz = size_of::<thermobed_systems::contacts::Contact>();
+        out.push((
+            "contact list",
+            cl.chunks.iter().map(|c| c.len() * sz).sum::<usize>() + cl.chunks.len() * 24,
+            cl.chunks.iter().map(|c| c.capacity() * sz).sum::<usize>() + cl.chunks.capacity() * 24,
+        ));
+        let wl = &w.resource::<WallContactList>().contacts;
+        let sz = size_of::<thermobed_systems::contacts::WallContact>();
+        out.push(("wall contacts", wl.len() * sz, wl.capacity() * sz));
+        let fb = w.resource::<thermobed_systems::contact_force::ForceBuffers>();
+        let sz = size_of::<[DVec3; 2]>();
+        out.push((
+            "force buffers",
+            fb.parts.iter().map(|p| p.len() * sz).sum::<usize>() + fb.touching.len() * 4,
+            fb.parts.iter().map(|p| p.capacity() * sz).sum::<usize>() + fb.touching.capacity() * 4,
+        ));
+        out
+    }
+
     pub fn particle_count(&self) -> usize {
         self.world.resource::<ParticleCount>().0 as usize
     }

@@ -47,6 +47,30 @@ impl Bodies {
         self.radius.iter().copied().fold(0.0, f64::max)
     }
 
+    /// Heap held by the snapshot: (bytes in use, bytes allocated).
+    pub fn heap_bytes(&self) -> (usize, usize) {
+        fn v<T>(x: &Vec<T>) -> (usize, usize) {
+            (x.len() * size_of::<T>(), x.capacity() * size_of::<T>())
+        }
+        [
+            v(&self.position),
+            v(&self.orientation),
+            v(&self.linear),
+            v(&self.angular),
+            v(&self.shape),
+            v(&self.radius),
+            v(&self.mass),
+            v(&self.inertia),
+            v(&self.material),
+            v(&self.fixed),
+            v(&self.inv_mass),
+            v(&self.inv_inertia),
+            v(&self.temperature),
+        ]
+        .into_iter()
+        .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+    }
+
     fn resize(&mut self, n: usize) {
         self.position.resize(n, DVec3::ZERO);
         self.orientation.resize(n, DQuat::IDENTITY);

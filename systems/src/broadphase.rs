@@ -69,6 +69,14 @@ impl NeighborList {
     pub fn new(skin: f64, near_gap: f64) -> Self {
         NeighborList { skin, near_gap, dirty: true, ..Default::default() }
     }
+
+    /// Heap held, as (name, bytes in use, bytes allocated) per vector.
+    pub fn heap_report(&self) -> Vec<(&'static str, usize, usize)> {
+        fn v<T>(name: &'static str, x: &Vec<T>) -> (&'static str, usize, usize) {
+            (name, x.len() * size_of::<T>(), x.capacity() * size_of::<T>())
+        }
+        vec![v("neighbour slots", &self.slots), v("neighbour reference positions", &self.reference), v("slot memory (warm)", &self.warm)]
+    }
 }
 
 const CHUNK: usize = 512;
