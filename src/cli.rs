@@ -268,6 +268,8 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
                 o.stats.packing_fraction, o.stats.coordination_number, o.sim.time_step.time_step_s
             );
             *o.sim.world.resource_mut::<thermobed_systems::timings::StageTimings>() = Default::default();
+            let bed_heap = crate::run::heap_bytes();
+            crate::run::reset_heap_peak();
             let start = Instant::now();
             o.sim.run("bench", steps, 100, |_| false)?;
             let secs = start.elapsed().as_secs_f64();
@@ -283,11 +285,15 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             eprintln!("rss anon {anon0} -> {anon}, file {file0} -> {file}");
             if let (Some((h0, _)), Some((h, hpeak))) = (heap0, crate::run::heap_bytes()) {
                 let per = |b: usize| b as f64 / n.max(1) as f64;
+                let (hb, hbpeak) = bed_heap.unwrap_or_default();
                 eprintln!(
-                    "heap: settled {:.0} B/particle above the start, high-water {:.0} B/particle",
+                    "heap: settled {:.0} B/particle above the start, high-water {:.0} B/particle while the bed was \
+                     made, {:.0} while timing",
                     per(h.saturating_sub(h0)),
+                    per(hbpeak.saturating_sub(h0)),
                     per(hpeak.saturating_sub(h0))
                 );
+                let _ = hb;
                 let report = o.sim.heap_report();
                 let (mut tu, mut tc) = (0, 0);
                 for (name, u, c) in &report {

@@ -90,6 +90,8 @@ impl Simulation {
         world.insert_resource(BedStats::new(s.output.observe_every));
         world.insert_resource(StageTimings::default());
         world.insert_resource(ParticleCount::default());
+        // The scenario's particle counts (an import may differ; then the storage grows as usual).
+        thermobed_systems::bodies::reserve_particles(&mut world, s.particles.iter().map(|p| p.count).sum());
         world.insert_resource(NarrowphaseSettings { r_eff_cap: s.contact.r_eff_cap });
         world.insert_resource(NarrowphaseStats::default());
         let mut schedule = build_step_schedule(StepOptions { mechanics: true, timings });

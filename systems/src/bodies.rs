@@ -72,6 +72,23 @@ impl Bodies {
     }
 
     fn resize(&mut self, n: usize) {
+        // Exact capacity (growth by doubling would leave up to 2x; the snapshot is 200 B/particle).
+        fn exact<T>(v: &mut Vec<T>, n: usize) {
+            v.reserve_exact(n.saturating_sub(v.len()));
+        }
+        exact(&mut self.position, n);
+        exact(&mut self.orientation, n);
+        exact(&mut self.linear, n);
+        exact(&mut self.angular, n);
+        exact(&mut self.shape, n);
+        exact(&mut self.radius, n);
+        exact(&mut self.mass, n);
+        exact(&mut self.inertia, n);
+        exact(&mut self.material, n);
+        exact(&mut self.fixed, n);
+        exact(&mut self.inv_mass, n);
+        exact(&mut self.inv_inertia, n);
+        exact(&mut self.temperature, n);
         self.position.resize(n, DVec3::ZERO);
         self.orientation.resize(n, DQuat::IDENTITY);
         self.linear.resize(n, DVec3::ZERO);
@@ -103,6 +120,24 @@ pub struct ParticleBundle {
     pub mass: MassProps,
     pub accumulators: Accumulators,
     pub index: ParticleIndex,
+}
+
+/// Reserve room for `additional` more particles in the ECS storage (the particle table, its
+/// archetype and the entity metadata), so that spawning them one by one does not grow the storage by
+/// doubling (which leaves up to 2x the component bytes allocated).
+pub fn reserve_particles(world: &mut World, additional: usize) {
+    /// Yields nothing but announces `additional` items: `spawn_batch` reserves exactly that much.
+    struct Announce(usize);
+    impl Iterator for Announce {
+        type Item = ParticleBundle;
+        fn next(&mut self) -> Option<ParticleBundle> {
+            None
+        }
+        fn size_hint(&self) -> (usize, Option<usize>) {
+            (0, Some(self.0))
+        }
+    }
+    drop(world.spawn_batch(Announce(additional)));
 }
 
 /// Spawn one particle of `shape` made of material `material` with `density` [kg/m³]; returns its
@@ -166,8 +201,8 @@ pub fn snapshot_bodies(
         }
         if grew || shape.is_changed() || mass.is_changed() || bodies.fixed[i] != fixed {
             bodies.fixed[i] = fixed;
-            bodies.inv_mass[i] = if fixed { 0.0 } else { mass.inv_mass };
-            bodies.inv_inertia[i] = if fixed { 0.0 } else { mass.inv_inertia.element_sum() / 3.0 };
+            bodies.inv_mass[i] = if fixed { 0.0 } else { mass.inv_mass() };
+            bodies.inv_inertia[i] = if fixed { 0.0 } else { mass.inv_inertia().element_sum() / 3.0 };
         }
     }
 }

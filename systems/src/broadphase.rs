@@ -169,10 +169,13 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
         v
     };
     let radius = &bodies.radius;
-    let chunks: Vec<Vec<PairSlot>> = (0..n.div_ceil(CHUNK))
+    // Each chunk of particles lists its partners compactly (4 B per pair, and a count per
+    // particle); the 40 B slots are written once, into a list of exact size.
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|chunk| {
             let mut out = Vec::new();
+            let mut counts = Vec::with_capacity(CHUNK);
             let mut mine: Vec<u32> = Vec::new();
             for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
                 let pi = pos[i];
@@ -195,23 +198,51 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
                     }
                 }
                 mine.sort_unstable();
-                out.extend(mine.iter().map(|&j| PairSlot { i: i as u32, j, history: DVec3::ZERO, stamp: u64::MAX }));
+                counts.push(mine.len() as u32);
+                out.extend_from_slice(&mine);
             }
-            out
+            (out, counts)
         })
         .collect();
-    let total: usize = chunks.iter().map(|c| c.len()).sum();
+    let total: usize = chunks.iter().map(|c| c.0.len()).sum();
     // Contacts address their slot by u32 (and the contact force stage relies on it being unique).
     assert!(total < u32::MAX as usize, "neighbour list of {total} pairs exceeds u32 indexing");
-    let mut slots: Vec<PairSlot> = Vec::with_capacity(total);
-    for c in chunks {
-        slots.extend(c);
+    // Only the history written at the latest step any slot was written is live (the force stage
+    // reads history stamped with the previous step only; all older history reads as zero, and so
+    // does a fresh slot's): keep just those slots, compactly, so that the old and the new full lists
+    // are never held at once (except with slot memory to carry, below).
+    let mut old = std::mem::take(&mut list.slots);
+    let latest = old.iter().map(|s| s.stamp).filter(|&s| s != u64::MAX).max();
+    let live: Vec<PairSlot> = match latest {
+        Some(m) => old.iter().filter(|s| s.stamp == m).copied().collect(),
+        None => Vec::new(),
+    };
+    // Reuse the old list's buffer when it fits well (no free and malloc of a large block, whose
+    // pages the allocator would keep), otherwise allocate the exact size (plus 3 %).
+    let reuse = !list.track_normals && old.capacity() >= total && old.capacity() <= total + total / 8 + 64;
+    let mut slots = if reuse {
+        old.clear();
+        std::mem::take(&mut old)
+    } else {
+        if !list.track_normals {
+            old = Vec::new(); // freed before the new list is allocated
+        }
+        Vec::with_capacity(total + total / 32)
+    };
+    for (c, (js, counts)) in chunks.iter().enumerate() {
+        let mut at = 0;
+        for (o, &m) in counts.iter().enumerate() {
+            let i = (c * CHUNK + o) as u32;
+            let m = m as usize;
+            slots.extend(js[at..at + m].iter().map(|&j| PairSlot { i, j, history: DVec3::ZERO, stamp: u64::MAX }));
+            at += m;
+        }
     }
+    drop(chunks);
     // Carry the history of persisting pairs (both lists sorted by (i, j)).
-    let old = std::mem::take(&mut list.slots);
     crate::contacts::carry_over(
         &mut slots,
-        &old,
+        &live,
         |s| (s.i, s.j),
         |s, o| {
             s.history = o.history;

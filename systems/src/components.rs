@@ -42,19 +42,30 @@ pub struct MaterialId(pub u16);
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ParticleIndex(pub u32);
 
-/// Mass [kg] and principal moments of inertia [kg m²] (body frame), with their inverses.
+/// Mass [kg] and principal moments of inertia [kg m²] (body frame). The inverses are computed
+/// where needed (not stored: 32 B less per particle, and the same bits as a stored `1/m`).
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 pub struct MassProps {
     pub mass: f64,
-    pub inv_mass: f64,
     /// Principal moments of inertia about the body axes [kg m²].
     pub inertia: DVec3,
-    pub inv_inertia: DVec3,
 }
 
 impl MassProps {
     pub fn new(mass: f64, inertia: DVec3) -> Self {
-        MassProps { mass, inv_mass: 1.0 / mass, inertia, inv_inertia: DVec3::ONE / inertia }
+        MassProps { mass, inertia }
+    }
+
+    /// 1/m [1/kg].
+    #[inline]
+    pub fn inv_mass(&self) -> f64 {
+        1.0 / self.mass
+    }
+
+    /// Inverse principal moments [1/(kg m²)], body frame.
+    #[inline]
+    pub fn inv_inertia(&self) -> DVec3 {
+        DVec3::ONE / self.inertia
     }
 
     /// Mass properties of a homogeneous body of `shape` and `density` [kg/m³].
@@ -65,13 +76,12 @@ impl MassProps {
 }
 
 /// What acts on the particle this step, summed over all contacts, fields and plug-ins: force [N]
-/// and torque [N m] in the world frame, heat rate [W]. Zeroed and refilled every step.
+/// and torque [N m] in the world frame. Refilled every step. (Heat rates live in
+/// `thermal::HeatRates`.)
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
 pub struct Accumulators {
     pub force: DVec3,
     pub torque: DVec3,
-    /// Net heat flowing into the particle [W].
-    pub heat_rate: f64,
 }
 
 /// Marker for particles held fixed: not moved by the integrator (walls made of particles, frozen

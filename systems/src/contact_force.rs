@@ -23,9 +23,15 @@ use crate::walls::Domain;
 pub const PARTS: usize = 2;
 
 /// Per-particle partial sums of force and torque, one buffer per chunk of the contact list.
+///
+/// Buffer k holds particles `offsets[k]..n` (entry `i - offsets[k]`): a chunk's contacts are in
+/// slot order, so all its particles are at least the `i` of its first contact (`j > i` always).
+/// The first buffer is full (walls and van der Waals add into it); the others cover about the upper
+/// part of the index range only.
 #[derive(Resource, Default, Clone, Debug)]
 pub struct ForceBuffers {
     pub parts: Vec<Vec<[DVec3; 2]>>,
+    pub offsets: Vec<usize>,
     /// Touching contacts per particle (only counted when rolling friction is on).
     pub touching: Vec<u32>,
 }
@@ -141,12 +147,23 @@ pub fn contact_force(
             done = acc;
         }
     }
-    groups.into_par_iter().zip(buffers.parts.par_iter_mut()).for_each(|(group, buf)| {
+    buffers.offsets.clear();
+    for (k, g) in groups.iter().enumerate() {
+        let lo = if k == 0 { 0 } else { g.iter().flatten().next().map_or(n, |c| c.i as usize) };
+        buffers.offsets.push(lo);
+    }
+    let offsets = &buffers.offsets;
+    groups.into_par_iter().zip(buffers.parts.par_iter_mut()).zip(offsets.par_iter()).for_each(|((group, buf), &lo)| {
+        let len = n - lo;
         buf.clear();
-        buf.resize(n, [DVec3::ZERO; 2]);
+        if buf.capacity() > len + len / 8 + 64 {
+            buf.shrink_to(len + len / 16 + 16);
+        }
+        buf.resize(len, [DVec3::ZERO; 2]);
         let slots = slots;
         for c in group.iter_mut().flatten() {
             let (i, j) = (c.i as usize, c.j as usize);
+            let (si, sj) = (i - lo, j - lo);
             let inv_m = b.inv_mass[i] + b.inv_mass[j];
             if inv_m == 0.0 {
                 // Two fixed bodies: nothing moves, no force.
@@ -178,14 +195,22 @@ pub fn contact_force(
             c.normal_force = -f.dot(c.normal);
             slot.history = history;
             slot.stamp = step;
-            let bi = &mut buf[i];
+            let bi = &mut buf[si];
             bi[0] += f;
             bi[1] += c.lever_i.cross(f) + t;
-            let bj = &mut buf[j];
+            let bj = &mut buf[sj];
             bj[0] -= f;
             bj[1] -= lever_j.cross(f) + t;
         }
     });
+    // The narrowphase fills each chunk by push (growth by doubling, capacity kept from step to
+    // step): give back capacity far above the current count (a realloc that shrinks in place).
+    for ch in contacts.chunks.iter_mut() {
+        let len = ch.len();
+        if ch.capacity() > len + len / 8 + 64 {
+            ch.shrink_to(len + len / 16 + 16);
+        }
+    }
     let walls = walls.bypass_change_detection();
     for c in walls.contacts.iter_mut() {
         let i = c.particle as usize;
@@ -263,7 +288,7 @@ pub fn van_der_waals_force(
 }
 
 /// Sum contact forces and gravity into each particle's [`Accumulators`] (overwriting them: this is
-/// the first writer of the step). Heat rate is reset to zero for the heat stage.
+/// the first writer of the step).
 pub fn gather_forces(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
@@ -272,13 +297,14 @@ pub fn gather_forces(
 ) {
     let g = domain.gravity;
     let parts = &buffers.parts;
+    let offsets = &buffers.offsets;
     // Sequential: the per-particle work is a few additions, less than collecting the items for rayon.
     for (idx, mut acc) in q.iter_mut() {
         let i = idx.0 as usize;
         let mut f = g * bodies.mass[i];
         let mut t = DVec3::ZERO;
-        for part in parts {
-            if let Some(ft) = part.get(i) {
+        for (part, &lo) in parts.iter().zip(offsets) {
+            if let Some(ft) = i.checked_sub(lo).and_then(|k| part.get(k)) {
                 f += ft[0];
                 t += ft[1];
             }
@@ -286,6 +312,5 @@ pub fn gather_forces(
         let acc = acc.bypass_change_detection();
         acc.force = f;
         acc.torque = t;
-        acc.heat_rate = 0.0;
     }
 }

@@ -15,9 +15,9 @@ use crate::walls::Domain;
 /// Advance one particle by `dt` under force and torque `acc`.
 #[inline]
 pub fn step_particle(pose: &mut Pose, vel: &mut Velocity, mass: &MassProps, acc: &Accumulators, dt: f64) {
-    vel.linear += acc.force * (mass.inv_mass * dt);
+    vel.linear += acc.force * (mass.inv_mass() * dt);
     pose.position += vel.linear * dt;
-    let ii = mass.inv_inertia;
+    let ii = mass.inv_inertia();
     if ii.x == ii.y && ii.y == ii.z {
         vel.angular += acc.torque * (ii.x * dt);
         // Cayley rotation (1, ω dt/2) applied on the world side; one normalisation.
