@@ -282,7 +282,6 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             let peak = peak_rss_bytes().unwrap_or(0);
             let now = rss_bytes().unwrap_or(0);
             let (anon, file) = (crate::run::rss_anon_bytes().unwrap_or(0), crate::run::rss_file_bytes().unwrap_or(0));
-            eprintln!("rss anon {anon0} -> {anon}, file {file0} -> {file}");
             if let (Some((h0, _)), Some((h, hpeak))) = (heap0, crate::run::heap_bytes()) {
                 let per = |b: usize| b as f64 / n.max(1) as f64;
                 let (hb, hbpeak) = bed_heap.unwrap_or_default();
@@ -309,11 +308,18 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
                     per(h.saturating_sub(h0)) - per(tc)
                 );
             }
+            // Per particle: the anonymous resident memory (heap and stacks) gained since before the
+            // bed was made. The binary's code pages touched meanwhile (RssFile, ~1.2 MB whatever the
+            // bed size) are not counted; VmRSS, which holds them, is printed as well.
+            let per = |b: u64, b0: u64| b.saturating_sub(b0) as f64 / n.max(1) as f64;
             eprintln!(
                 "seconds={secs:.3} steps={steps} rss_before_bed_bytes={rss0} rss_settled_bytes={now} \
-                 settled_bytes_per_particle={:.0} peak_bytes_per_particle={:.0}",
-                now.saturating_sub(rss0) as f64 / n.max(1) as f64,
-                peak.saturating_sub(rss0) as f64 / n.max(1) as f64
+                 rss_anon_before_bed_bytes={anon0} rss_anon_settled_bytes={anon} code_pages_touched_bytes={} \
+                 settled_bytes_per_particle={:.0} settled_rss_bytes_per_particle={:.0} peak_rss_bytes_per_particle={:.0}",
+                file.saturating_sub(file0),
+                per(anon, anon0),
+                per(now, rss0),
+                per(peak, rss0)
             );
             say!(
                 "particle_steps_per_s={:.4e} particles={n} threads={} peak_rss_bytes={peak}",

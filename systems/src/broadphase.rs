@@ -15,15 +15,19 @@ use crate::bodies::Bodies;
 use crate::walls::Domain;
 
 /// A candidate pair, i < j, and the state it carries between steps.
+///
+/// Packed to 4-byte alignment: 36 B instead of 40 (the u32 stamp would otherwise leave 4 B of
+/// padding). Fields are read and written by value (no references into a packed struct).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, packed(4))]
 pub struct PairSlot {
     pub i: u32,
     pub j: u32,
     /// Tangential displacement δ_t [m] at the end of step `stamp`.
     pub history: DVec3,
-    /// Step at which `history` was written; history from any earlier step is stale (the pair has
-    /// separated since) and reads as zero.
-    pub stamp: u64,
+    /// Step at which `history` was written (low 32 bits); history from any earlier step is stale
+    /// (the pair has separated since) and reads as zero. `u32::MAX`: never written.
+    pub stamp: u32,
 }
 
 /// Per-slot state of a bed with non-spherical particles.
@@ -81,8 +85,21 @@ impl NeighborList {
 
 const CHUNK: usize = 512;
 
+/// Slot stamps of step `step` and of the step before: the low 32 bits of the step, kept below
+/// `u32::MAX` (which marks a slot never written). A slot left unwritten for 2^32 steps would read
+/// as live again, far beyond any run.
+#[inline]
+pub fn stamps(step: u64) -> (u32, u32) {
+    ((step as u32).min(u32::MAX - 1), (step.wrapping_sub(1) as u32).min(u32::MAX - 1))
+}
+
 /// Rebuild the neighbour list if needed.
-pub fn broadphase(bodies: Res<Bodies>, domain: Res<Domain>, mut list: ResMut<NeighborList>) {
+pub fn broadphase(
+    bodies: Res<Bodies>,
+    domain: Res<Domain>,
+    clock: Option<Res<crate::timestep::SimClock>>,
+    mut list: ResMut<NeighborList>,
+) {
     let list = list.bypass_change_detection();
     let n = bodies.len();
     let half_skin2 = (0.5 * list.skin).powi(2);
@@ -92,12 +109,14 @@ pub fn broadphase(bodies: Res<Bodies>, domain: Res<Domain>, mut list: ResMut<Nei
         // sleeping worker right after the step's sequential systems (≈0.5 ms on the test VM).
         || bodies.position.iter().zip(list.reference.iter()).any(|(p, r)| domain.min_image(*p - *r).length_squared() > half_skin2);
     if rebuild {
-        build(&bodies, &domain, list);
+        build(&bodies, &domain, list, clock.map(|c| stamps(c.step).1));
     }
 }
 
-/// Build the neighbour list from scratch (keeping the history of pairs that persist).
-pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
+/// Build the neighbour list from scratch (keeping the history of pairs that persist). `live_stamp`:
+/// the stamp of history the next force stage reads as live (see [`stamps`]; `None`: the latest
+/// stamp in the list).
+pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_stamp: Option<u32>) {
     let n = bodies.len();
     list.dirty = false;
     list.builds += 1;
@@ -207,12 +226,11 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
     let total: usize = chunks.iter().map(|c| c.0.len()).sum();
     // Contacts address their slot by u32 (and the contact force stage relies on it being unique).
     assert!(total < u32::MAX as usize, "neighbour list of {total} pairs exceeds u32 indexing");
-    // Only the history written at the latest step any slot was written is live (the force stage
-    // reads history stamped with the previous step only; all older history reads as zero, and so
-    // does a fresh slot's): keep just those slots, compactly, so that the old and the new full lists
-    // are never held at once (except with slot memory to carry, below).
+    // Only history stamped with the previous step is live (the force stage reads all older history,
+    // and a fresh slot's, as zero): keep just those slots, compactly, so that the old and the new
+    // full lists are never held at once (except with slot memory to carry, below).
     let mut old = std::mem::take(&mut list.slots);
-    let latest = old.iter().map(|s| s.stamp).filter(|&s| s != u64::MAX).max();
+    let latest = live_stamp.or_else(|| old.iter().map(|s| s.stamp).filter(|&s| s != u32::MAX).max());
     let live: Vec<PairSlot> = match latest {
         Some(m) => old.iter().filter(|s| s.stamp == m).copied().collect(),
         None => Vec::new(),
@@ -234,7 +252,7 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
         for (o, &m) in counts.iter().enumerate() {
             let i = (c * CHUNK + o) as u32;
             let m = m as usize;
-            slots.extend(js[at..at + m].iter().map(|&j| PairSlot { i, j, history: DVec3::ZERO, stamp: u64::MAX }));
+            slots.extend(js[at..at + m].iter().map(|&j| PairSlot { i, j, history: DVec3::ZERO, stamp: u32::MAX }));
             at += m;
         }
     }

@@ -94,7 +94,7 @@ pub fn contact_force(
     mut buffers: ResMut<ForceBuffers>,
 ) {
     let dt = clock.dt;
-    let step = clock.step;
+    let (stamp_now, stamp_prev) = crate::broadphase::stamps(clock.step);
     let b = &*bodies;
     let n = b.len();
     let contacts = contacts.bypass_change_detection();
@@ -174,7 +174,7 @@ pub fn contact_force(
             // SAFETY: see `Slots`.
             let slot = unsafe { &mut *slots.0.add(c.slot as usize) };
             // History written at the previous step is live; older history means the pair separated.
-            let mut history = if slot.stamp == step.wrapping_sub(1) { slot.history } else { DVec3::ZERO };
+            let mut history = if slot.stamp == stamp_prev { slot.history } else { DVec3::ZERO };
             let inv_i = (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j));
             let p = table.pair(b.material[i], b.material[j]);
             let lever_j = c.lever_j();
@@ -194,7 +194,7 @@ pub fn contact_force(
             );
             c.normal_force = -f.dot(c.normal);
             slot.history = history;
-            slot.stamp = step;
+            slot.stamp = stamp_now;
             let bi = &mut buf[si];
             bi[0] += f;
             bi[1] += c.lever_i.cross(f) + t;
