@@ -79,7 +79,11 @@ impl NeighborList {
         fn v<T>(name: &'static str, x: &Vec<T>) -> (&'static str, usize, usize) {
             (name, x.len() * size_of::<T>(), x.capacity() * size_of::<T>())
         }
-        vec![v("neighbour slots", &self.slots), v("neighbour reference positions", &self.reference), v("slot memory (warm)", &self.warm)]
+        vec![
+            v("neighbour slots", &self.slots),
+            v("neighbour reference positions", &self.reference),
+            v("slot memory (warm)", &self.warm),
+        ]
     }
 }
 
