@@ -6,7 +6,7 @@
 use bevy_ecs::prelude::*;
 
 use crate::components::*;
-use glam::DQuat;
+use glam::{DQuat, DVec3};
 
 use crate::kernels::rotation::{angular_momentum, rotate_free};
 use crate::timestep::SimClock;
@@ -17,7 +17,9 @@ use crate::walls::Domain;
 pub fn step_particle(pose: &mut Pose, vel: &mut Velocity, mass: &MassProps, acc: &Accumulators, dt: f64) {
     vel.linear += acc.force * (mass.inv_mass() * dt);
     pose.position += vel.linear * dt;
-    let ii = mass.inv_inertia();
+    // Spheres: one division (the inverses are not stored; 1/I is the same bits as a stored one).
+    let i = mass.inertia;
+    let ii = if i.x == i.y && i.y == i.z { DVec3::splat(1.0 / i.x) } else { mass.inv_inertia() };
     if ii.x == ii.y && ii.y == ii.z {
         vel.angular += acc.torque * (ii.x * dt);
         // Cayley rotation (1, ω dt/2) applied on the world side; one normalisation.
