@@ -258,6 +258,8 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
     {
         {
             let rss0 = rss_bytes().unwrap_or(0);
+            let heap0 = crate::run::heap_bytes();
+            let (anon0, file0) = (crate::run::rss_anon_bytes().unwrap_or(0), crate::run::rss_file_bytes().unwrap_or(0));
             let mut o =
                 run_scenario_with(ls, &RunOptions { out_dir: PathBuf::new(), timings, bed_only: true }, registry())?;
             let n = o.sim.particle_count();
@@ -266,6 +268,8 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
                 o.stats.packing_fraction, o.stats.coordination_number, o.sim.time_step.time_step_s
             );
             *o.sim.world.resource_mut::<thermobed_systems::timings::StageTimings>() = Default::default();
+            let bed_heap = crate::run::heap_bytes();
+            crate::run::reset_heap_peak();
             let start = Instant::now();
             o.sim.run("bench", steps, 100, |_| false)?;
             let secs = start.elapsed().as_secs_f64();
@@ -277,11 +281,45 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.len(), cl.touching());
             let peak = peak_rss_bytes().unwrap_or(0);
             let now = rss_bytes().unwrap_or(0);
+            let (anon, file) = (crate::run::rss_anon_bytes().unwrap_or(0), crate::run::rss_file_bytes().unwrap_or(0));
+            if let (Some((h0, _)), Some((h, hpeak))) = (heap0, crate::run::heap_bytes()) {
+                let per = |b: usize| b as f64 / n.max(1) as f64;
+                let (hb, hbpeak) = bed_heap.unwrap_or_default();
+                eprintln!(
+                    "heap: settled {:.0} B/particle above the start, high-water {:.0} B/particle while the bed was \
+                     made, {:.0} while timing",
+                    per(h.saturating_sub(h0)),
+                    per(hbpeak.saturating_sub(h0)),
+                    per(hpeak.saturating_sub(h0))
+                );
+                let _ = hb;
+                let report = o.sim.heap_report();
+                let (mut tu, mut tc) = (0, 0);
+                for (name, u, c) in &report {
+                    eprintln!("  {name:<38} {:>7.1} B/particle in use, {:>7.1} allocated", per(*u), per(*c));
+                    tu += u;
+                    tc += c;
+                }
+                eprintln!(
+                    "  {:<38} {:>7.1} B/particle in use, {:>7.1} allocated; other heap {:.1}",
+                    "listed total",
+                    per(tu),
+                    per(tc),
+                    per(h.saturating_sub(h0)) - per(tc)
+                );
+            }
+            // Per particle: the anonymous resident memory (heap and stacks) gained since before the
+            // bed was made. The binary's code pages touched meanwhile (RssFile, ~1.2 MB whatever the
+            // bed size) are not counted; VmRSS, which holds them, is printed as well.
+            let per = |b: u64, b0: u64| b.saturating_sub(b0) as f64 / n.max(1) as f64;
             eprintln!(
                 "seconds={secs:.3} steps={steps} rss_before_bed_bytes={rss0} rss_settled_bytes={now} \
-                 settled_bytes_per_particle={:.0} peak_bytes_per_particle={:.0}",
-                now.saturating_sub(rss0) as f64 / n.max(1) as f64,
-                peak.saturating_sub(rss0) as f64 / n.max(1) as f64
+                 rss_anon_before_bed_bytes={anon0} rss_anon_settled_bytes={anon} code_pages_touched_bytes={} \
+                 settled_bytes_per_particle={:.0} settled_rss_bytes_per_particle={:.0} peak_rss_bytes_per_particle={:.0}",
+                file.saturating_sub(file0),
+                per(anon, anon0),
+                per(now, rss0),
+                per(peak, rss0)
             );
             say!(
                 "particle_steps_per_s={:.4e} particles={n} threads={} peak_rss_bytes={peak}",

@@ -15,15 +15,19 @@ use crate::bodies::Bodies;
 use crate::walls::Domain;
 
 /// A candidate pair, i < j, and the state it carries between steps.
+///
+/// Packed to 4-byte alignment: 36 B instead of 40 (the u32 stamp would otherwise leave 4 B of
+/// padding). Fields are read and written by value (no references into a packed struct).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, packed(4))]
 pub struct PairSlot {
     pub i: u32,
     pub j: u32,
     /// Tangential displacement δ_t [m] at the end of step `stamp`.
     pub history: DVec3,
-    /// Step at which `history` was written; history from any earlier step is stale (the pair has
-    /// separated since) and reads as zero.
-    pub stamp: u64,
+    /// Step at which `history` was written (low 32 bits); history from any earlier step is stale
+    /// (the pair has separated since) and reads as zero. `u32::MAX`: never written.
+    pub stamp: u32,
 }
 
 /// Per-slot state of a bed with non-spherical particles.
@@ -69,12 +73,37 @@ impl NeighborList {
     pub fn new(skin: f64, near_gap: f64) -> Self {
         NeighborList { skin, near_gap, dirty: true, ..Default::default() }
     }
+
+    /// Heap held, as (name, bytes in use, bytes allocated) per vector.
+    pub fn heap_report(&self) -> Vec<(&'static str, usize, usize)> {
+        fn v<T>(name: &'static str, x: &Vec<T>) -> (&'static str, usize, usize) {
+            (name, x.len() * size_of::<T>(), x.capacity() * size_of::<T>())
+        }
+        vec![
+            v("neighbour slots", &self.slots),
+            v("neighbour reference positions", &self.reference),
+            v("slot memory (warm)", &self.warm),
+        ]
+    }
 }
 
 const CHUNK: usize = 512;
 
+/// Slot stamps of step `step` and of the step before: the low 32 bits of the step, kept below
+/// `u32::MAX` (which marks a slot never written). A slot left unwritten for 2^32 steps would read
+/// as live again, far beyond any run.
+#[inline]
+pub fn stamps(step: u64) -> (u32, u32) {
+    ((step as u32).min(u32::MAX - 1), (step.wrapping_sub(1) as u32).min(u32::MAX - 1))
+}
+
 /// Rebuild the neighbour list if needed.
-pub fn broadphase(bodies: Res<Bodies>, domain: Res<Domain>, mut list: ResMut<NeighborList>) {
+pub fn broadphase(
+    bodies: Res<Bodies>,
+    domain: Res<Domain>,
+    clock: Option<Res<crate::timestep::SimClock>>,
+    mut list: ResMut<NeighborList>,
+) {
     let list = list.bypass_change_detection();
     let n = bodies.len();
     let half_skin2 = (0.5 * list.skin).powi(2);
@@ -84,12 +113,14 @@ pub fn broadphase(bodies: Res<Bodies>, domain: Res<Domain>, mut list: ResMut<Nei
         // sleeping worker right after the step's sequential systems (≈0.5 ms on the test VM).
         || bodies.position.iter().zip(list.reference.iter()).any(|(p, r)| domain.min_image(*p - *r).length_squared() > half_skin2);
     if rebuild {
-        build(&bodies, &domain, list);
+        build(&bodies, &domain, list, clock.map(|c| stamps(c.step).1));
     }
 }
 
-/// Build the neighbour list from scratch (keeping the history of pairs that persist).
-pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
+/// Build the neighbour list from scratch (keeping the history of pairs that persist). `live_stamp`:
+/// the stamp of history the next force stage reads as live (see [`stamps`]; `None`: the latest
+/// stamp in the list).
+pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_stamp: Option<u32>) {
     let n = bodies.len();
     list.dirty = false;
     list.builds += 1;
@@ -161,10 +192,13 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
         v
     };
     let radius = &bodies.radius;
-    let chunks: Vec<Vec<PairSlot>> = (0..n.div_ceil(CHUNK))
+    // Each chunk of particles lists its partners compactly (4 B per pair, and a count per
+    // particle); the 40 B slots are written once, into a list of exact size.
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|chunk| {
             let mut out = Vec::new();
+            let mut counts = Vec::with_capacity(CHUNK);
             let mut mine: Vec<u32> = Vec::new();
             for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
                 let pi = pos[i];
@@ -187,23 +221,50 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList) {
                     }
                 }
                 mine.sort_unstable();
-                out.extend(mine.iter().map(|&j| PairSlot { i: i as u32, j, history: DVec3::ZERO, stamp: u64::MAX }));
+                counts.push(mine.len() as u32);
+                out.extend_from_slice(&mine);
             }
-            out
+            (out, counts)
         })
         .collect();
-    let total: usize = chunks.iter().map(|c| c.len()).sum();
+    let total: usize = chunks.iter().map(|c| c.0.len()).sum();
     // Contacts address their slot by u32 (and the contact force stage relies on it being unique).
     assert!(total < u32::MAX as usize, "neighbour list of {total} pairs exceeds u32 indexing");
-    let mut slots: Vec<PairSlot> = Vec::with_capacity(total);
-    for c in chunks {
-        slots.extend(c);
+    // Only history stamped with the previous step is live (the force stage reads all older history,
+    // and a fresh slot's, as zero): keep just those slots, compactly, so that the old and the new
+    // full lists are never held at once (except with slot memory to carry, below).
+    let mut old = std::mem::take(&mut list.slots);
+    let latest = live_stamp.or_else(|| old.iter().map(|s| s.stamp).filter(|&s| s != u32::MAX).max());
+    let live: Vec<PairSlot> = match latest {
+        Some(m) => old.iter().filter(|s| s.stamp == m).copied().collect(),
+        None => Vec::new(),
+    };
+    // Reuse the old list's buffer when it fits well (no free and malloc of a large block, whose
+    // pages the allocator would keep), otherwise allocate the exact size (plus 3 %).
+    let reuse = !list.track_normals && old.capacity() >= total && old.capacity() <= total + total / 8 + 64;
+    let mut slots = if reuse {
+        old.clear();
+        std::mem::take(&mut old)
+    } else {
+        if !list.track_normals {
+            old = Vec::new(); // freed before the new list is allocated
+        }
+        Vec::with_capacity(total + total / 32)
+    };
+    for (c, (js, counts)) in chunks.iter().enumerate() {
+        let mut at = 0;
+        for (o, &m) in counts.iter().enumerate() {
+            let i = (c * CHUNK + o) as u32;
+            let m = m as usize;
+            slots.extend(js[at..at + m].iter().map(|&j| PairSlot { i, j, history: DVec3::ZERO, stamp: u32::MAX }));
+            at += m;
+        }
     }
+    drop(chunks);
     // Carry the history of persisting pairs (both lists sorted by (i, j)).
-    let old = std::mem::take(&mut list.slots);
     crate::contacts::carry_over(
         &mut slots,
-        &old,
+        &live,
         |s| (s.i, s.j),
         |s, o| {
             s.history = o.history;
