@@ -594,8 +594,10 @@ fn sphere_slab_volume(z: f64, r: f64, a: f64, b: f64) -> f64 {
 /// Packing fraction and coordination number away from the floor and the free surface. Needs the
 /// contact list of the current state (run at least one step after the last change).
 pub fn packing_stats(world: &mut World) -> PackingStats {
-    let bodies = world.resource::<Bodies>().clone();
-    let domain = world.resource::<Domain>().clone();
+    // Borrowed, not cloned: a copy of the snapshot was the largest transient allocation of a run.
+    let world = &*world;
+    let bodies = world.resource::<Bodies>();
+    let domain = world.resource::<Domain>();
     let contacts = world.resource::<ContactList>();
     let n = bodies.len();
     if n == 0 {
