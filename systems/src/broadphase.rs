@@ -41,6 +41,11 @@ pub struct SlotMemory {
     /// Contact point in the body frames of i and of j [m] when `hertz_radius` was taken.
     pub anchor_i: [f32; 3],
     pub anchor_j: [f32; 3],
+    /// The pair is proven to take the out-of-range branch of the narrowphase unchanged while the
+    /// summed motion bounds of its two bodies stay below this value (0: no proof). Set and read by
+    /// the narrowphase only (see its module documentation, "far-pair skip"); fills the struct's
+    /// padding.
+    pub clear_until: f32,
 }
 
 /// Verlet neighbour list (resource).

@@ -19,6 +19,24 @@
 //! energy; held over the patch, the force depends on δ alone and the collision is elastic, while a
 //! contact that rolls to a new part of the surface still gets the curvature there. Spheres (constant
 //! R*) are unaffected.
+//!
+//! **Far-pair skip (exact).** In a bed with non-spherical particles each body carries a motion
+//! bound τ, summed step by step since the last reset: |Δx| + 2|Δq_v| a_max (translation, plus the
+//! chord 2 sin(θ/2) of the rotation times the largest semi-axis; a_max = 0 for a sphere), padded
+//! upwards against round-off. The support distance h(n) = |D Rᵀ n| is a_max-Lipschitz in the
+//! rotation and n·d is 1-Lipschitz in the translations, so a bound g(n) = n·d − h_i(n) − h_j(n)
+//! that exceeded the recorded gap by a margin m stays above it along the same stored normal n (a
+//! pair rejected along the centre line keeps that line as its stored normal, since a bound along
+//! the moving centre line would prove nothing for later steps),
+//! while τ_i + τ_j has grown by less than m; likewise the bounding-sphere distance. A slot proven
+//! out of range that way (stage 1 or 2) stores the threshold τ_i + τ_j + m (less a round-off slack,
+//! rounded down to f32) in [`SlotMemory::clear_until`], and later steps skip it outright while
+//! τ_i + τ_j stays below: the skipped branch would have changed nothing (no contact, the same
+//! stored normal, no held radius), so the results are identical to the non-skipping path, bit for
+//! bit (tests/ellipsoid_skip.rs). The margin is capped at half the shortest periodic length less
+//! the branch length, so the minimum image cannot change under a proof. All proofs are dropped (τ
+//! reset to 0) at a neighbour-list rebuild, on a change of the body count, of a shape or of the
+//! recorded gap, and when some τ has grown past a few radii (to keep the f32 thresholds sharp).
 
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
@@ -59,11 +77,18 @@ impl Default for NarrowphaseSettings {
     }
 }
 
+/// Switch of the exact far-pair skip (resource; on when absent). Results do not depend on it; it
+/// exists to test that.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct FarPairSkip(pub bool);
+
 /// Counters of the iterative ellipsoid contact solve, cumulative over the run (resource).
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
 pub struct NarrowphaseStats {
     /// Pairs rejected by the support-distance bound without iterating.
     pub rejected: u64,
+    /// Slots skipped by the far-pair skip (a standing proof that they are out of range).
+    pub skipped: u64,
     /// Iterative solves.
     pub solves: u64,
     /// Newton iterations, all solves.
@@ -80,6 +105,7 @@ pub struct NarrowphaseStats {
 impl NarrowphaseStats {
     fn add(&mut self, o: &NarrowphaseStats) {
         self.rejected += o.rejected;
+        self.skipped += o.skipped;
         self.solves += o.solves;
         self.iterations += o.iterations;
         self.fallbacks += o.fallbacks;
@@ -147,8 +173,16 @@ impl BodyShape {
 
 /// Outcome of one candidate pair.
 enum PairOutcome {
-    /// Out of range; `Some(n)`: the solved normal, to seed the next step.
-    Far(Option<DVec3>),
+    /// Out of range by the support-distance bound along `normal` (the warm normal, else the centre
+    /// line), with `margin` = bound − max(near, 0) ≥ 0 to spare; `scale` = |d| + h_i + h_j (for
+    /// round-off slacks).
+    Rejected {
+        normal: DVec3,
+        margin: f64,
+        scale: f64,
+    },
+    /// Out of range by the solve; the solved normal, to seed the next step.
+    Far(DVec3),
     Near(PairGeometry),
 }
 
@@ -179,10 +213,11 @@ fn pair_outcome(
         None => DVec3::Z,
     };
     // Exact lower bound of the separation along n0.
-    let bound = n0.dot(branch) - bi.matrices.support_distance(n0) - bj.matrices.support_distance(n0);
+    let (hi, hj) = (bi.matrices.support_distance(n0), bj.matrices.support_distance(n0));
+    let bound = n0.dot(branch) - hi - hj;
     if bound >= near.max(0.0) {
         stats.rejected += 1;
-        return PairOutcome::Far(None);
+        return PairOutcome::Rejected { normal: n0, margin: bound - near.max(0.0), scale: dl + hi + hj };
     }
     let ei = as_ellipsoid(si, DVec3::ZERO, qi);
     let ej = as_ellipsoid(sj, branch, qj);
@@ -194,7 +229,7 @@ fn pair_outcome(
     // The sign of the gap follows the certified touching test.
     let gap = if c.touching { c.gap.min(0.0) } else { c.gap.max(0.0) };
     if !c.touching && gap >= near {
-        return PairOutcome::Far(Some(c.normal));
+        return PairOutcome::Far(c.normal);
     }
     let cap_r = cap * bi.r_eq * bj.r_eq / (bi.r_eq + bj.r_eq);
     let r_eff = 1.0 / (c.relative_curvature[0] * c.relative_curvature[1]).sqrt();
@@ -232,7 +267,7 @@ pub fn pair_geometry(
     let (bi, bj) = (BodyShape::of(si, qi), BodyShape::of(sj, qj));
     match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, near, r_eff_cap, &mut stats) {
         PairOutcome::Near(g) => Some(g),
-        PairOutcome::Far(_) => None,
+        PairOutcome::Far(_) | PairOutcome::Rejected { .. } => None,
     }
 }
 
@@ -266,7 +301,78 @@ fn from_f32(w: [f32; 3]) -> Option<DVec3> {
     (v.length_squared() > 0.25).then(|| v.normalize())
 }
 
+/// Motion bounds of the bodies for the far-pair skip (see the module documentation).
+#[derive(Default)]
+pub struct MotionLedger {
+    position: Vec<DVec3>,
+    orientation: Vec<DQuat>,
+    shape: Vec<Shape>,
+    /// Upper bound [m] of the motion of each body's surface since the last reset.
+    travel: Vec<f64>,
+    builds: u64,
+    near: f64,
+    valid: bool,
+}
+
+impl MotionLedger {
+    /// Advance the motion bounds to the bodies' current poses; true if the bounds were reset (every
+    /// standing proof is then void).
+    fn advance(&mut self, bodies: &Bodies, domain: &Domain, builds: u64, near: f64) -> bool {
+        let n = bodies.len();
+        let mut reset = !self.valid
+            || self.travel.len() != n
+            || self.builds != builds
+            || self.near.to_bits() != near.to_bits()
+            || self.shape != bodies.shape;
+        if !reset {
+            // Periodic wrap lengths enter the min-image displacement: pad by their round-off too.
+            let wrap = (0..2).filter(|&a| domain.periodic[a]).map(|a| domain.size[a]).fold(0.0, f64::max);
+            let cap = 4.0 * bodies.max_radius();
+            let mut max_t: f64 = 0.0;
+            for i in 0..n {
+                let (p, p0) = (bodies.position[i], self.position[i]);
+                let dx = domain.min_image(p - p0).length();
+                let a = match bodies.shape[i] {
+                    Shape::Sphere { .. } => 0.0,
+                    Shape::Ellipsoid { semi_axes } => semi_axes.max_element(),
+                };
+                let rel = self.orientation[i].conjugate() * bodies.orientation[i];
+                let chord = 2.0 * DVec3::new(rel.x, rel.y, rel.z).length();
+                let pad = 8.0 * f64::EPSILON * (p.abs().max_element() + p0.abs().max_element() + wrap);
+                let inc = (dx + a * chord) * (1.0 + 1e-12) + pad;
+                let t = (self.travel[i] + inc).next_up();
+                self.travel[i] = t;
+                max_t = max_t.max(t);
+            }
+            reset = !(max_t <= cap);
+        }
+        if reset {
+            self.travel.clear();
+            self.travel.resize(n, 0.0);
+            self.shape.clone_from(&bodies.shape);
+        }
+        self.position.clone_from(&bodies.position);
+        self.orientation.clone_from(&bodies.orientation);
+        self.builds = builds;
+        self.near = near;
+        self.valid = true;
+        reset
+    }
+}
+
+/// The largest f32 not above `x` (x ≥ 0, finite).
+#[inline]
+fn f32_below(x: f64) -> f32 {
+    let f = x as f32;
+    if f as f64 > x {
+        f.next_down()
+    } else {
+        f
+    }
+}
+
 /// Compute the contact list from the neighbour list.
+#[allow(clippy::too_many_arguments)]
 pub fn narrowphase(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
@@ -276,6 +382,8 @@ pub fn narrowphase(
     mut contacts: ResMut<ContactList>,
     mut wall_contacts: ResMut<WallContactList>,
     mut cache: Local<Vec<BodyShape>>,
+    skip: Option<Res<FarPairSkip>>,
+    mut ledger: Local<MotionLedger>,
 ) {
     let contacts = contacts.bypass_change_detection();
     let list = list.bypass_change_detection();
@@ -306,6 +414,27 @@ pub fn narrowphase(
     }
     let cache = &*cache;
     let body = |i: usize| cache.get(i).unwrap_or(&sphere_stub);
+    // Far-pair skip: advance the motion bounds; a reset voids every standing proof.
+    let skip_on = list.track_normals && skip.is_none_or(|s| s.0);
+    if skip_on {
+        if ledger.advance(&bodies, &domain, list.builds, near) {
+            list.warm.iter_mut().for_each(|m| m.clear_until = 0.0);
+        }
+    } else {
+        ledger.valid = false;
+    }
+    let travel: &[f64] = if skip_on { &ledger.travel } else { &[] };
+    // Half the shortest periodic length: a proof's margin plus the branch length stays below it.
+    let half_l = (0..2).filter(|&a| domain.periodic[a]).map(|a| 0.5 * domain.size[a]).fold(f64::INFINITY, f64::min);
+    // Threshold of a proof with `margin` to spare for the pair (i, j) at branch length `dl`.
+    let proof = |i: usize, j: usize, margin: f64, dl: f64, scale: f64| -> f32 {
+        let m = margin.min(half_l - dl) - 1e-9 * scale;
+        if m > 0.0 {
+            f32_below((travel[i] + travel[j] + m) * (1.0 - 1e-12))
+        } else {
+            0.0
+        }
+    };
     // Walls first (sequential, O(N)), so the parallel pair loop below follows straight on into the
     // parallel force loop. History is kept by merging with last step's sorted list.
     let wall_contacts = wall_contacts.bypass_change_detection();
@@ -362,12 +491,26 @@ pub fn narrowphase(
         for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
             let s = &slots[k];
             let (i, j) = (s.i as usize, s.j as usize);
+            // A standing proof that this slot takes an out-of-range branch that changes nothing.
+            if skip_on {
+                let m = &warm.as_deref().expect("skip needs slot memory")[k - c * SLOT_CHUNK];
+                if travel[i] + travel[j] < m.clear_until as f64 {
+                    st.skipped += 1;
+                    continue;
+                }
+            }
             let branch = domain.min_image(pos[j] - pos[i]);
             // Bounding spheres closer than the recorded gap (exact for spheres).
             let reach = radius[i] + radius[j] + near;
-            if branch.length_squared() >= reach * reach {
+            let d2 = branch.length_squared();
+            if d2 >= reach * reach {
                 if let Some(wv) = warm.as_deref_mut() {
-                    wv[k - c * SLOT_CHUNK].hertz_radius = 0.0;
+                    let m = &mut wv[k - c * SLOT_CHUNK];
+                    m.hertz_radius = 0.0;
+                    if skip_on {
+                        let dl = d2.sqrt();
+                        m.clear_until = proof(i, j, dl - reach, dl, dl + reach);
+                    }
                 }
                 continue;
             }
@@ -386,13 +529,28 @@ pub fn narrowphase(
                 &mut st,
             ) {
                 PairOutcome::Near(g) => g,
+                PairOutcome::Rejected { normal, margin, scale } => {
+                    if let Some(wv) = warm.as_deref_mut() {
+                        let m = &mut wv[k - c * SLOT_CHUNK];
+                        m.hertz_radius = 0.0;
+                        if w.is_some() {
+                            if skip_on {
+                                m.clear_until = proof(i, j, margin, branch.length(), scale);
+                            }
+                        } else {
+                            // The centre line proved it: keep it as the pair's normal, so that
+                            // later bounds are along a fixed direction (and can stand as proofs;
+                            // one that moves with the bodies proves nothing for later steps).
+                            m.normal = to_f32(normal);
+                        }
+                    }
+                    continue;
+                }
                 PairOutcome::Far(n) => {
                     if let Some(wv) = warm.as_deref_mut() {
                         let m = &mut wv[k - c * SLOT_CHUNK];
                         m.hertz_radius = 0.0;
-                        if let Some(n) = n {
-                            m.normal = to_f32(n);
-                        }
+                        m.normal = to_f32(n);
                     }
                     continue;
                 }
