@@ -1,14 +1,20 @@
 //! Micro-benchmarks behind figures quoted in the README (a program, not a test):
 //! `cargo bench --bench kernels`
 //! - the Hertz–Mindlin kernel alone, ns per call, on static-contact inputs;
+//! - the narrowphase pair geometry of touching α = 2 prolate spheroids (random orientations,
+//!   overlap 1 µm, warm-started from last step's normal moved by ~1e-6 rad and stored in f32), ns
+//!   per call (including the per-call shape matrices, which the engine computes once per body);
 //! - the cost of waking an idle rayon worker: two parallel tasks of 800 µs after a sequential
 //!   section of S µs, with 1 and 2 threads (ideal: S + 1600 and S + 800 µs).
 
 use std::time::Instant;
 
 use rayon::prelude::*;
+use thermobed::systems::glam::DQuat;
 use thermobed::systems::glam::DVec3;
 use thermobed::systems::kernels::hertz_mindlin::{hertz_mindlin, ContactKinematics, PairParams};
+use thermobed::systems::narrowphase::pair_geometry;
+use thermobed::systems::shape::Shape;
 
 fn spin(us: f64) -> f64 {
     let t = Instant::now();
@@ -56,6 +62,49 @@ fn main() {
         t.elapsed().as_nanos() as f64 / (reps * n) as f64,
         acc.x
     );
+
+    // Touching spheroid pairs as in a settled bed.
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = move || {
+        seed ^= seed >> 12;
+        seed ^= seed << 25;
+        seed ^= seed >> 27;
+        (seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let shape = Shape::Ellipsoid { semi_axes: DVec3::new(1.587e-3, 0.794e-3, 0.794e-3) };
+    let mut pairs = Vec::new();
+    while pairs.len() < 2000 {
+        let mut quat = || DQuat::from_axis_angle(DVec3::new(rnd(), rnd(), rnd()).normalize(), 3.0 * rnd());
+        let (qi, qj) = (quat(), quat());
+        let u = DVec3::new(rnd(), rnd(), rnd()).normalize();
+        let mut d = 2.4e-3 * u;
+        let mut g = None;
+        for _ in 0..6 {
+            g = pair_geometry(&shape, &shape, qi, qj, d, None, 1.0, 10.0);
+            d += (-1e-6 - g.unwrap().gap) * u;
+        }
+        let g = g.unwrap();
+        if (g.gap + 1e-6).abs() > 1e-9 {
+            continue;
+        }
+        let nw = (g.normal + 1e-6 * DVec3::new(rnd(), rnd(), rnd())).normalize();
+        let w = if std::env::var_os("F64").is_some() {
+            nw
+        } else {
+            DVec3::new(nw.x as f32 as f64, nw.y as f32 as f64, nw.z as f32 as f64).normalize()
+        };
+        pairs.push((qi, qj, d + 1e-9 * DVec3::new(rnd(), rnd(), rnd()), w));
+    }
+    let mut best = f64::INFINITY;
+    let mut sum = 0.0;
+    for _ in 0..30 {
+        let t = Instant::now();
+        for (qi, qj, d, w) in &pairs {
+            sum += pair_geometry(&shape, &shape, *qi, *qj, *d, Some(*w), 0.0, 10.0).map_or(0.0, |g| g.gap);
+        }
+        best = best.min(t.elapsed().as_nanos() as f64 / pairs.len() as f64);
+    }
+    println!("ellipsoid_pair_ns_per_call={best:.1} (best of 30 passes over 2,000 touching pairs; checksum {sum:.6e})");
 
     for seq in [20.0, 150.0, 300.0] {
         for threads in [1, 2] {

@@ -45,7 +45,7 @@ use rayon::prelude::*;
 use crate::bodies::Bodies;
 use crate::broadphase::{NeighborList, SlotMemory};
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
-use crate::geometry::{ellipsoid_pair_lean, ellipsoid_wall, Ellipsoid, ShapeMatrices};
+use crate::geometry::{ellipsoid_pair_lean_seeded, ellipsoid_wall, Ellipsoid, ShapeMatrices, SupportSeed};
 use crate::shape::Shape;
 use crate::walls::{Domain, Wall};
 
@@ -213,7 +213,8 @@ fn pair_outcome(
         None => DVec3::Z,
     };
     // Exact lower bound of the separation along n0.
-    let (hi, hj) = (bi.matrices.support_distance(n0), bj.matrices.support_distance(n0));
+    let seed = SupportSeed::of(&bi.matrices, &bj.matrices, n0);
+    let (hi, hj) = (seed.hi, seed.hj);
     let bound = n0.dot(branch) - hi - hj;
     if bound >= near.max(0.0) {
         stats.rejected += 1;
@@ -221,7 +222,8 @@ fn pair_outcome(
     }
     let ei = as_ellipsoid(si, DVec3::ZERO, qi);
     let ej = as_ellipsoid(sj, branch, qj);
-    let c = ellipsoid_pair_lean(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm);
+    // The iteration starts from the support values of the bound.
+    let c = ellipsoid_pair_lean_seeded(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm, Some(&seed));
     stats.solves += 1;
     stats.iterations += c.iterations as u64;
     stats.fallbacks += c.fallback as u64;
@@ -344,7 +346,8 @@ impl MotionLedger {
                 self.travel[i] = t;
                 max_t = max_t.max(t);
             }
-            reset = !(max_t <= cap);
+            // (A NaN motion never passes a skip test: comparisons with NaN are false.)
+            reset = max_t > cap;
         }
         if reset {
             self.travel.clear();
@@ -403,14 +406,24 @@ pub fn narrowphase(
         matrices: ShapeMatrices { q: Default::default(), m: Default::default(), sphere: Some(0.0) },
         r_eq: 0.0,
     };
-    cache.clear();
     if list.track_normals {
-        cache.extend((0..bodies.len()).map(|i| match shape[i] {
-            Shape::Sphere { radius } => {
-                BodyShape { matrices: ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices }, r_eq: radius }
-            }
-            s => BodyShape::of(&s, orient[i]),
-        }));
+        // The equivalent radii (a cube root each) carry over from last step's cache while the shapes
+        // are unchanged.
+        let keep = cache.len() == bodies.len() && ledger.valid && ledger.shape == *shape;
+        if !keep {
+            cache.clear();
+            cache.extend(
+                shape.iter().map(|s| BodyShape { matrices: sphere_stub.matrices, r_eq: s.equivalent_radius() }),
+            );
+        }
+        for (i, b) in cache.iter_mut().enumerate() {
+            b.matrices = match shape[i] {
+                Shape::Sphere { radius } => ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices },
+                s => ShapeMatrices::of(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
+            };
+        }
+    } else {
+        cache.clear();
     }
     let cache = &*cache;
     let body = |i: usize| cache.get(i).unwrap_or(&sphere_stub);
@@ -515,44 +528,49 @@ pub fn narrowphase(
                 continue;
             }
             let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK].normal));
-            let g = match pair_outcome(
-                &shape[i],
-                &shape[j],
-                orient[i],
-                orient[j],
-                body(i),
-                body(j),
-                branch,
-                w,
-                near,
-                cap,
-                &mut st,
-            ) {
-                PairOutcome::Near(g) => g,
-                PairOutcome::Rejected { normal, margin, scale } => {
-                    if let Some(wv) = warm.as_deref_mut() {
-                        let m = &mut wv[k - c * SLOT_CHUNK];
-                        m.hertz_radius = 0.0;
-                        if w.is_some() {
-                            if skip_on {
-                                m.clear_until = proof(i, j, margin, branch.length(), scale);
+            // Sphere pairs: the closed form, inline (the general dispatch is a call).
+            let g = if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (&shape[i], &shape[j]) {
+                sphere_sphere(*ri, *rj, branch)
+            } else {
+                match pair_outcome(
+                    &shape[i],
+                    &shape[j],
+                    orient[i],
+                    orient[j],
+                    body(i),
+                    body(j),
+                    branch,
+                    w,
+                    near,
+                    cap,
+                    &mut st,
+                ) {
+                    PairOutcome::Near(g) => g,
+                    PairOutcome::Rejected { normal, margin, scale } => {
+                        if let Some(wv) = warm.as_deref_mut() {
+                            let m = &mut wv[k - c * SLOT_CHUNK];
+                            m.hertz_radius = 0.0;
+                            if w.is_some() {
+                                if skip_on {
+                                    m.clear_until = proof(i, j, margin, branch.length(), scale);
+                                }
+                            } else {
+                                // The centre line proved it: keep it as the pair's normal, so that
+                                // later bounds are along a fixed direction (and can stand as proofs;
+                                // one that moves with the bodies proves nothing for later steps).
+                                m.normal = to_f32(normal);
                             }
-                        } else {
-                            // The centre line proved it: keep it as the pair's normal, so that
-                            // later bounds are along a fixed direction (and can stand as proofs;
-                            // one that moves with the bodies proves nothing for later steps).
-                            m.normal = to_f32(normal);
                         }
+                        continue;
                     }
-                    continue;
-                }
-                PairOutcome::Far(n) => {
-                    if let Some(wv) = warm.as_deref_mut() {
-                        let m = &mut wv[k - c * SLOT_CHUNK];
-                        m.hertz_radius = 0.0;
-                        m.normal = to_f32(n);
+                    PairOutcome::Far(n) => {
+                        if let Some(wv) = warm.as_deref_mut() {
+                            let m = &mut wv[k - c * SLOT_CHUNK];
+                            m.hertz_radius = 0.0;
+                            m.normal = to_f32(n);
+                        }
+                        continue;
                     }
-                    continue;
                 }
             };
             let mut r_eff = g.r_eff;

@@ -409,12 +409,14 @@ impl Body {
     fn support(&self, n: DVec3) -> (f64, DVec3) {
         match self.sphere {
             Some(r) => (r, r * n),
-            None => {
-                let qn = self.q * n;
-                let h = n.dot(qn).sqrt();
-                (h, qn / h)
-            }
+            None => Self::support_of(self.q * n, n),
         }
+    }
+    /// (H(n), Q n / H) from Q n (not a sphere).
+    #[inline]
+    fn support_of(qn: DVec3, n: DVec3) -> (f64, DVec3) {
+        let h = n.dot(qn).sqrt();
+        (h, qn * (1.0 / h))
     }
     /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H.
     #[inline]
@@ -424,7 +426,8 @@ impl Body {
             None => {
                 let (q1, q2) = (self.q * t1, self.q * t2);
                 let (s1, s2) = (s.dot(t1), s.dot(t2));
-                ((t1.dot(q1) - s1 * s1) / h, (t1.dot(q2) - s1 * s2) / h, (t2.dot(q2) - s2 * s2) / h)
+                let ih = 1.0 / h;
+                ((t1.dot(q1) - s1 * s1) * ih, (t1.dot(q2) - s1 * s2) * ih, (t2.dot(q2) - s2 * s2) * ih)
             }
         }
     }
@@ -470,8 +473,11 @@ struct Eval {
 
 #[inline]
 fn eval(bi: &Body, bj: &Body, n: DVec3) -> Eval {
-    let (hi, si) = bi.support(n);
-    let (hj, sj) = bj.support(n);
+    eval_with(bi.support(n), bj, bj.support(n), n)
+}
+
+#[inline]
+fn eval_with((hi, si): (f64, DVec3), bj: &Body, (hj, sj): (f64, DVec3), n: DVec3) -> Eval {
     let xi = si;
     let xj = bj.c - sj;
     Eval { n, g: n.dot(bj.c) - hi - hj, xi, xj, hi, si, hj, sj }
@@ -488,8 +494,13 @@ struct Ascent {
 
 /// Damped Newton ascent of g on the unit sphere from `n0`.
 fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent {
+    ascend_from(bi, bj, eval(bi, bj, n0), max_iter, scale)
+}
+
+/// [`ascend`] from the evaluation at the start.
+fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Ascent {
     let tol = 1e-12 * scale;
-    let mut e = eval(bi, bj, n0);
+    let mut e = e0;
     let mut iterations = 0;
     let mut converged = false;
     let mut hess = None;
@@ -503,9 +514,8 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
         let mut h11 = -(ai + aj) - e.g;
         let h12 = -(bi_ + bj_);
         let mut h22 = -(ci + cj) - e.g;
-        let grad = norm2(g1, g2);
         let eig = sym2_values(h11, h12, h22);
-        if grad <= tol {
+        if g1 * g1 + g2 * g2 <= tol * tol {
             converged = eig[1] < 0.0;
             if converged {
                 hess = Some((t1, t2, (ai, bi_, ci), (aj, bj_, cj)));
@@ -520,8 +530,8 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
             h11 -= mu;
             h22 -= mu;
         }
-        let det = h11 * h22 - h12 * h12;
-        let (mut s1, mut s2) = (-(h22 * g1 - h12 * g2) / det, -(-h12 * g1 + h11 * g2) / det);
+        let idet = 1.0 / (h11 * h22 - h12 * h12);
+        let (mut s1, mut s2) = (-(h22 * g1 - h12 * g2) * idet, -(-h12 * g1 + h11 * g2) * idet);
         if !(s1.is_finite() && s2.is_finite()) {
             // Gradient step scaled by the length scale.
             s1 = g1 / scale;
@@ -554,7 +564,8 @@ fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent 
         // Final check of the last iterate.
         let (t1, t2) = e.n.any_orthonormal_pair();
         let r = e.xj - e.xi;
-        converged = norm2(r.dot(t1), r.dot(t2)) <= tol;
+        let (g1, g2) = (r.dot(t1), r.dot(t2));
+        converged = g1 * g1 + g2 * g2 <= tol * tol;
     }
     Ascent { e, iterations, converged, hess }
 }
@@ -589,6 +600,49 @@ pub fn ellipsoid_pair_lean(
     d: DVec3,
     warm: Option<DVec3>,
 ) -> LeanContact {
+    ellipsoid_pair_lean_seeded(ei, mi, ej, mj, d, warm, None)
+}
+
+/// Support values of two bodies along a unit normal n (from i to j): h_i(n), Q_i n, h_j(n), Q_j n
+/// (Q n unused for a sphere), as a caller that has evaluated the support-distance bound along n
+/// already has them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SupportSeed {
+    pub normal: DVec3,
+    pub hi: f64,
+    pub qni: DVec3,
+    pub hj: f64,
+    pub qnj: DVec3,
+}
+
+impl SupportSeed {
+    /// The support values of the two bodies along the unit `normal`.
+    #[inline]
+    pub fn of(mi: &ShapeMatrices, mj: &ShapeMatrices, normal: DVec3) -> Self {
+        let part = |m: &ShapeMatrices| match m.sphere {
+            Some(r) => (r, DVec3::ZERO),
+            None => {
+                let qn = m.q * normal;
+                (normal.dot(qn).sqrt(), qn)
+            }
+        };
+        let ((hi, qni), (hj, qnj)) = (part(mi), part(mj));
+        SupportSeed { normal, hi, qni, hj, qnj }
+    }
+}
+
+/// [`ellipsoid_pair_lean`] started from `seed` (its normal is the warm start, used as given) when
+/// given: the first evaluation of the iteration is taken from it.
+#[allow(clippy::too_many_arguments)]
+pub fn ellipsoid_pair_lean_seeded(
+    ei: &Ellipsoid,
+    mi: &ShapeMatrices,
+    ej: &Ellipsoid,
+    mj: &ShapeMatrices,
+    d: DVec3,
+    warm: Option<DVec3>,
+    seed: Option<&SupportSeed>,
+) -> LeanContact {
     let full = |c: EllipsoidContact| LeanContact {
         touching: c.touching,
         gap: c.gap,
@@ -608,11 +662,23 @@ pub fn ellipsoid_pair_lean(
     let scale = d.length() + ei.bounding_radius() + ej.bounding_radius();
     let dl = d.length();
     let default_n = if dl > 0.0 { d / dl } else { ei.orientation * DVec3::Z };
-    let n0 = match warm {
-        Some(w) if w.is_finite() && w.length_squared() > 0.0 => w.normalize(),
-        _ => default_n,
+    let first = match seed {
+        Some(s) => {
+            let part = |b: &Body, h: f64, qn: DVec3| match b.sphere {
+                Some(r) => (r, r * s.normal),
+                None => (h, qn * (1.0 / h)),
+            };
+            let e0 = eval_with(part(&bi, s.hi, s.qni), &bj, part(&bj, s.hj, s.qnj), s.normal);
+            ascend_from(&bi, &bj, e0, 30, scale)
+        }
+        None => {
+            let n0 = match warm {
+                Some(w) if w.is_finite() && w.length_squared() > 0.0 => w.normalize(),
+                _ => default_n,
+            };
+            ascend(&bi, &bj, n0, 30, scale)
+        }
     };
-    let first = ascend(&bi, &bj, n0, 30, scale);
     let e = &first.e;
     let certified =
         e.g > 0.0 || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p));
@@ -622,7 +688,8 @@ pub fn ellipsoid_pair_lean(
             // Curvature tensors K = R⁻¹ of the two 2×2 radii tensors (symmetric positive definite).
             let inv = |(a, b, c): (f64, f64, f64)| {
                 let det = a * c - b * b;
-                ((c / det, -b / det, a / det), det)
+                let id = 1.0 / det;
+                ((c * id, -b * id, a * id), det)
             };
             let ((ka, kb, kc), det_i) = inv(hi);
             let ((la, lb, lc), det_j) = inv(hj);

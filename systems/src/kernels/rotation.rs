@@ -16,6 +16,16 @@ pub fn cayley_quat(w: DVec3) -> DQuat {
     DQuat::from_xyzw(h.x, h.y, h.z, 1.0).normalize()
 }
 
+/// cay(w)⁻¹ v: the inverse of the rotation of quaternion (w/2, 1)/|·| applied to `v`, in closed form
+/// (v − 2(h × v − h × (h × v))/(1 + |h|²), h = w/2: no normalisation, no square root). Equal to
+/// `cayley_quat(w).inverse() * v` to round-off.
+#[inline]
+pub fn cayley_rotate_inverse(w: DVec3, v: DVec3) -> DVec3 {
+    let h = 0.5 * w;
+    let hv = h.cross(v);
+    v + (2.0 / (1.0 + h.length_squared())) * (h.cross(hv) - hv)
+}
+
 /// Result of one free-rotation step.
 #[derive(Clone, Copy, Debug)]
 pub struct RotationStep {
@@ -36,12 +46,13 @@ pub fn rotate_free(q: DQuat, l_world: DVec3, inv_inertia: DVec3, dt: f64) -> Rot
     let mut iterations = 1;
     if !isotropic {
         for it in 0..100 {
-            let lb_new = cayley_quat(w).inverse() * lb;
+            let lb_new = cayley_rotate_inverse(w, lb);
             let w_new = dt * inv_inertia * (0.5 * (lb + lb_new));
-            let change = (w_new - w).length();
+            let change2 = (w_new - w).length_squared();
             w = w_new;
             iterations = it + 1;
-            if change <= 1e-15 * w.length().max(1e-300) {
+            // |Δw| ≤ 1e-15 |w|, squared (no square roots in the loop).
+            if change2 <= 1e-30 * w.length_squared() {
                 break;
             }
         }
@@ -65,4 +76,21 @@ pub fn angular_momentum(q: DQuat, inertia: DVec3, omega: DVec3) -> DVec3 {
 pub fn rotational_energy(q: DQuat, inertia: DVec3, omega: DVec3) -> f64 {
     let wb = q.inverse() * omega;
     0.5 * (inertia * wb).dot(wb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_cayley_rotation_matches_the_quaternion() {
+        for k in 0..50 {
+            let t = k as f64;
+            let w = DVec3::new((1.3 * t).sin(), (0.7 * t + 1.0).cos(), (2.1 * t).sin()) * 10f64.powi(-(k % 7));
+            let v = DVec3::new(0.3 + t.cos(), -1.2, 0.5 * t.sin());
+            let a = cayley_rotate_inverse(w, v);
+            let b = cayley_quat(w).inverse() * v;
+            assert!((a - b).length() <= 4.0 * f64::EPSILON * v.length(), "{a:?} against {b:?}");
+        }
+    }
 }
