@@ -405,7 +405,7 @@ impl Body {
         Body { q: m.q, m: m.m, c, sphere: m.sphere }
     }
     /// (H(n), Q n / H).
-    #[inline]
+    #[inline(always)]
     fn support(&self, n: DVec3) -> (f64, DVec3) {
         match self.sphere {
             Some(r) => (r, r * n),
@@ -413,13 +413,13 @@ impl Body {
         }
     }
     /// (H(n), Q n / H) from Q n (not a sphere).
-    #[inline]
+    #[inline(always)]
     fn support_of(qn: DVec3, n: DVec3) -> (f64, DVec3) {
         let h = n.dot(qn).sqrt();
         (h, qn * (1.0 / h))
     }
     /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H.
-    #[inline]
+    #[inline(always)]
     fn hess(&self, h: f64, s: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
         match self.sphere {
             Some(r) => (r, 0.0, r),
@@ -471,12 +471,12 @@ struct Eval {
     sj: DVec3,
 }
 
-#[inline]
+#[inline(always)]
 fn eval(bi: &Body, bj: &Body, n: DVec3) -> Eval {
     eval_with(bi.support(n), bj, bj.support(n), n)
 }
 
-#[inline]
+#[inline(always)]
 fn eval_with((hi, si): (f64, DVec3), bj: &Body, (hj, sj): (f64, DVec3), n: DVec3) -> Eval {
     let xi = si;
     let xj = bj.c - sj;
