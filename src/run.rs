@@ -244,10 +244,11 @@ pub fn run_scenario_recorded(
     results.insert("time_step".into(), serde_json::to_value(sim.time_step)?);
     results.insert("neighbor_rebuilds".into(), json!(sim.world.resource::<NeighborList>().builds));
     let np = *sim.world.resource::<thermobed_systems::narrowphase::NarrowphaseStats>();
-    if np.solves + np.rejected + np.capped > 0 {
+    if np.solves + np.rejected + np.capped + np.skipped > 0 {
         results.insert(
             "ellipsoid_contacts".into(),
-            json!({"solves": np.solves, "rejected_by_support_bound": np.rejected, "fallbacks": np.fallbacks,
+            json!({"solves": np.solves, "rejected_by_support_bound": np.rejected,
+                "skipped_by_standing_proof": np.skipped, "fallbacks": np.fallbacks,
                 "fallback_fraction": np.fallbacks as f64 / np.solves.max(1) as f64, "unconverged": np.unconverged,
                 "newton_iterations_per_solve": np.iterations as f64 / np.solves.max(1) as f64, "r_eff_capped": np.capped}),
         );

@@ -99,21 +99,25 @@ fn ellipsoid_links_match_true_surface_integrals() {
         let vr = voronoi_cone_ellipsoid_reference(&ei, &ej, &c, &local, ks, ks, kf, 0.4, 24);
         let e = |a: f64, b: f64| if b > 0.0 { ((a - b) / b).abs() } else { a };
         worst = (worst.0.max(e(gl, lr)), worst.1.max(e(gv, vr)));
-        // `ellipsoids: EquivalentSpheres` is the local form exactly.
+        // `ellipsoids: EquivalentSpheres` is the local form (to round-off: the link rebuilds the local
+        // pair from the contact record).
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
         let (lens_eq, cone_eq) = (
             with_ellipsoids(&lens, EllipsoidGasGap::EquivalentSpheres),
             with_ellipsoids(&cone, EllipsoidGasGap::EquivalentSpheres),
         );
         let shell = 0.4 * shi.equivalent_radius().max(shj.equivalent_radius());
         let local_rec = LocalPair::from_contact(&c, rc);
-        assert_eq!(
+        let (a, b) = (
             gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &lens_eq, 1.0),
-            fluid_lens_local(&local_rec, kf, shell, 27.5e-9, on_i)
+            fluid_lens_local(&local_rec, kf, shell, 27.5e-9, on_i),
         );
+        assert!(close(a, b), "lens, equivalent spheres: {a} vs {b}");
         let eq = local_rec.equivalent_spheres();
         let expect_cone =
             if eq.gap() > 0.4 * 0.5 * (eq.r1 + eq.r2) { 0.0 } else { voronoi_cone_local(&local_rec, ks, ks, kf, 0.4) };
-        assert_eq!(gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &cone_eq, 1.0), expect_cone);
+        let a = gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &cone_eq, 1.0);
+        assert!(close(a, expect_cone), "cone, equivalent spheres: {a} vs {expect_cone}");
     }
     println!(
         "gas_gap_link vs true-surface references (100 pairs): lens worst {:.2} %, cone worst {:.2} %",
