@@ -7,9 +7,9 @@ mod common;
 
 use common::*;
 use thermobed::sim::Simulation;
-use thermobed::systems::bodies::{spawn_particle, Bodies};
+use thermobed::systems::bodies::Bodies;
 use thermobed::systems::broadphase::NeighborList;
-use thermobed::systems::components::{Pose, Shape, Velocity};
+use thermobed::systems::components::Shape;
 use thermobed::systems::contacts::{ContactList, WallContactList};
 use thermobed::systems::narrowphase::{FarPairSkip, NarrowphaseStats};
 use thermobed::systems::prelude::{DQuat, DVec3};
@@ -62,15 +62,7 @@ fn world(skip: bool, record_gap: f64) -> Simulation {
                 let q = DQuat::from_axis_angle(axis, std::f64::consts::PI * rng.next());
                 let v = 0.4 * DVec3::new(rng.sym(), rng.sym(), rng.sym()) - DVec3::new(0.0, 0.0, 0.8);
                 let w = 200.0 * DVec3::new(rng.sym(), rng.sym(), rng.sym());
-                spawn_particle(
-                    &mut sim.world,
-                    shape,
-                    Pose { position: x, orientation: q },
-                    Velocity { linear: v, angular: w },
-                    0,
-                    SOFT_GLASS.density,
-                    300.0,
-                );
+                spawn_body(&mut sim, shape, SOFT_GLASS.density, x, q, v, w);
             }
         }
     }

@@ -13,7 +13,6 @@ use common::*;
 use thermobed::scenario::Scenario;
 use thermobed::sim::Simulation;
 use thermobed::systems::bevy_ecs::entity::Entity;
-use thermobed::systems::bodies::spawn_particle;
 use thermobed::systems::components::{Accumulators, MassProps, Pose, Shape, Velocity};
 use thermobed::systems::contacts::{ContactList, WallContactList};
 use thermobed::systems::material::MaterialTable;
@@ -30,15 +29,7 @@ fn spheroid(r: f64, alpha: f64) -> DVec3 {
 }
 
 fn spawn(sim: &mut Simulation, shape: Shape, x: DVec3, q: DQuat, v: DVec3, w: DVec3) -> Entity {
-    spawn_particle(
-        &mut sim.world,
-        shape,
-        Pose { position: x, orientation: q },
-        Velocity { linear: v, angular: w },
-        0,
-        SOFT_GLASS.density,
-        300.0,
-    )
+    spawn_body(sim, shape, SOFT_GLASS.density, x, q, v, w)
 }
 
 fn vel(sim: &Simulation, e: Entity) -> Velocity {

@@ -272,3 +272,26 @@ pub fn touching_pairs(ps: &[P], size: [f64; 3]) -> Vec<(usize, usize, f64)> {
     }
     out
 }
+
+/// Spawn one particle of material 0 at 300 K with density `density` [kg/m³] (the tests' material
+/// `m`), pose (x, q) and velocity (v, ω).
+#[allow(dead_code)]
+pub fn spawn_body(
+    sim: &mut thermobed::sim::Simulation,
+    shape: Shape,
+    density: f64,
+    x: DVec3,
+    q: DQuat,
+    v: DVec3,
+    w: DVec3,
+) -> thermobed::systems::bevy_ecs::entity::Entity {
+    thermobed::systems::bodies::spawn_particle(
+        &mut sim.world,
+        shape,
+        Pose { position: x, orientation: q },
+        Velocity { linear: v, angular: w },
+        0,
+        density,
+        300.0,
+    )
+}
