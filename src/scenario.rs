@@ -209,9 +209,15 @@ impl Default for TimeStepSpec {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NeighborSpec {
-    /// Verlet skin as a fraction of the smallest particle diameter. Default 0.25.
+    /// Verlet skin as a fraction of the smallest particle diameter: the largest the list uses
+    /// (while the bed moves fast, e.g. pouring). Default 0.25.
     #[serde(default = "default_skin")]
     pub skin: f64,
+    /// Smallest skin, same units: the list adapts its skin to the motion (aiming at a rebuild
+    /// every ~100 steps), so a settled bed tests fewer candidate pairs. Equal to `skin`: a fixed
+    /// skin. Default 0.02 (or `skin` if that is smaller).
+    #[serde(default = "default_min_skin")]
+    pub min_skin: f64,
     /// Near (non-touching) pairs out to this surface gap [m] are recorded in the contact list for
     /// paths that act across gaps. Default 0 (touching pairs only, plus the van der Waals range).
     #[serde(default)]
@@ -222,9 +228,13 @@ fn default_skin() -> f64 {
     0.25
 }
 
+fn default_min_skin() -> f64 {
+    0.02
+}
+
 impl Default for NeighborSpec {
     fn default() -> Self {
-        NeighborSpec { skin: default_skin(), record_gap: 0.0 }
+        NeighborSpec { skin: default_skin(), min_skin: default_min_skin(), record_gap: 0.0 }
     }
 }
 
@@ -882,6 +892,7 @@ fn validate_fields(s: &Scenario) -> Checked {
         format_args!("must be at least 1 (a multiple of the equivalent-sphere radius), got {}", s.contact.r_eff_cap),
     )?;
     positive(s.neighbor.skin, "neighbor.skin")?;
+    positive(s.neighbor.min_skin, "neighbor.min_skin")?;
     non_negative(s.neighbor.record_gap, "neighbor.record_gap")?;
     for (k, p) in s.particles.iter().enumerate() {
         let f = format!("particles[{k}]");

@@ -277,8 +277,7 @@ impl Simulation {
         };
         self.world.resource_mut::<SimClock>().dt = dt;
         let mut list = self.world.resource_mut::<NeighborList>();
-        list.skin = s.neighbor.skin * dmin;
-        list.dirty = true;
+        list.set_skin(s.neighbor.min_skin.min(s.neighbor.skin) * dmin, s.neighbor.skin * dmin);
         // Minimum image needs every interaction range below half the periodic length.
         let rmax = self
             .world
@@ -286,7 +285,7 @@ impl Simulation {
             .max_radius()
             .max(self.world.query::<&Shape>().iter(&self.world).map(|s| s.bounding_radius()).fold(0.0, f64::max));
         let list = self.world.resource::<NeighborList>();
-        let range = 2.0 * rmax + list.near_gap + list.skin;
+        let range = 2.0 * rmax + list.near_gap + list.skin_max;
         let domain = self.world.resource::<Domain>();
         for (a, name) in [(0usize, "x"), (1, "y")] {
             if domain.periodic[a] && domain.size[a] < 2.0 * range {
@@ -306,8 +305,7 @@ impl Simulation {
         self.time_step.time_step_s = dt;
         self.world.resource_mut::<SimClock>().dt = dt;
         let mut list = self.world.resource_mut::<NeighborList>();
-        list.skin = skin;
-        list.dirty = true;
+        list.set_skin(skin, skin);
     }
 
     /// Names of the systems in the step schedule, in execution order.

@@ -22,11 +22,8 @@ pub struct Bodies {
     pub radius: Vec<f64>,
     /// Mass [kg].
     pub mass: Vec<f64>,
-    /// Principal moments of inertia [kg m²], body frame.
-    pub inertia: Vec<DVec3>,
     pub material: Vec<u16>,
-    pub fixed: Vec<bool>,
-    /// 1/m [1/kg], 0 for fixed bodies.
+    /// 1/m [1/kg], 0 for fixed bodies (the mark of a [`Fixed`] body here).
     pub inv_mass: Vec<f64>,
     /// Mean of the inverse principal moments [1/(kg m²)] (rolling resistance), 0 for fixed bodies.
     pub inv_inertia: Vec<f64>,
@@ -60,9 +57,7 @@ impl Bodies {
             v(&self.shape),
             v(&self.radius),
             v(&self.mass),
-            v(&self.inertia),
             v(&self.material),
-            v(&self.fixed),
             v(&self.inv_mass),
             v(&self.inv_inertia),
             v(&self.temperature),
@@ -72,7 +67,7 @@ impl Bodies {
     }
 
     fn resize(&mut self, n: usize) {
-        // Exact capacity (growth by doubling would leave up to 2x; the snapshot is 200 B/particle).
+        // Exact capacity (growth by doubling would leave up to 2x; the snapshot is 178 B/particle).
         fn exact<T>(v: &mut Vec<T>, n: usize) {
             v.reserve_exact(n.saturating_sub(v.len()));
         }
@@ -83,9 +78,7 @@ impl Bodies {
         exact(&mut self.shape, n);
         exact(&mut self.radius, n);
         exact(&mut self.mass, n);
-        exact(&mut self.inertia, n);
         exact(&mut self.material, n);
-        exact(&mut self.fixed, n);
         exact(&mut self.inv_mass, n);
         exact(&mut self.inv_inertia, n);
         exact(&mut self.temperature, n);
@@ -96,9 +89,7 @@ impl Bodies {
         self.shape.resize(n, Shape::Sphere { radius: 0.0 });
         self.radius.resize(n, 0.0);
         self.mass.resize(n, 0.0);
-        self.inertia.resize(n, DVec3::ZERO);
         self.material.resize(n, 0);
-        self.fixed.resize(n, false);
         self.inv_mass.resize(n, 0.0);
         self.inv_inertia.resize(n, 0.0);
         self.temperature.resize(n, 0.0);
@@ -196,11 +187,9 @@ pub fn snapshot_bodies(
             bodies.shape[i] = *shape;
             bodies.radius[i] = shape.bounding_radius();
             bodies.mass[i] = mass.mass;
-            bodies.inertia[i] = mass.inertia;
             bodies.material[i] = mat.0;
         }
-        if grew || shape.is_changed() || mass.is_changed() || bodies.fixed[i] != fixed {
-            bodies.fixed[i] = fixed;
+        if grew || shape.is_changed() || mass.is_changed() || (bodies.inv_mass[i] == 0.0) != fixed {
             bodies.inv_mass[i] = if fixed { 0.0 } else { mass.inv_mass() };
             bodies.inv_inertia[i] = if fixed { 0.0 } else { mass.inv_inertia().element_sum() / 3.0 };
         }

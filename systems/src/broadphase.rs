@@ -56,10 +56,20 @@ pub struct SlotMemory {
 #[derive(Resource, Clone, Debug, Default)]
 pub struct NeighborList {
     pub slots: Vec<PairSlot>,
-    /// Positions at the last build.
-    reference: Vec<DVec3>,
-    /// Skin [m]: extra range so the list stays valid while particles move less than skin/2.
+    /// Positions at the last build, single precision (12 B instead of 24 per particle).
+    reference: Vec<[f32; 3]>,
+    /// Bound on how far a rounded reference lies from the true position [m].
+    reference_error: f64,
+    /// Skin [m] of the current list: extra range so the list stays valid while particles move less
+    /// than skin/2. Chosen at each rebuild within [`NeighborList::skin_min`, `NeighborList::skin_max`]
+    /// (see [`broadphase`]).
     pub skin: f64,
+    /// Largest skin [m] (the scenario's `neighbor.skin`; every list built after `dirty` uses it).
+    pub skin_max: f64,
+    /// Smallest skin [m] the adaptive choice may take (`skin_max` for a fixed skin).
+    pub skin_min: f64,
+    /// Steps checked since the last rebuild.
+    pub steps_since_build: u64,
     /// Surface separation out to which pairs are recorded as contacts [m] (≥ force range).
     pub near_gap: f64,
     /// Number of rebuilds so far.
@@ -75,8 +85,25 @@ pub struct NeighborList {
 }
 
 impl NeighborList {
+    /// A list with a fixed skin [m].
     pub fn new(skin: f64, near_gap: f64) -> Self {
-        NeighborList { skin, near_gap, dirty: true, ..Default::default() }
+        NeighborList { skin, skin_max: skin, skin_min: skin, near_gap, dirty: true, ..Default::default() }
+    }
+
+    /// Set the skin range [m]: fixed if `min == max`, else adaptive (see [`broadphase`]). The next
+    /// step rebuilds the list with `max`.
+    pub fn set_skin(&mut self, min: f64, max: f64) {
+        self.skin_max = max;
+        self.skin_min = min.min(max);
+        self.skin = max;
+        self.dirty = true;
+    }
+
+    /// The skin for a list that should last about [`SKIN_TARGET_STEPS`] steps, given that the
+    /// fastest particle moved `moved` [m] over the last `steps` steps.
+    pub fn adapted_skin(&self, moved: f64, steps: u64) -> f64 {
+        let rate = moved / steps.max(1) as f64;
+        (2.0 * rate * SKIN_TARGET_STEPS as f64).clamp(self.skin_min, self.skin_max)
     }
 
     /// Heap held, as (name, bytes in use, bytes allocated) per vector.
@@ -94,6 +121,9 @@ impl NeighborList {
 
 const CHUNK: usize = 512;
 
+/// The adaptive skin aims at one rebuild per this many steps.
+pub const SKIN_TARGET_STEPS: u64 = 100;
+
 /// Slot stamps of step `step` and of the step before: the low 32 bits of the step, kept below
 /// `u32::MAX` (which marks a slot never written). A slot left unwritten for 2^32 steps would read
 /// as live again, far beyond any run.
@@ -103,6 +133,14 @@ pub fn stamps(step: u64) -> (u32, u32) {
 }
 
 /// Rebuild the neighbour list if needed.
+///
+/// The list is valid while no particle has moved more than half the skin since it was built. The
+/// skin adapts to the motion (between `skin_min` and `skin_max`): each rebuild takes a skin that
+/// the fastest particle's recent speed would take about [`SKIN_TARGET_STEPS`] steps to use up, and
+/// a list whose skin is more than twice what the motion needs is rebuilt smaller (checked every
+/// [`SKIN_TARGET_STEPS`] steps). A pouring bed keeps the large skin; a settled bed gets a thin one,
+/// which is fewer candidate pairs to test each step (and less memory). The choice depends on
+/// positions only, so results stay independent of the thread count.
 pub fn broadphase(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
@@ -111,13 +149,37 @@ pub fn broadphase(
 ) {
     let list = list.bypass_change_detection();
     let n = bodies.len();
-    let half_skin2 = (0.5 * list.skin).powi(2);
-    let rebuild = list.dirty
-        || list.reference.len() != n
-        // Sequential on purpose: a few ns per particle, and a parallel loop here would wake the
-        // sleeping worker right after the step's sequential systems (≈0.5 ms on the test VM).
-        || bodies.position.iter().zip(list.reference.iter()).any(|(p, r)| domain.min_image(*p - *r).length_squared() > half_skin2);
-    if rebuild {
+    list.steps_since_build += 1;
+    let fresh = list.dirty || list.reference.len() != n;
+    // Sequential on purpose: a few ns per particle, and a parallel loop here would wake the
+    // sleeping worker right after the step's sequential systems (≈0.5 ms on the test VM).
+    let moved2 = if fresh {
+        0.0
+    } else {
+        bodies
+            .position
+            .iter()
+            .zip(list.reference.iter())
+            .map(|(p, r)| domain.min_image(*p - DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64)).length_squared())
+            .fold(0.0, f64::max)
+    };
+    // The largest displacement since the build, bounded from above (the references are rounded).
+    let moved = if fresh { 0.0 } else { moved2.sqrt() + list.reference_error };
+    let expired = moved > 0.5 * list.skin;
+    let adaptive = list.skin_min < list.skin_max;
+    let retune = adaptive
+        && !fresh
+        && !expired
+        && list.steps_since_build % SKIN_TARGET_STEPS == 0
+        && list.adapted_skin(moved, list.steps_since_build) < 0.5 * list.skin;
+    if fresh || expired || retune {
+        list.skin = if fresh {
+            list.skin_max
+        } else if adaptive {
+            list.adapted_skin(moved, list.steps_since_build)
+        } else {
+            list.skin
+        };
         build(&bodies, &domain, list, clock.map(|c| stamps(c.step).1));
     }
 }
@@ -129,9 +191,14 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
     let n = bodies.len();
     list.dirty = false;
     list.builds += 1;
+    list.steps_since_build = 0;
     list.track_normals |= bodies.shape.iter().any(|s| !s.is_sphere());
     list.reference.clear();
-    list.reference.extend_from_slice(&bodies.position);
+    list.reference.reserve_exact(n);
+    list.reference.extend(bodies.position.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]));
+    // Rounding to f32 moves a coordinate by at most |x|·2⁻²⁴; a vector by √3 times the largest.
+    let largest = bodies.position.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max);
+    list.reference_error = 3f64.sqrt() * largest * f64::powi(2.0, -24) * (1.0 + 1e-6);
     if n == 0 {
         list.slots.clear();
         list.warm.clear();

@@ -86,6 +86,7 @@ unsafe impl Sync for Slots {}
 #[allow(clippy::too_many_arguments)]
 pub fn contact_force(
     bodies: Res<Bodies>,
+    domain: Res<Domain>,
     table: Res<MaterialTable>,
     clock: Res<SimClock>,
     mut contacts: ResMut<ContactList>,
@@ -177,7 +178,7 @@ pub fn contact_force(
             let mut history = if slot.stamp == stamp_prev { slot.history } else { DVec3::ZERO };
             let inv_i = (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j));
             let p = table.pair(b.material[i], b.material[j]);
-            let lever_j = c.lever_j();
+            let lever_j = c.lever_j(c.branch(&b.position, &domain));
             let vi = b.linear[i] + b.angular[i].cross(c.lever_i);
             let vj = b.linear[j] + b.angular[j].cross(lever_j);
             let (f, t) = pair_force(
@@ -248,6 +249,7 @@ pub fn contact_force(
 /// to the contacts' normal force.
 pub fn van_der_waals_force(
     bodies: Res<Bodies>,
+    domain: Res<Domain>,
     table: Res<MaterialTable>,
     mut contacts: ResMut<ContactList>,
     mut walls: ResMut<WallContactList>,
@@ -267,7 +269,7 @@ pub fn van_der_waals_force(
             continue;
         }
         c.normal_force -= f.dot(c.normal);
-        let lever_j = c.lever_j();
+        let lever_j = c.lever_j(c.branch(&b.position, &domain));
         buf[i][0] += f;
         buf[i][1] += c.lever_i.cross(f);
         buf[j][0] -= f;

@@ -8,7 +8,14 @@
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
+use crate::walls::Domain;
+
 /// Geometry (and, after the contact force stage, forces) of one near or touching pair.
+///
+/// 104 bytes: the record is kept small on purpose (the pair loops are limited by memory traffic, and
+/// the list is the largest per-particle store of a bed). The centre-to-centre vector is not stored
+/// ([`Contact::branch`] recomputes it from the positions, bit for bit as the narrowphase had it), and
+/// the curvatures, which only set radii for the heat paths, are single precision.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Contact {
     /// Dense indices of the two bodies, `i < j`.
@@ -16,8 +23,6 @@ pub struct Contact {
     pub j: u32,
     /// Index of the pair's slot in the neighbour list (where its history lives between steps).
     pub slot: u32,
-    /// Centre-to-centre vector x_j − x_i, minimum image [m].
-    pub branch: DVec3,
     /// Unit contact normal, from i to j.
     pub normal: DVec3,
     /// Surface separation [m]: positive gap, negative overlap (δ_n = −gap).
@@ -31,10 +36,10 @@ pub struct Contact {
     /// Principal relative curvatures (k₁, k₂) [1/m] of the gap at the contact point: near it the
     /// surface separation is h(x, y) ≈ gap + (k₁x² + k₂y²)/2 in the principal directions (Johnson's
     /// A = k₁/2, B = k₂/2, so R_eff = 1/√(k₁k₂) before capping). Spheres: k₁ = k₂ = 1/R_i + 1/R_j.
-    pub relative_curvature: [f64; 2],
+    pub relative_curvature: [f32; 2],
     /// √(Gaussian curvature) [1/m] of surface i and of surface j at the contact point (1/R for
     /// spheres): with `relative_curvature` it sets the equivalent spheres of the gas-gap models.
-    pub surface_curvature: [f64; 2],
+    pub surface_curvature: [f32; 2],
     /// Normal force on the pair [N] (elastic + damping, ≥ 0; minus the van der Waals pull if
     /// enabled), filled by the contact force stage. The tangential history lives in the pair's
     /// neighbour slot; the full force vector goes straight into the per-particle sums. The record is
@@ -54,10 +59,29 @@ impl Contact {
         self.gap < 0.0
     }
 
-    /// Contact point relative to the centre of j [m].
+    /// Centre-to-centre vector x_j − x_i [m], minimum image, from the body positions of this step
+    /// (the same expression the narrowphase evaluated, so the same bits).
     #[inline]
-    pub fn lever_j(&self) -> DVec3 {
-        self.lever_i - self.branch
+    pub fn branch(&self, position: &[DVec3], domain: &Domain) -> DVec3 {
+        domain.min_image(position[self.j as usize] - position[self.i as usize])
+    }
+
+    /// Contact point relative to the centre of j [m], given the [`Contact::branch`] vector.
+    #[inline]
+    pub fn lever_j(&self, branch: DVec3) -> DVec3 {
+        self.lever_i - branch
+    }
+
+    /// (k₁, k₂) of `relative_curvature` in double precision [1/m].
+    #[inline]
+    pub fn relative_curvature(&self) -> [f64; 2] {
+        self.relative_curvature.map(f64::from)
+    }
+
+    /// `surface_curvature` of i and j in double precision [1/m].
+    #[inline]
+    pub fn surface_curvature(&self) -> [f64; 2] {
+        self.surface_curvature.map(f64::from)
     }
 }
 

@@ -601,13 +601,12 @@ pub fn narrowphase(
                 i: s.i,
                 j: s.j,
                 slot: k as u32, // < u32::MAX: the broadphase refuses larger lists
-                branch,
                 normal: g.normal,
                 gap: g.gap,
                 lever_i: g.lever_i,
                 r_eff,
-                relative_curvature: g.relative_curvature,
-                surface_curvature: g.surface_curvature,
+                relative_curvature: g.relative_curvature.map(|k| k as f32),
+                surface_curvature: g.surface_curvature.map(|k| k as f32),
                 normal_force: 0.0,
             });
         }

@@ -3,6 +3,7 @@
 use bevy_ecs::prelude::*;
 
 use crate::bodies::Bodies;
+use crate::components::{MassProps, ParticleIndex, Pose, Velocity};
 use crate::contacts::{ContactList, WallContactList};
 use crate::kernels::rotation::rotational_energy;
 use crate::timestep::SimClock;
@@ -33,17 +34,18 @@ impl BedStats {
     }
 }
 
-/// Kinetic energy of body `i` [J].
-pub fn kinetic_energy(b: &Bodies, i: usize) -> f64 {
-    0.5 * b.mass[i] * b.linear[i].length_squared() + rotational_energy(b.orientation[i], b.inertia[i], b.angular[i])
+/// Kinetic energy of a body, translation + rotation [J].
+pub fn kinetic_energy(mass: &MassProps, pose: &Pose, vel: &Velocity) -> f64 {
+    0.5 * mass.mass * vel.linear.length_squared() + rotational_energy(pose.orientation, mass.inertia, vel.angular)
 }
 
-/// Compute [`BedStats`] every `every` steps (sequential sums: deterministic).
+/// Compute [`BedStats`] every `every` steps (sequential sums in storage order: deterministic).
 pub fn observe_bed(
     clock: Res<SimClock>,
     bodies: Res<Bodies>,
     contacts: Res<ContactList>,
     walls: Res<WallContactList>,
+    q: Query<(&ParticleIndex, &MassProps, &Pose, &Velocity)>,
     mut stats: ResMut<BedStats>,
 ) {
     if clock.step % stats.every != 0 {
@@ -52,10 +54,10 @@ pub fn observe_bed(
     let n = bodies.len();
     let mut ke = 0.0;
     let mut nonfinite = None;
-    for i in 0..n {
-        let k = kinetic_energy(&bodies, i);
-        if !(k.is_finite() && bodies.position[i].is_finite()) && nonfinite.is_none() {
-            nonfinite = Some(i as u32);
+    for (idx, mass, pose, vel) in q.iter() {
+        let k = kinetic_energy(mass, pose, vel);
+        if !(k.is_finite() && pose.position.is_finite()) {
+            nonfinite = Some(nonfinite.map_or(idx.0, |f: u32| f.min(idx.0)));
         }
         ke += k;
     }

@@ -28,6 +28,7 @@ use crate::heat::library::GasConductivity;
 use crate::heat::network::LinkSet;
 use crate::heat::radiation::{pair_weight, STEFAN_BOLTZMANN};
 use crate::shape::Shape;
+use crate::walls::Domain;
 use glam::{DQuat, DVec3};
 
 /// Thermal properties of the materials and of the gas (resource).
@@ -296,14 +297,16 @@ pub struct ThermalClock {
 #[inline]
 fn contact_ellipse(c: &Contact, factor: f64) -> (f64, f64) {
     let delta = c.overlap();
-    let [k1, k2] = c.relative_curvature;
+    let [k1, k2] = c.relative_curvature();
     if k1 == k2 {
         let r = (c.r_eff * delta).sqrt() * factor;
         (r, r)
     } else {
-        // The narrowphase may have capped R_eff: scale the curvatures to match it.
+        // The narrowphase may have capped R_eff: scale the curvatures to match it. (The record's
+        // curvatures are single precision: below 1 + 1e-6 the ratio is their rounding, not a cap.)
         let g = (k1 * k2).sqrt();
-        let s = (1.0 / (c.r_eff * g)).max(1.0);
+        let s = 1.0 / (c.r_eff * g);
+        let s = if s > 1.0 + 1e-6 { s } else { 1.0 };
         let (a, b) = hertz_contact_ellipse(delta, [k1 * s, k2 * s]);
         (a * factor, b * factor)
     }
@@ -345,11 +348,12 @@ pub fn contact_conduction(
 
 /// The two spheres a contact stands for in the gas-gap models: the spheres themselves, or the
 /// equivalent spheres of the local geometry (ellipsoids; they set the Voronoi cone's construction).
+/// `branch` is the centre-to-centre vector ([`Contact::branch`]).
 #[inline]
-pub fn gas_gap_pair(c: &Contact, si: &Shape, sj: &Shape, contact_radius: f64) -> SpherePair {
+pub fn gas_gap_pair(c: &Contact, branch: DVec3, si: &Shape, sj: &Shape, contact_radius: f64) -> SpherePair {
     match (si, sj) {
         (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) => {
-            SpherePair::new(*ri, *rj, c.branch.length(), contact_radius)
+            SpherePair::new(*ri, *rj, branch.length(), contact_radius)
         }
         _ => gas_gap_local(c, contact_radius).equivalent_spheres(),
     }
@@ -358,11 +362,11 @@ pub fn gas_gap_pair(c: &Contact, si: &Shape, sj: &Shape, contact_radius: f64) ->
 /// The local geometry of a contact record for the gas-gap models.
 #[inline]
 fn gas_gap_local(c: &Contact, contact_radius: f64) -> LocalPair {
-    let [gi, gj] = c.surface_curvature;
+    let [gi, gj] = c.surface_curvature();
     LocalPair {
         gap: c.gap,
         contact_radius,
-        relative_curvature: c.relative_curvature,
+        relative_curvature: c.relative_curvature(),
         curvature_i: [gi, gi],
         curvature_j: [gj, gj],
     }
@@ -379,8 +383,8 @@ fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Ellipsoid {
 
 /// Gas-gap conductance [W/K] of one contact record. Sphere pairs: the sphere formulas. Other
 /// pairs: the fast forms over the true surfaces ([`fluid_lens_ellipsoid`],
-/// [`voronoi_cone_ellipsoid`]), with body i at the origin, j at the contact's branch vector
-/// (minimum image), orientations `qi`, `qj`, and the surface point of i at lever_i − ½ gap · n
+/// [`voronoi_cone_ellipsoid`]), with body i at the origin, j at `branch` (the contact's
+/// centre-to-centre vector, minimum image: [`Contact::branch`]), orientations `qi`, `qj`, and the surface point of i at lever_i − ½ gap · n
 /// (equal-axis ellipsoids reduce to the sphere formulas exactly).
 /// `factor` is the contact conduction's stiffness correction of the contact radius (1 if none), so
 /// the two paths meet at the same radius.
@@ -388,6 +392,7 @@ fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Ellipsoid {
 #[allow(clippy::too_many_arguments)]
 pub fn gas_gap_link(
     c: &Contact,
+    branch: DVec3,
     si: &Shape,
     sj: &Shape,
     qi: DQuat,
@@ -409,7 +414,7 @@ pub fn gas_gap_link(
     let larger_i = si.equivalent_radius() >= sj.equivalent_radius();
     let r_large = si.equivalent_radius().max(sj.equivalent_radius());
     if spheres {
-        let pair = gas_gap_pair(c, si, sj, rc);
+        let pair = gas_gap_pair(c, branch, si, sj, rc);
         return match model.model {
             GasGapModel::VoronoiCone { porosity, cutoff_gap, .. } => {
                 VoronoiCone { porosity, cutoff_gap }.conductance(&pair, k_i, k_j, k_f, model.bed_porosity)
@@ -422,7 +427,7 @@ pub fn gas_gap_link(
     }
     let local = gas_gap_local(c, rc);
     let ei = as_ellipsoid(si, DVec3::ZERO, qi);
-    let ej = as_ellipsoid(sj, c.branch, qj);
+    let ej = as_ellipsoid(sj, branch, qj);
     let point_i = c.lever_i - 0.5 * c.gap * c.normal;
     match model.model {
         GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids } => {
@@ -465,6 +470,7 @@ pub fn gas_gap_link(
 /// Gas-gap conduction system: one link per recorded pair within the model's cut-off.
 pub fn gas_gap_conduction(
     bodies: Res<Bodies>,
+    domain: Res<Domain>,
     contacts: Res<ContactList>,
     table: Res<ThermalTable>,
     params: Res<GasGap>,
@@ -490,6 +496,7 @@ pub fn gas_gap_conduction(
                     let factor = correction.radius_factor(e_sim, e_real);
                     let g = gas_gap_link(
                         c,
+                        c.branch(&b.position, &domain),
                         &b.shape[i],
                         &b.shape[j],
                         b.orientation[i],
@@ -516,6 +523,7 @@ pub fn gas_gap_conduction(
 /// conserved exactly.
 pub fn radiation_exchange(
     bodies: Res<Bodies>,
+    domain: Res<Domain>,
     contacts: Res<ContactList>,
     table: Res<ThermalTable>,
     params: Res<Radiation>,
@@ -529,7 +537,7 @@ pub fn radiation_exchange(
     let within = |c: &Contact| -> bool {
         let (i, j) = (c.i as usize, c.j as usize);
         let d = bodies.shape[i].equivalent_radius() + bodies.shape[j].equivalent_radius();
-        c.branch.length_squared() <= (params.neighbourhood * d).powi(2)
+        c.branch(&bodies.position, &domain).length_squared() <= (params.neighbourhood * d).powi(2)
     };
     let mut count = vec![0usize; n];
     for c in contacts.iter().filter(|c| within(c)) {

@@ -74,24 +74,25 @@ fn ellipsoid_links_match_true_surface_integrals() {
             i: 0,
             j: 1,
             slot: 0,
-            branch: ej.center - ei.center,
             normal: c.normal,
             gap: c.gap,
             lever_i: c.lever_i,
             r_eff: c.r_eff,
-            relative_curvature: c.relative_curvature,
-            surface_curvature: [c.curvature_i.gaussian().sqrt(), c.curvature_j.gaussian().sqrt()],
+            relative_curvature: c.relative_curvature.map(|k| k as f32),
+            surface_curvature: [c.curvature_i.gaussian().sqrt() as f32, c.curvature_j.gaussian().sqrt() as f32],
             normal_force: 0.0,
         };
+        let branch = ej.center - ei.center;
+        // The contact radius as the link takes it: from the record's (single-precision) curvatures.
         let rc = if c.gap < 0.0 {
-            let (a, b) = hertz_contact_ellipse(-c.gap, c.relative_curvature);
+            let (a, b) = hertz_contact_ellipse(-c.gap, record.relative_curvature());
             (a * b).sqrt()
         } else {
             0.0
         };
         let (shi, shj) = (Shape::Ellipsoid { semi_axes: si }, Shape::Ellipsoid { semi_axes: sj });
-        let gl = gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &lens, 1.0);
-        let gv = gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &cone, 1.0);
+        let gl = gas_gap_link(&record, branch, &shi, &shj, qi, qj, ks, ks, kf, &lens, 1.0);
+        let gv = gas_gap_link(&record, branch, &shi, &shj, qi, qj, ks, ks, kf, &cone, 1.0);
         // Equal volumes: the shell (0.4 R_eq) goes on whichever equivalent radius rounds larger.
         let on_i = shi.equivalent_radius() >= shj.equivalent_radius();
         let lr = fluid_lens_ellipsoid_reference(&ei, &ej, &c, rc, kf, 0.4 * req, 27.5e-9, on_i, 24);
@@ -107,16 +108,24 @@ fn ellipsoid_links_match_true_surface_integrals() {
             with_ellipsoids(&cone, EllipsoidGasGap::EquivalentSpheres),
         );
         let shell = 0.4 * shi.equivalent_radius().max(shj.equivalent_radius());
-        let local_rec = LocalPair::from_contact(&c, rc);
+        // The local pair as the link rebuilds it from the record.
+        let [gi, gj] = record.surface_curvature();
+        let local_rec = LocalPair {
+            gap: c.gap,
+            contact_radius: rc,
+            relative_curvature: record.relative_curvature(),
+            curvature_i: [gi; 2],
+            curvature_j: [gj; 2],
+        };
         let (a, b) = (
-            gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &lens_eq, 1.0),
+            gas_gap_link(&record, branch, &shi, &shj, qi, qj, ks, ks, kf, &lens_eq, 1.0),
             fluid_lens_local(&local_rec, kf, shell, 27.5e-9, on_i),
         );
         assert!(close(a, b), "lens, equivalent spheres: {a} vs {b}");
         let eq = local_rec.equivalent_spheres();
         let expect_cone =
             if eq.gap() > 0.4 * 0.5 * (eq.r1 + eq.r2) { 0.0 } else { voronoi_cone_local(&local_rec, ks, ks, kf, 0.4) };
-        let a = gas_gap_link(&record, &shi, &shj, qi, qj, ks, ks, kf, &cone_eq, 1.0);
+        let a = gas_gap_link(&record, branch, &shi, &shj, qi, qj, ks, ks, kf, &cone_eq, 1.0);
         assert!(close(a, expect_cone), "cone, equivalent spheres: {a} vs {expect_cone}");
     }
     println!(
@@ -150,13 +159,12 @@ fn sphere_links_ignore_the_ellipsoid_option() {
             i: 0,
             j: 1,
             slot: 0,
-            branch: d * n,
             normal: n,
             gap,
             lever_i: (1e-3 + 0.5 * gap) * n,
             r_eff: 0.7e-3 / 1.7,
-            relative_curvature: [1.7 / 0.7e-3; 2],
-            surface_curvature: [1e3, 1.0 / 0.7e-3],
+            relative_curvature: [(1.7 / 0.7e-3) as f32; 2],
+            surface_curvature: [1e3, (1.0 / 0.7e-3) as f32],
             normal_force: 0.0,
         };
         for model in [
@@ -164,9 +172,10 @@ fn sphere_links_ignore_the_ellipsoid_option() {
             GasGapModel::VoronoiCone { porosity: None, cutoff_gap: 0.4, ellipsoids: EllipsoidGasGap::Surface },
         ] {
             let g = GasGap { model, bed_porosity: 0.4 };
-            let a = gas_gap_link(&record, &si, &sj, DQuat::IDENTITY, DQuat::IDENTITY, 1.0, 1.0, 0.026, &g, 1.0);
+            let a = gas_gap_link(&record, d * n, &si, &sj, DQuat::IDENTITY, DQuat::IDENTITY, 1.0, 1.0, 0.026, &g, 1.0);
             let b = gas_gap_link(
                 &record,
+                d * n,
                 &si,
                 &sj,
                 DQuat::IDENTITY,

@@ -46,9 +46,7 @@ pub fn bodies(n_spheres: usize, n_ellipsoids: usize) -> Bodies {
         b.radius.push(shape.bounding_radius());
         b.shape.push(shape);
         b.mass.push(1e-6);
-        b.inertia.push(DVec3::splat(1e-13));
         b.material.push(0);
-        b.fixed.push(false);
         b.inv_mass.push(1e6);
         b.inv_inertia.push(1e13);
         b.temperature.push(300.0 + 100.0 * p.z / 0.01);
