@@ -16,10 +16,14 @@ fn main() -> std::process::ExitCode {
     // fragment it and the freed pages stay resident (measured: RSS 450 B/particle above the live
     // heap after a 40,000-step pour). A fixed threshold keeps them mmapped.
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets an allocator parameter (M_MMAP_THRESHOLD = -3); called before any
+    // SAFETY: mallopt only sets allocator parameters (M_MMAP_THRESHOLD = -3, M_ARENA_MAX = -8); called before any
     // other thread exists.
+    // One arena for all threads (M_ARENA_MAX = -8): the rayon workers otherwise get arenas of their
+    // own, each holding freed pages of its own (measured: about 40 B/particle more at 2 threads).
+    // The step allocates a few blocks, so the shared arena's lock costs nothing measurable.
     unsafe {
         mallopt(-3, 64 * 1024);
+        mallopt(-8, 1);
     }
     thermobed::run::CountingAlloc::enable();
     thermobed::cli::main_with(thermobed::models::ModelRegistry::builtin())

@@ -224,6 +224,9 @@ pub fn run_scenario_recorded(
                 phases_out.push(json!({"phase": "Export", "file": path.display().to_string()}));
             }
         }
+        // A phase's transient buffers (a pour's wide neighbour list, its collision contacts) are
+        // freed by now; hand their pages back so a long run holds what the next phase needs.
+        release_free_memory();
         if opts.bed_only && matches!(phase, Phase::Pack { .. } | Phase::Import { .. }) {
             break;
         }
@@ -303,6 +306,22 @@ pub fn peak_rss_bytes() -> Option<u64> {
     let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+/// Return the allocator's free pages to the system (glibc: `malloc_trim`, which also releases whole
+/// free pages inside the heap, not only at its top). A no-op elsewhere.
+pub fn release_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn malloc_trim(pad: usize) -> i32;
+        }
+        // SAFETY: malloc_trim only returns free memory of the allocator to the system; it takes the
+        // allocator's locks and may be called from any thread at any time.
+        unsafe {
+            malloc_trim(0);
+        }
+    }
 }
 
 /// Current resident set size [bytes] (Linux: VmRSS), if known.

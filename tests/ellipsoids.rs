@@ -94,12 +94,13 @@ fn state_vector(sim: &mut Simulation) -> Vec<(&'static str, String, f64)> {
         }
     }
     let cl = sim.world.resource::<ContactList>();
-    let mut pairs: Vec<_> = cl.iter().map(|c| (c.i, c.j, c.gap, c.r_eff, c.normal_force, c.lever_i)).collect();
+    // (The record's normal force is a single-precision copy for output; the forces themselves are
+    // compared in full precision through the particles' accumulators above.)
+    let mut pairs: Vec<_> = cl.iter().map(|c| (c.i, c.j, c.gap, c.r_eff, c.lever_i)).collect();
     pairs.sort_by_key(|p| (p.0, p.1));
-    for (i, j, gap, r_eff, fnorm, lever) in pairs {
+    for (i, j, gap, r_eff, lever) in pairs {
         out.push(("gap", format!("pair ({i},{j}) gap"), gap));
         out.push(("r_eff", format!("pair ({i},{j}) r_eff"), r_eff));
-        out.push(("normal force", format!("pair ({i},{j}) normal force"), fnorm));
         for (k, c) in lever.to_array().into_iter().enumerate() {
             out.push(("lever", format!("pair ({i},{j}) lever[{k}]"), c));
         }

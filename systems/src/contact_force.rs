@@ -193,7 +193,7 @@ pub fn contact_force(
                 dt,
                 &mut history,
             );
-            c.normal_force = -f.dot(c.normal);
+            c.normal_force = -f.dot(c.normal) as f32;
             slot.history = history;
             slot.stamp = stamp_now;
             let bi = &mut buf[si];
@@ -268,7 +268,7 @@ pub fn van_der_waals_force(
         if f == DVec3::ZERO {
             continue;
         }
-        c.normal_force -= f.dot(c.normal);
+        c.normal_force -= f.dot(c.normal) as f32;
         let lever_j = c.lever_j(c.branch(&b.position, &domain));
         buf[i][0] += f;
         buf[i][1] += c.lever_i.cross(f);

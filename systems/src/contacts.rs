@@ -12,7 +12,7 @@ use crate::walls::Domain;
 
 /// Geometry (and, after the contact force stage, forces) of one near or touching pair.
 ///
-/// 104 bytes: the record is kept small on purpose (the pair loops are limited by memory traffic, and
+/// 96 bytes: the record is kept small on purpose (the pair loops are limited by memory traffic, and
 /// the list is the largest per-particle store of a bed). The centre-to-centre vector is not stored
 /// ([`Contact::branch`] recomputes it from the positions, bit for bit as the narrowphase had it), and
 /// the curvatures, which only set radii for the heat paths, are single precision.
@@ -41,10 +41,10 @@ pub struct Contact {
     /// spheres): with `relative_curvature` it sets the equivalent spheres of the gas-gap models.
     pub surface_curvature: [f32; 2],
     /// Normal force on the pair [N] (elastic + damping, ≥ 0; minus the van der Waals pull if
-    /// enabled), filled by the contact force stage. The tangential history lives in the pair's
-    /// neighbour slot; the full force vector goes straight into the per-particle sums. The record is
-    /// kept small on purpose: the pair loops are limited by memory traffic.
-    pub normal_force: f64,
+    /// enabled), filled by the contact force stage, single precision (for models and output that
+    /// read it; the mechanics does not). The tangential history lives in the pair's neighbour slot;
+    /// the full force vector goes straight into the per-particle sums.
+    pub normal_force: f32,
 }
 
 impl Contact {
