@@ -33,6 +33,7 @@ fn main() {
         friction: 0.5,
         rolling_friction: 0.0,
         slip_factor: 1.7 / 1.4,
+        sqrt_slip_factor: (1.7f64 / 1.4).sqrt(),
         vdw: None,
     };
     let n = 2000;

@@ -82,6 +82,10 @@ impl Simulation {
         let near_gap = s.neighbor.record_gap.max(table.force_range());
         world.insert_resource(table);
         world.insert_resource(NeighborList::new(0.0, near_gap));
+        // Keep the other rayon workers awake between steps (`THERMOBED_NO_SPIN=1` turns it off).
+        world.insert_resource(thermobed_systems::warm::WarmWorkers::new(
+            std::env::var_os("THERMOBED_NO_SPIN").is_none(),
+        ));
         world.insert_resource(Bodies::default());
         world.insert_resource(ContactList::default());
         world.insert_resource(thermobed_systems::contact_force::ForceBuffers::default());
@@ -370,9 +374,8 @@ impl Simulation {
         mut stop: impl FnMut(&mut Simulation) -> bool,
     ) -> Result<u64> {
         // An idle rayon worker sleeps after some tens of microseconds and waking it costs 0.07–0.5 ms
-        // on the 2-core test machine (`cargo bench --bench kernels`), which is what limits 2-thread
-        // scaling: the step is arranged to have one sequential stretch. Keeping the other worker
-        // spinning in `rayon::yield_now` was tried and was slower.
+        // on the 2-core test machine (`cargo bench --bench kernels`): the step is arranged to have
+        // one sequential stretch, and `thermobed_systems::warm` keeps the workers awake across it.
         let progress = Progress::new(label, steps);
         let check_every = check_every.max(1);
         let mut done = 0;
@@ -387,6 +390,9 @@ impl Simulation {
             }
         }
         progress.finish(done);
+        if let Some(w) = self.world.get_resource::<thermobed_systems::warm::WarmWorkers>() {
+            w.release();
+        }
         Ok(done)
     }
 

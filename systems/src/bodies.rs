@@ -164,25 +164,71 @@ pub fn spawn_particle(
         .id()
 }
 
+/// Particles per parallel task of the snapshot.
+const SNAPSHOT_CHUNK: usize = 1024;
+
 /// Copy the particles' state into [`Bodies`].
+///
+/// The moving state (pose, velocity, temperature) is copied in parallel straight from the component
+/// columns when a table holds a contiguous run of particle indices (the usual case: particles are
+/// spawned in index order and never despawned); static data (shape, mass, material, fixed) only
+/// where it changed.
 #[allow(clippy::type_complexity)]
 pub fn snapshot_bodies(
     mut bodies: ResMut<Bodies>,
     q: Query<(&ParticleIndex, &Pose, &Velocity, &Temperature, Ref<Shape>, Ref<MassProps>, Ref<MaterialId>, Has<Fixed>)>,
+    dynamic: Query<(&ParticleIndex, &Pose, &Velocity, &Temperature)>,
 ) {
+    use rayon::prelude::*;
     let bodies = bodies.bypass_change_detection();
     let n = q.iter().count();
     let grew = bodies.len() != n;
     if grew {
         bodies.resize(n);
     }
+    // Moving state: per table, in parallel where its indices are a contiguous run.
+    let mut copied = false;
+    if let Ok(tables) = dynamic.contiguous_iter() {
+        copied = true;
+        for (idx, poses, vels, temps) in tables {
+            let first = idx.first().map_or(0, |i| i.0 as usize);
+            if !idx.iter().enumerate().all(|(k, i)| i.0 as usize == first + k) || first + idx.len() > n {
+                copied = false;
+                break;
+            }
+            let r = first..first + idx.len();
+            bodies.position[r.clone()]
+                .par_chunks_mut(SNAPSHOT_CHUNK)
+                .zip(bodies.orientation[r.clone()].par_chunks_mut(SNAPSHOT_CHUNK))
+                .zip(bodies.linear[r.clone()].par_chunks_mut(SNAPSHOT_CHUNK))
+                .zip(bodies.angular[r.clone()].par_chunks_mut(SNAPSHOT_CHUNK))
+                .zip(bodies.temperature[r].par_chunks_mut(SNAPSHOT_CHUNK))
+                .zip(
+                    poses
+                        .par_chunks(SNAPSHOT_CHUNK)
+                        .zip(vels.par_chunks(SNAPSHOT_CHUNK))
+                        .zip(temps.par_chunks(SNAPSHOT_CHUNK)),
+                )
+                .for_each(|(((((x, q), v), w), t), ((p, u), tt))| {
+                    for k in 0..x.len() {
+                        x[k] = p[k].position;
+                        q[k] = p[k].orientation;
+                        v[k] = u[k].linear;
+                        w[k] = u[k].angular;
+                        t[k] = tt[k].0;
+                    }
+                });
+        }
+    }
     for (idx, pose, vel, temp, shape, mass, mat, fixed) in q.iter() {
         let i = idx.0 as usize;
-        bodies.position[i] = pose.position;
-        bodies.orientation[i] = pose.orientation;
-        bodies.linear[i] = vel.linear;
-        bodies.angular[i] = vel.angular;
-        bodies.temperature[i] = temp.0;
+        if !copied {
+            bodies.position[i] = pose.position;
+            bodies.orientation[i] = pose.orientation;
+            bodies.linear[i] = vel.linear;
+            bodies.angular[i] = vel.angular;
+            bodies.temperature[i] = temp.0;
+        }
         if grew || shape.is_changed() || mass.is_changed() || mat.is_changed() {
             bodies.shape[i] = *shape;
             bodies.radius[i] = shape.bounding_radius();

@@ -151,17 +151,24 @@ pub fn broadphase(
     let n = bodies.len();
     list.steps_since_build += 1;
     let fresh = list.dirty || list.reference.len() != n;
-    // Sequential on purpose: a few ns per particle, and a parallel loop here would wake the
-    // sleeping worker right after the step's sequential systems (≈0.5 ms on the test VM).
+    // In parallel chunks (the workers are kept awake across the step, `crate::warm`); a maximum is
+    // exact in any order.
     let moved2 = if fresh {
         0.0
     } else {
         bodies
             .position
-            .iter()
-            .zip(list.reference.iter())
-            .map(|(p, r)| domain.min_image(*p - DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64)).length_squared())
-            .fold(0.0, f64::max)
+            .par_chunks(4096)
+            .zip(list.reference.par_chunks(4096))
+            .map(|(ps, rs)| {
+                ps.iter()
+                    .zip(rs)
+                    .map(|(p, r)| {
+                        domain.min_image(*p - DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64)).length_squared()
+                    })
+                    .fold(0.0, f64::max)
+            })
+            .reduce(|| 0.0, f64::max)
     };
     // The largest displacement since the build, bounded from above (the references are rounded).
     let moved = if fresh { 0.0 } else { moved2.sqrt() + list.reference_error };

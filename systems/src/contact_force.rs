@@ -61,7 +61,8 @@ fn pair_force(
             m_eff: 1.0 / inv_m,
             v_rel,
             omega_rel,
-            i_eff: 1.0 / inv_i,
+            // Only rolling friction reads it: no division per contact without.
+            i_eff: if p.rolling_friction > 0.0 { 1.0 / inv_i } else { 0.0 },
             dt,
         };
         let f = hertz_mindlin(p, &k, history);
@@ -176,7 +177,7 @@ pub fn contact_force(
             let slot = unsafe { &mut *slots.0.add(c.slot as usize) };
             // History written at the previous step is live; older history means the pair separated.
             let mut history = if slot.stamp == stamp_prev { slot.history } else { DVec3::ZERO };
-            let inv_i = (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j));
+            let inv_i = if rolling { (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j)) } else { 1.0 };
             let p = table.pair(b.material[i], b.material[j]);
             let lever_j = c.lever_j(c.branch(&b.position, &domain));
             let vi = b.linear[i] + b.angular[i].cross(c.lever_i);

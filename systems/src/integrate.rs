@@ -33,19 +33,49 @@ pub fn step_particle(pose: &mut Pose, vel: &mut Velocity, mass: &MassProps, acc:
     }
 }
 
+/// Particles per parallel task of the integration.
+const INTEGRATE_CHUNK: usize = 1024;
+
 /// Move every particle that is not [`Fixed`] and wrap positions into the periodic box.
+///
+/// In parallel over the component columns (each table's slices, `Query::contiguous_iter_mut`),
+/// in chunks: each particle's update is independent, so the result does not depend on the
+/// thread count. (With the other workers kept awake across the sequential part of the step,
+/// `crate::warm`, the split pays; before, a worker woken for this light loop cost more than it
+/// saved.)
 #[allow(clippy::type_complexity)]
 pub fn integrate_motion(
     clock: Res<SimClock>,
     domain: Res<Domain>,
     mut q: Query<(&mut Pose, &mut Velocity, &MassProps, &Accumulators), Without<Fixed>>,
 ) {
+    use rayon::prelude::*;
     let dt = clock.dt;
-    // Sequential: on this 2-core machine a rayon split of this light loop measured slower (the
-    // collected items and the cache lines moving between cores cost more than the update).
-    for (mut pose, mut vel, mass, acc) in q.iter_mut() {
-        let (pose, vel) = (&mut *pose, &mut *vel);
+    let domain = &*domain;
+    let one = |pose: &mut Pose, vel: &mut Velocity, mass: &MassProps, acc: &Accumulators| {
         step_particle(pose, vel, mass, acc, dt);
         pose.position = domain.wrap(pose.position);
+    };
+    match q.contiguous_iter_mut() {
+        Ok(tables) => {
+            for (mut poses, mut vels, masses, accs) in tables {
+                let (poses, vels): (&mut [Pose], &mut [Velocity]) = (&mut poses, &mut vels);
+                poses
+                    .par_chunks_mut(INTEGRATE_CHUNK)
+                    .zip(vels.par_chunks_mut(INTEGRATE_CHUNK))
+                    .zip(masses.par_chunks(INTEGRATE_CHUNK))
+                    .zip(accs.par_chunks(INTEGRATE_CHUNK))
+                    .for_each(|(((p, v), m), a)| {
+                        for k in 0..p.len() {
+                            one(&mut p[k], &mut v[k], &m[k], &a[k]);
+                        }
+                    });
+            }
+        }
+        Err(_) => {
+            for (mut pose, mut vel, mass, acc) in q.iter_mut() {
+                one(&mut pose, &mut vel, mass, acc);
+            }
+        }
     }
 }

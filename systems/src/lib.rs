@@ -26,6 +26,7 @@ pub mod thermal;
 pub mod timestep;
 pub mod timings;
 pub mod walls;
+pub mod warm;
 
 pub use bevy_ecs;
 pub use glam;

@@ -93,13 +93,15 @@ impl MaterialTable {
             let inv_e =
                 (1.0 - a.poisson_ratio.powi(2)) / a.youngs_modulus + (1.0 - b.poisson_ratio.powi(2)) / b.youngs_modulus;
             let nu = 0.5 * (a.poisson_ratio + b.poisson_ratio);
+            let slip_factor = (2.0 - nu) / (2.0 * (1.0 - nu));
             PairParams {
                 e_star: 1.0 / inv_e,
                 c_n,
                 c_t: c_n * law.tangential_damping_ratio,
                 friction: law.friction,
                 rolling_friction: law.rolling_friction,
-                slip_factor: (2.0 - nu) / (2.0 * (1.0 - nu)),
+                slip_factor,
+                sqrt_slip_factor: slip_factor.sqrt(),
                 vdw,
             }
         };

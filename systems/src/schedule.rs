@@ -4,7 +4,8 @@
 //! ```text
 //! Broadphase   snapshot_bodies → broadphase            (Verlet list from a cell grid)
 //! Narrowphase  narrowphase                             (ContactList, WallContactList)
-//! ContactForce contact_force → gather_forces           (Accumulators: force, torque)
+//! ContactForce contact_force → warm_workers → gather_forces   (Accumulators: force, torque;
+//!              warm_workers keeps the other rayon workers awake until the next step's loops)
 //! Heat         Paths: contact_conduction, gas_gap_conduction, radiation_exchange, plug-ins
 //!              Sum:   heat_rates                       (only the enabled paths; see add_heat_systems)
 //! Integrate    integrate_motion → advance_clock, integrate_temperature
@@ -26,6 +27,7 @@ use crate::narrowphase::narrowphase;
 use crate::observe::observe_bed;
 use crate::timestep::advance_clock;
 use crate::timings::{begin_step, end_stage, Stage};
+use crate::warm::warm_workers;
 
 /// The stages of one step, chained in this order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -139,7 +141,7 @@ pub fn build_step_schedule(opts: StepOptions) -> Schedule {
     if opts.mechanics {
         s.add_systems(broadphase.after(snapshot_bodies).in_set(StepSet::Broadphase));
         s.add_systems(narrowphase.in_set(StepSet::Narrowphase));
-        s.add_systems((contact_force, gather_forces).chain().in_set(StepSet::ContactForce));
+        s.add_systems((contact_force, warm_workers, gather_forces).chain().in_set(StepSet::ContactForce));
         s.add_systems(integrate_motion.in_set(StepSet::Integrate));
         s.add_systems(advance_clock.after(integrate_motion).in_set(StepSet::Integrate));
     } else {

@@ -21,6 +21,8 @@ pub struct PairParams {
     pub rolling_friction: f64,
     /// (2−ν)/(2(1−ν)): the tangential displacement at full sliding is δ_t,max = μ_s · this · δ_n.
     pub slip_factor: f64,
+    /// √`slip_factor` (taken once here rather than in every contact).
+    pub sqrt_slip_factor: f64,
     /// Van der Waals attraction, if enabled.
     pub vdw: Option<VdwParams>,
 }
@@ -51,7 +53,8 @@ pub struct ContactKinematics {
     pub v_rel: DVec3,
     /// Relative angular velocity ω_i − ω_j [rad/s].
     pub omega_rel: DVec3,
-    /// Effective moment of inertia for rolling, 1/I* = 1/I_i + 1/I_j [kg m²].
+    /// Effective moment of inertia for rolling, 1/I* = 1/I_i + 1/I_j [kg m²] (read only with
+    /// rolling friction on).
     pub i_eff: f64,
     /// Time step [s].
     pub dt: f64,
@@ -123,7 +126,7 @@ pub fn hertz_mindlin(p: &PairParams, k: &ContactKinematics, history: &mut DVec3)
             let elastic = coulomb * (1.0 - s * sqrt_s);
             // Tangential stiffness dF/dξ = 1.5 μ f_cn √s / ξ_max = k_n √s / slip_factor; damping
             // η_t = 2 c_t √(m* k_t) = 2 c_t √(m* k_n) s^{1/4} / √slip_factor.
-            let eta_t = 2.0 * p.c_t * sqrt_m_kn * sqrt_s.sqrt() / p.slip_factor.sqrt();
+            let eta_t = 2.0 * p.c_t * sqrt_m_kn * sqrt_s.sqrt() / p.sqrt_slip_factor;
             let mut ft = (elastic * inv_len) * xi + eta_t * v_t;
             let mag2 = ft.length_squared();
             if mag2 > coulomb * coulomb {
