@@ -209,8 +209,8 @@ pub fn contact_force(
     // step): give back capacity far above the current count (a realloc that shrinks in place).
     for ch in contacts.chunks.iter_mut() {
         let len = ch.len();
-        if ch.capacity() > len + len / 8 + 64 {
-            ch.shrink_to(len + len / 16 + 16);
+        if ch.capacity() > len + len / 32 + 64 {
+            ch.shrink_to(len + len / 64 + 16);
         }
     }
     let walls = walls.bypass_change_detection();
