@@ -9,7 +9,7 @@ use common::*;
 use thermobed::sim::Simulation;
 use thermobed::systems::bodies::Bodies;
 use thermobed::systems::broadphase::NeighborList;
-use thermobed::systems::components::Shape;
+use thermobed::systems::components::{ParticleIndex, Shape, Velocity};
 use thermobed::systems::contacts::{ContactList, WallContactList};
 use thermobed::systems::narrowphase::{FarPairSkip, NarrowphaseStats};
 use thermobed::systems::prelude::{DQuat, DVec3};
@@ -95,7 +95,13 @@ fn run(record_gap: f64, steps: usize) {
         }
         let (ba, bb) = (a.world.resource::<Bodies>(), b.world.resource::<Bodies>());
         assert!(ba.position == bb.position && ba.orientation == bb.orientation, "step {step}: poses differ");
-        assert!(ba.linear == bb.linear && ba.angular == bb.angular, "step {step}: velocities differ");
+        let vel = |s: &mut Simulation| -> Vec<(u32, Velocity)> {
+            let mut v: Vec<_> =
+                s.world.query::<(&ParticleIndex, &Velocity)>().iter(&s.world).map(|(i, v)| (i.0, *v)).collect();
+            v.sort_by_key(|x| x.0);
+            v
+        };
+        assert!(vel(&mut a) == vel(&mut b), "step {step}: velocities differ");
     }
     let (sa, sb) = (*a.world.resource::<NarrowphaseStats>(), *b.world.resource::<NarrowphaseStats>());
     let (la, lb) = (a.world.resource::<NeighborList>(), b.world.resource::<NeighborList>());

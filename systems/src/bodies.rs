@@ -15,8 +15,6 @@ use crate::components::*;
 pub struct Bodies {
     pub position: Vec<DVec3>,
     pub orientation: Vec<DQuat>,
-    pub linear: Vec<DVec3>,
-    pub angular: Vec<DVec3>,
     pub shape: Vec<Shape>,
     /// Bounding radius of the shape [m].
     pub radius: Vec<f64>,
@@ -52,8 +50,6 @@ impl Bodies {
         [
             v(&self.position),
             v(&self.orientation),
-            v(&self.linear),
-            v(&self.angular),
             v(&self.shape),
             v(&self.radius),
             v(&self.mass),
@@ -67,14 +63,12 @@ impl Bodies {
     }
 
     fn resize(&mut self, n: usize) {
-        // Exact capacity (growth by doubling would leave up to 2x; the snapshot is 178 B/particle).
+        // Exact capacity (growth by doubling would leave up to 2x; the snapshot is 130 B/particle).
         fn exact<T>(v: &mut Vec<T>, n: usize) {
             v.reserve_exact(n.saturating_sub(v.len()));
         }
         exact(&mut self.position, n);
         exact(&mut self.orientation, n);
-        exact(&mut self.linear, n);
-        exact(&mut self.angular, n);
         exact(&mut self.shape, n);
         exact(&mut self.radius, n);
         exact(&mut self.mass, n);
@@ -84,8 +78,6 @@ impl Bodies {
         exact(&mut self.temperature, n);
         self.position.resize(n, DVec3::ZERO);
         self.orientation.resize(n, DQuat::IDENTITY);
-        self.linear.resize(n, DVec3::ZERO);
-        self.angular.resize(n, DVec3::ZERO);
         self.shape.resize(n, Shape::Sphere { radius: 0.0 });
         self.radius.resize(n, 0.0);
         self.mass.resize(n, 0.0);
@@ -169,15 +161,16 @@ const SNAPSHOT_CHUNK: usize = 1024;
 
 /// Copy the particles' state into [`Bodies`].
 ///
-/// The moving state (pose, velocity, temperature) is copied in parallel straight from the component
+/// Velocities are not copied: the one pair loop that needs them, the contact force, reads the ECS
+/// column (`contact_force::velocities_by_index`). The pose and temperature are copied in parallel straight from the component
 /// columns when a table holds a contiguous run of particle indices (the usual case: particles are
 /// spawned in index order and never despawned); static data (shape, mass, material, fixed) only
 /// where it changed.
 #[allow(clippy::type_complexity)]
 pub fn snapshot_bodies(
     mut bodies: ResMut<Bodies>,
-    q: Query<(&ParticleIndex, &Pose, &Velocity, &Temperature, Ref<Shape>, Ref<MassProps>, Ref<MaterialId>, Has<Fixed>)>,
-    dynamic: Query<(&ParticleIndex, &Pose, &Velocity, &Temperature)>,
+    q: Query<(&ParticleIndex, &Pose, &Temperature, Ref<Shape>, Ref<MassProps>, Ref<MaterialId>, Has<Fixed>)>,
+    dynamic: Query<(&ParticleIndex, &Pose, &Temperature)>,
 ) {
     use rayon::prelude::*;
     let bodies = bodies.bypass_change_detection();
@@ -190,7 +183,7 @@ pub fn snapshot_bodies(
     let mut copied = false;
     if let Ok(tables) = dynamic.contiguous_iter() {
         copied = true;
-        for (idx, poses, vels, temps) in tables {
+        for (idx, poses, temps) in tables {
             let first = idx.first().map_or(0, |i| i.0 as usize);
             if !idx.iter().enumerate().all(|(k, i)| i.0 as usize == first + k) || first + idx.len() > n {
                 copied = false;
@@ -200,33 +193,22 @@ pub fn snapshot_bodies(
             bodies.position[r.clone()]
                 .par_chunks_mut(SNAPSHOT_CHUNK)
                 .zip(bodies.orientation[r.clone()].par_chunks_mut(SNAPSHOT_CHUNK))
-                .zip(bodies.linear[r.clone()].par_chunks_mut(SNAPSHOT_CHUNK))
-                .zip(bodies.angular[r.clone()].par_chunks_mut(SNAPSHOT_CHUNK))
                 .zip(bodies.temperature[r].par_chunks_mut(SNAPSHOT_CHUNK))
-                .zip(
-                    poses
-                        .par_chunks(SNAPSHOT_CHUNK)
-                        .zip(vels.par_chunks(SNAPSHOT_CHUNK))
-                        .zip(temps.par_chunks(SNAPSHOT_CHUNK)),
-                )
-                .for_each(|(((((x, q), v), w), t), ((p, u), tt))| {
+                .zip(poses.par_chunks(SNAPSHOT_CHUNK).zip(temps.par_chunks(SNAPSHOT_CHUNK)))
+                .for_each(|(((x, q), t), (p, tt))| {
                     for k in 0..x.len() {
                         x[k] = p[k].position;
                         q[k] = p[k].orientation;
-                        v[k] = u[k].linear;
-                        w[k] = u[k].angular;
                         t[k] = tt[k].0;
                     }
                 });
         }
     }
-    for (idx, pose, vel, temp, shape, mass, mat, fixed) in q.iter() {
+    for (idx, pose, temp, shape, mass, mat, fixed) in q.iter() {
         let i = idx.0 as usize;
         if !copied {
             bodies.position[i] = pose.position;
             bodies.orientation[i] = pose.orientation;
-            bodies.linear[i] = vel.linear;
-            bodies.angular[i] = vel.angular;
             bodies.temperature[i] = temp.0;
         }
         if grew || shape.is_changed() || mass.is_changed() || mat.is_changed() {

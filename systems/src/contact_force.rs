@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use crate::bodies::Bodies;
 use crate::broadphase::{NeighborList, PairSlot};
-use crate::components::{Accumulators, ParticleIndex};
+use crate::components::{Accumulators, ParticleIndex, Velocity};
 use crate::contacts::{ContactList, WallContactList};
 use crate::kernels::hertz_mindlin::{hertz_mindlin, van_der_waals, ContactKinematics, PairParams};
 use crate::material::MaterialTable;
@@ -74,6 +74,34 @@ fn pair_force(
     (force, torque)
 }
 
+/// The particles' velocities indexed by [`ParticleIndex`]: the ECS column itself when the particles
+/// sit in one table in index order (they are spawned in index order and never despawned, so this is
+/// the usual case, and the velocities are not copied each step), else a copy gathered into `scratch`.
+pub fn velocities_by_index<'a>(
+    q: &'a Query<(&ParticleIndex, &Velocity)>,
+    n: usize,
+    scratch: &'a mut Vec<Velocity>,
+) -> &'a [Velocity] {
+    if let Ok(mut tables) = q.contiguous_iter() {
+        let mut first = tables.next();
+        while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
+            first = tables.next();
+        }
+        if let Some((idx, v)) = first {
+            let in_order = idx.len() == n && idx.iter().enumerate().all(|(k, i)| i.0 as usize == k);
+            if in_order && tables.all(|(idx, _)| idx.is_empty()) {
+                return v;
+            }
+        }
+    }
+    scratch.clear();
+    scratch.resize(n, Velocity::default());
+    for (idx, v) in q.iter() {
+        scratch[idx.0 as usize] = *v;
+    }
+    scratch
+}
+
 /// Raw access to the neighbour slots from the parallel chunks.
 #[derive(Clone, Copy)]
 struct Slots(*mut PairSlot);
@@ -94,11 +122,14 @@ pub fn contact_force(
     mut walls: ResMut<WallContactList>,
     mut list: ResMut<NeighborList>,
     mut buffers: ResMut<ForceBuffers>,
+    velocities: Query<(&ParticleIndex, &Velocity)>,
 ) {
     let dt = clock.dt;
     let (stamp_now, stamp_prev) = crate::broadphase::stamps(clock.step);
     let b = &*bodies;
     let n = b.len();
+    let mut gathered = Vec::new();
+    let vel = velocities_by_index(&velocities, n, &mut gathered);
     let contacts = contacts.bypass_change_detection();
     let buffers = buffers.bypass_change_detection();
     buffers.parts.resize_with(PARTS, Vec::new);
@@ -180,8 +211,9 @@ pub fn contact_force(
             let inv_i = if rolling { (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j)) } else { 1.0 };
             let p = table.pair(b.material[i], b.material[j]);
             let lever_j = c.lever_j(c.branch(&b.position, &domain));
-            let vi = b.linear[i] + b.angular[i].cross(c.lever_i);
-            let vj = b.linear[j] + b.angular[j].cross(lever_j);
+            let (ui, uj) = (&vel[i], &vel[j]);
+            let vi = ui.linear + ui.angular.cross(c.lever_i);
+            let vj = uj.linear + uj.angular.cross(lever_j);
             let (f, t) = pair_force(
                 p,
                 c.normal,
@@ -190,7 +222,7 @@ pub fn contact_force(
                 inv_m,
                 inv_i,
                 vj - vi,
-                b.angular[i] - b.angular[j],
+                ui.angular - uj.angular,
                 dt,
                 &mut history,
             );
@@ -220,7 +252,7 @@ pub fn contact_force(
             continue;
         }
         let p = table.wall(b.material[i]);
-        let vi = b.linear[i] + b.angular[i].cross(c.lever);
+        let vi = vel[i].linear + vel[i].angular.cross(c.lever);
         let (f, t) = pair_force(
             p,
             c.normal,
@@ -229,7 +261,7 @@ pub fn contact_force(
             b.inv_mass[i],
             b.inv_inertia[i] * share(i),
             -vi,
-            b.angular[i],
+            vel[i].angular,
             dt,
             &mut c.history,
         );

@@ -41,8 +41,6 @@ pub fn bodies(n_spheres: usize, n_ellipsoids: usize) -> Bodies {
         };
         b.position.push(p);
         b.orientation.push(DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 0.1 * f));
-        b.linear.push(DVec3::ZERO);
-        b.angular.push(DVec3::ZERO);
         b.radius.push(shape.bounding_radius());
         b.shape.push(shape);
         b.mass.push(1e-6);
