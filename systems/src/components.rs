@@ -79,6 +79,7 @@ impl MassProps {
 /// and torque [N m] in the world frame. Refilled every step. (Heat rates live in
 /// `thermal::HeatRates`.)
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)] // laid out as [force, torque]: the contact force stage sums into the column directly
 pub struct Accumulators {
     pub force: DVec3,
     pub torque: DVec3,

@@ -27,11 +27,14 @@ pub const PARTS: usize = 2;
 /// Buffer k holds particles `offsets[k]..n` (entry `i - offsets[k]`): a chunk's contacts are in
 /// slot order, so all its particles are at least the `i` of its first contact (`j > i` always).
 /// The first buffer is full (walls and van der Waals add into it); the others cover about the upper
-/// part of the index range only.
+/// part of the index range only. When the particles' [`Accumulators`] column is in index order
+/// (`direct`, the usual case) the first group sums straight into it and `parts[0]` stays empty.
 #[derive(Resource, Default, Clone, Debug)]
 pub struct ForceBuffers {
     pub parts: Vec<Vec<[DVec3; 2]>>,
     pub offsets: Vec<usize>,
+    /// The first group's sums are in the particles' accumulators (not in `parts[0]`).
+    pub direct: bool,
     /// Touching contacts per particle (only counted when rolling friction is on).
     pub touching: Vec<u32>,
 }
@@ -102,6 +105,31 @@ pub fn velocities_by_index<'a>(
     scratch
 }
 
+/// The particles' accumulators as `[force, torque]` rows indexed by [`ParticleIndex`], if they sit
+/// in one table in index order (see [`velocities_by_index`]); `None` otherwise.
+pub fn accumulators_by_index<'a>(
+    q: &'a mut Query<(&ParticleIndex, &mut Accumulators)>,
+    n: usize,
+) -> Option<&'a mut [[DVec3; 2]]> {
+    const _: () = assert!(
+        size_of::<Accumulators>() == size_of::<[DVec3; 2]>() && align_of::<Accumulators>() == align_of::<[DVec3; 2]>()
+    );
+    let mut tables = q.contiguous_iter_mut().ok()?;
+    let mut first = tables.next();
+    while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
+        first = tables.next();
+    }
+    let (idx, acc) = first?;
+    let in_order = idx.len() == n && idx.iter().enumerate().all(|(k, i)| i.0 as usize == k);
+    if !in_order || !tables.all(|(idx, _)| idx.is_empty()) {
+        return None;
+    }
+    let (acc, _) = bevy_ecs::change_detection::ContiguousMut::bypass_change_detection_split(acc);
+    // SAFETY: `Accumulators` is `repr(C)` with two `DVec3` fields: the same size, alignment and
+    // layout as `[DVec3; 2]` (asserted above), plain f64 data with no invalid bit patterns.
+    Some(unsafe { std::slice::from_raw_parts_mut(acc.as_mut_ptr().cast::<[DVec3; 2]>(), acc.len()) })
+}
+
 /// Raw access to the neighbour slots from the parallel chunks.
 #[derive(Clone, Copy)]
 struct Slots(*mut PairSlot);
@@ -123,6 +151,7 @@ pub fn contact_force(
     mut list: ResMut<NeighborList>,
     mut buffers: ResMut<ForceBuffers>,
     velocities: Query<(&ParticleIndex, &Velocity)>,
+    mut accumulators: Query<(&ParticleIndex, &mut Accumulators)>,
 ) {
     let dt = clock.dt;
     let (stamp_now, stamp_prev) = crate::broadphase::stamps(clock.step);
@@ -186,13 +215,29 @@ pub fn contact_force(
         buffers.offsets.push(lo);
     }
     let offsets = &buffers.offsets;
-    groups.into_par_iter().zip(buffers.parts.par_iter_mut()).zip(offsets.par_iter()).for_each(|((group, buf), &lo)| {
-        let len = n - lo;
-        buf.clear();
+    // The first group sums into the accumulators themselves where it can (overwriting them: this is
+    // the first writer of the step), the others into their buffers.
+    let mut direct = accumulators_by_index(&mut accumulators, n);
+    buffers.direct = direct.is_some();
+    for (k, buf) in buffers.parts.iter_mut().enumerate() {
+        let len = if k == 0 && direct.is_some() { 0 } else { n - offsets[k] };
         if buf.capacity() > len + len / 8 + 64 {
+            buf.clear();
             buf.shrink_to(len + len / 16 + 16);
         }
         buf.resize(len, [DVec3::ZERO; 2]);
+    }
+    let mut dests: Vec<&mut [[DVec3; 2]]> = Vec::with_capacity(PARTS);
+    {
+        let (first, rest) = buffers.parts.split_first_mut().expect("PARTS > 0");
+        dests.push(match direct.as_deref_mut() {
+            Some(d) => d,
+            None => first,
+        });
+        dests.extend(rest.iter_mut().map(|p| &mut p[..]));
+    }
+    groups.into_par_iter().zip(dests).zip(offsets.par_iter()).for_each(|((group, buf), &lo)| {
+        buf.fill([DVec3::ZERO; 2]);
         let slots = slots;
         for c in group.iter_mut().flatten() {
             let (i, j) = (c.i as usize, c.j as usize);
@@ -269,7 +314,10 @@ pub fn contact_force(
         c.rolling_torque = t;
         c.normal_force = -f.dot(c.normal);
         // Walls are few: summed in their fixed (sorted) order into the first buffer.
-        let b0 = &mut buffers.parts[0][i];
+        let b0 = match direct.as_deref_mut() {
+            Some(d) => &mut d[i],
+            None => &mut buffers.parts[0][i],
+        };
         b0[0] += f;
         b0[1] += c.lever.cross(f) + t;
     }
@@ -287,10 +335,22 @@ pub fn van_der_waals_force(
     mut contacts: ResMut<ContactList>,
     mut walls: ResMut<WallContactList>,
     mut buffers: ResMut<ForceBuffers>,
+    mut accumulators: Query<(&ParticleIndex, &mut Accumulators)>,
 ) {
     let b = &*bodies;
     let buffers = buffers.bypass_change_detection();
-    let Some(buf) = buffers.parts.first_mut() else { return };
+    let n = b.len();
+    let buf: &mut [[DVec3; 2]] = if buffers.direct {
+        match accumulators_by_index(&mut accumulators, n) {
+            Some(d) => d,
+            None => return, // the layout cannot change between the two systems
+        }
+    } else {
+        match buffers.parts.first_mut() {
+            Some(p) => p,
+            None => return,
+        }
+    };
     for c in contacts.bypass_change_detection().iter_mut() {
         let (i, j) = (c.i as usize, c.j as usize);
         if b.inv_mass[i] + b.inv_mass[j] == 0.0 {
@@ -322,8 +382,9 @@ pub fn van_der_waals_force(
     }
 }
 
-/// Sum contact forces and gravity into each particle's [`Accumulators`] (overwriting them: this is
-/// the first writer of the step).
+/// Sum contact forces and gravity into each particle's [`Accumulators`]: the first group's sum
+/// (already in the accumulators when [`ForceBuffers::direct`], else in its buffer), then gravity,
+/// then the other groups' buffers (overwriting what the accumulators held before the step).
 pub fn gather_forces(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
@@ -336,15 +397,19 @@ pub fn gather_forces(
     // Sequential: the per-particle work is a few additions, less than collecting the items for rayon.
     for (idx, mut acc) in q.iter_mut() {
         let i = idx.0 as usize;
-        let mut f = g * bodies.mass[i];
-        let mut t = DVec3::ZERO;
-        for (part, &lo) in parts.iter().zip(offsets) {
+        let acc = acc.bypass_change_detection();
+        let (mut f, mut t) = if buffers.direct {
+            (acc.force, acc.torque)
+        } else {
+            parts.first().and_then(|p| p.get(i)).map_or((DVec3::ZERO, DVec3::ZERO), |ft| (ft[0], ft[1]))
+        };
+        f += g * bodies.mass[i];
+        for (part, &lo) in parts.iter().zip(offsets).skip(1) {
             if let Some(ft) = i.checked_sub(lo).and_then(|k| part.get(k)) {
                 f += ft[0];
                 t += ft[1];
             }
         }
-        let acc = acc.bypass_change_detection();
         acc.force = f;
         acc.torque = t;
     }
