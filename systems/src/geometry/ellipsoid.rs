@@ -391,42 +391,47 @@ impl ShapeMatrices {
     }
 }
 
-/// A body in the frame of centre i: support matrix, shape matrix, centre offset.
-struct Body {
-    q: DMat3,
-    m: DMat3,
+/// A body in the frame of centre i: support matrix, shape matrix (borrowed from the caller's
+/// [`ShapeMatrices`], not copied), centre offset.
+struct Body<'a> {
+    q: &'a DMat3,
+    m: &'a DMat3,
     c: DVec3,
     sphere: Option<f64>,
 }
 
-impl Body {
+/// A support evaluation: (H(n), Q n / H, 1/H) (1/H unused for a sphere).
+type Support = (f64, DVec3, f64);
+
+impl<'a> Body<'a> {
     #[inline]
-    fn with(m: &ShapeMatrices, c: DVec3) -> Self {
-        Body { q: m.q, m: m.m, c, sphere: m.sphere }
+    fn with(m: &'a ShapeMatrices, c: DVec3) -> Self {
+        Body { q: &m.q, m: &m.m, c, sphere: m.sphere }
     }
-    /// (H(n), Q n / H).
+    /// (H(n), Q n / H, 1/H).
     #[inline(always)]
-    fn support(&self, n: DVec3) -> (f64, DVec3) {
+    fn support(&self, n: DVec3) -> Support {
         match self.sphere {
-            Some(r) => (r, r * n),
-            None => Self::support_of(self.q * n, n),
+            Some(r) => (r, r * n, 0.0),
+            None => Self::support_of(*self.q * n, n),
         }
     }
-    /// (H(n), Q n / H) from Q n (not a sphere).
+    /// (H(n), Q n / H, 1/H) from Q n (not a sphere).
     #[inline(always)]
-    fn support_of(qn: DVec3, n: DVec3) -> (f64, DVec3) {
+    fn support_of(qn: DVec3, n: DVec3) -> Support {
         let h = n.dot(qn).sqrt();
-        (h, qn * (1.0 / h))
+        let ih = 1.0 / h;
+        (h, qn * ih, ih)
     }
-    /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H.
+    /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H, with
+    /// `ih` = 1/H as the support evaluation computed it.
     #[inline(always)]
-    fn hess(&self, h: f64, s: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+    fn hess(&self, ih: f64, s: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
         match self.sphere {
             Some(r) => (r, 0.0, r),
             None => {
-                let (q1, q2) = (self.q * t1, self.q * t2);
+                let (q1, q2) = (*self.q * t1, *self.q * t2);
                 let (s1, s2) = (s.dot(t1), s.dot(t2));
-                let ih = 1.0 / h;
                 ((t1.dot(q1) - s1 * s1) * ih, (t1.dot(q2) - s1 * s2) * ih, (t2.dot(q2) - s2 * s2) * ih)
             }
         }
@@ -442,7 +447,7 @@ impl Body {
                 PrincipalCurvatures { normal: n, k: [k, k], dirs: [t1, t2] }
             }
             None => {
-                let (m1, m2) = (self.m * t1, self.m * t2);
+                let (m1, m2) = (*self.m * t1, *self.m * t2);
                 let (k, c, sn) = sym2_eigen(h * t1.dot(m1), h * t1.dot(m2), h * t2.dot(m2));
                 PrincipalCurvatures { normal: n, k, dirs: [-sn * t1 + c * t2, c * t1 + sn * t2] }
             }
@@ -453,7 +458,7 @@ impl Body {
         let v = p - self.c;
         match self.sphere {
             Some(r) => v.length_squared() < r * r,
-            None => v.dot(self.m * v) < 1.0,
+            None => v.dot(*self.m * v) < 1.0,
         }
     }
 }
@@ -467,8 +472,11 @@ struct Eval {
     xj: DVec3,
     hi: f64,
     si: DVec3,
+    /// 1/h_i (unused for a sphere).
+    ihi: f64,
     hj: f64,
     sj: DVec3,
+    ihj: f64,
 }
 
 #[inline(always)]
@@ -477,10 +485,22 @@ fn eval(bi: &Body, bj: &Body, n: DVec3) -> Eval {
 }
 
 #[inline(always)]
-fn eval_with((hi, si): (f64, DVec3), bj: &Body, (hj, sj): (f64, DVec3), n: DVec3) -> Eval {
+fn eval_with((hi, si, ihi): Support, bj: &Body, (hj, sj, ihj): Support, n: DVec3) -> Eval {
     let xi = si;
     let xj = bj.c - sj;
-    Eval { n, g: n.dot(bj.c) - hi - hj, xi, xj, hi, si, hj, sj }
+    Eval { n, g: n.dot(bj.c) - hi - hj, xi, xj, hi, si, ihi, hj, sj, ihj }
+}
+
+/// True only if the symmetric 2×2 matrix [[h11, h12], [h12, h22]] has both eigenvalues below
+/// 2e-3 · tr (tr = h11 + h22 < 0) — by a margin far beyond round-off, so then the larger eigenvalue
+/// as `sym2_values` computes it is below −1e-3 (|λ₀| + |λ₁|) too (negative definite, no Levenberg
+/// shift). Two products and no square root; false does not mean the opposite (the caller then
+/// takes the eigenvalues).
+#[inline(always)]
+fn clearly_negative_definite(h11: f64, h12: f64, h22: f64) -> bool {
+    let tr = h11 + h22;
+    let f = -2e-3 * tr;
+    tr < 0.0 && (h11 + f) * (h22 + f) > h12 * h12
 }
 
 struct Ascent {
@@ -508,15 +528,17 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
         let (t1, t2) = e.n.any_orthonormal_pair();
         let r = e.xj - e.xi;
         let (g1, g2) = (r.dot(t1), r.dot(t2));
-        let (ai, bi_, ci) = bi.hess(e.hi, e.si, t1, t2);
-        let (aj, bj_, cj) = bj.hess(e.hj, e.sj, t1, t2);
+        let (ai, bi_, ci) = bi.hess(e.ihi, e.si, t1, t2);
+        let (aj, bj_, cj) = bj.hess(e.ihj, e.sj, t1, t2);
         // Riemannian Hessian of g: −(C_i + C_j) − g I.
         let mut h11 = -(ai + aj) - e.g;
         let h12 = -(bi_ + bj_);
         let mut h22 = -(ci + cj) - e.g;
-        let eig = sym2_values(h11, h12, h22);
+        // The eigenvalues (a square root) only where the Hessian is not clearly negative definite;
+        // the decisions below are those the eigenvalues would give.
+        let clear = clearly_negative_definite(h11, h12, h22);
         if g1 * g1 + g2 * g2 <= tol * tol {
-            converged = eig[1] < 0.0;
+            converged = clear || sym2_values(h11, h12, h22)[1] < 0.0;
             if converged {
                 hess = Some((t1, t2, (ai, bi_, ci), (aj, bj_, cj)));
             }
@@ -524,11 +546,14 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
         }
         iterations += 1;
         // Levenberg shift where the Hessian is not negative definite.
-        let floor = 1e-3 * (eig[0].abs() + eig[1].abs()) + 1e-300;
-        if eig[1] > -floor {
-            let mu = eig[1] + floor;
-            h11 -= mu;
-            h22 -= mu;
+        if !clear {
+            let eig = sym2_values(h11, h12, h22);
+            let floor = 1e-3 * (eig[0].abs() + eig[1].abs()) + 1e-300;
+            if eig[1] > -floor {
+                let mu = eig[1] + floor;
+                h11 -= mu;
+                h22 -= mu;
+            }
         }
         let idet = 1.0 / (h11 * h22 - h12 * h12);
         let (mut s1, mut s2) = (-(h22 * g1 - h12 * g2) * idet, -(-h12 * g1 + h11 * g2) * idet);
@@ -537,10 +562,14 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
             s1 = g1 / scale;
             s2 = g2 / scale;
         }
-        let len = norm2(s1, s2);
-        if len > 0.7 {
-            s1 *= 0.7 / len;
-            s2 *= 0.7 / len;
+        // |s| > 0.7 only if |s|² > 0.48 (the square root only then).
+        let l2 = s1 * s1 + s2 * s2;
+        if l2 > 0.48 {
+            let len = l2.sqrt();
+            if len > 0.7 {
+                s1 *= 0.7 / len;
+                s2 *= 0.7 / len;
+            }
         }
         // Backtracking: accept any step that does not lower g beyond round-off.
         let slack = 4.0 * f64::EPSILON * scale;
@@ -665,8 +694,11 @@ pub fn ellipsoid_pair_lean_seeded(
     let first = match seed {
         Some(s) => {
             let part = |b: &Body, h: f64, qn: DVec3| match b.sphere {
-                Some(r) => (r, r * s.normal),
-                None => (h, qn * (1.0 / h)),
+                Some(r) => (r, r * s.normal, 0.0),
+                None => {
+                    let ih = 1.0 / h;
+                    (h, qn * ih, ih)
+                }
             };
             let e0 = eval_with(part(&bi, s.hi, s.qni), &bj, part(&bj, s.hj, s.qnj), s.normal);
             ascend_from(&bi, &bj, e0, 30, scale)
