@@ -377,7 +377,10 @@ impl ShapeMatrices {
         // Q = Σ s_k² r_k r_kᵀ, M = Σ r_k r_kᵀ / s_k² over the body axes r_k (columns of R).
         let r = DMat3::from_quat(e.orientation);
         let s2 = e.semi_axes * e.semi_axes;
-        let (q, m) = (r * DMat3::from_diagonal(s2), r * DMat3::from_diagonal(s2.recip()));
+        // R·diag(s): the columns scaled (a full product with the diagonal matrix would multiply and
+        // add its zeros too).
+        let scale = |d: DVec3| DMat3::from_cols(r.x_axis * d.x, r.y_axis * d.y, r.z_axis * d.z);
+        let (q, m) = (scale(s2), scale(s2.recip()));
         ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere }
     }
 
