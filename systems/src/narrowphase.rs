@@ -176,14 +176,51 @@ enum PairOutcome {
     /// Out of range by the support-distance bound along `normal` (the warm normal, else the centre
     /// line), with `margin` = bound − max(near, 0) ≥ 0 to spare; `scale` = |d| + h_i + h_j (for
     /// round-off slacks).
-    Rejected {
-        normal: DVec3,
-        margin: f64,
-        scale: f64,
-    },
+    Rejected { normal: DVec3, margin: f64, scale: f64 },
     /// Out of range by the solve; the solved normal, to seed the next step.
     Far(DVec3),
-    Near(PairGeometry),
+    /// In range. With `r_eff` given, `geometry.r_eff` is not set: it is `r_eff.value()` (taken
+    /// only where needed, as a held Hertz radius makes it unused).
+    Near { geometry: PairGeometry, r_eff: Option<LazyReff> },
+}
+
+/// The capped effective radius min(1/√(k₁k₂), cap_r) of a pair, cap_r = cap R_eq,i R_eq,j /
+/// (R_eq,i + R_eq,j), evaluated when asked (a square root and two divisions).
+#[derive(Clone, Copy, Debug)]
+struct LazyReff {
+    /// k₁k₂ [1/m²].
+    product: f64,
+    cap: f64,
+    ri: f64,
+    rj: f64,
+}
+
+impl LazyReff {
+    #[inline]
+    fn cap_r(&self) -> f64 {
+        self.cap * self.ri * self.rj / (self.ri + self.rj)
+    }
+    /// The uncapped radius is clearly below the cap: 1/√(k₁k₂) < cap_r (1 + 1e-6)^(-1/2), far
+    /// beyond round-off, so `raw() > cap_r()` is false. No square root or division.
+    #[inline]
+    fn clearly_uncapped(&self) -> bool {
+        let c = self.cap * self.ri * self.rj;
+        let s = self.ri + self.rj;
+        self.product * (c * c) > (1.0 + 1e-6) * (s * s)
+    }
+    #[inline]
+    fn raw(&self) -> f64 {
+        1.0 / self.product.sqrt()
+    }
+    /// The uncapped radius exceeds the cap (as the two values compare).
+    #[inline]
+    fn capped(&self) -> bool {
+        !self.clearly_uncapped() && self.raw() > self.cap_r()
+    }
+    #[inline]
+    fn value(&self) -> f64 {
+        self.raw().min(self.cap_r())
+    }
 }
 
 /// Geometry of bodies i and j (shapes, orientations, branch vector x_j − x_i) if their surfaces are
@@ -204,7 +241,7 @@ fn pair_outcome(
     stats: &mut NarrowphaseStats,
 ) -> PairOutcome {
     if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (si, sj) {
-        return PairOutcome::Near(sphere_sphere(*ri, *rj, branch));
+        return PairOutcome::Near { geometry: sphere_sphere(*ri, *rj, branch), r_eff: None };
     }
     let dl = branch.length();
     let n0 = match warm {
@@ -233,19 +270,21 @@ fn pair_outcome(
     if !c.touching && gap >= near {
         return PairOutcome::Far(c.normal);
     }
-    let cap_r = cap * bi.r_eq * bj.r_eq / (bi.r_eq + bj.r_eq);
-    let r_eff = 1.0 / (c.relative_curvature[0] * c.relative_curvature[1]).sqrt();
-    if r_eff > cap_r {
+    let r_eff = LazyReff { product: c.relative_curvature[0] * c.relative_curvature[1], cap, ri: bi.r_eq, rj: bj.r_eq };
+    if r_eff.capped() {
         stats.capped += 1;
     }
-    PairOutcome::Near(PairGeometry {
-        normal: c.normal,
-        gap,
-        lever_i: c.lever_i,
-        r_eff: r_eff.min(cap_r),
-        relative_curvature: c.relative_curvature,
-        surface_curvature: c.surface_curvature,
-    })
+    PairOutcome::Near {
+        geometry: PairGeometry {
+            normal: c.normal,
+            gap,
+            lever_i: c.lever_i,
+            r_eff: 0.0,
+            relative_curvature: c.relative_curvature,
+            surface_curvature: c.surface_curvature,
+        },
+        r_eff: Some(r_eff),
+    }
 }
 
 /// Geometry of bodies i and j (public form of the narrowphase's pair dispatch, for tests and tools):
@@ -268,7 +307,9 @@ pub fn pair_geometry(
     }
     let (bi, bj) = (BodyShape::of(si, qi), BodyShape::of(sj, qj));
     match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, near, r_eff_cap, &mut stats) {
-        PairOutcome::Near(g) => Some(g),
+        PairOutcome::Near { geometry, r_eff } => {
+            Some(PairGeometry { r_eff: r_eff.map_or(geometry.r_eff, |l| l.value()), ..geometry })
+        }
         PairOutcome::Far(_) | PairOutcome::Rejected { .. } => None,
     }
 }
@@ -529,8 +570,10 @@ pub fn narrowphase(
             }
             let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK].normal));
             // Sphere pairs: the closed form, inline (the general dispatch is a call).
-            let g = if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (&shape[i], &shape[j]) {
-                sphere_sphere(*ri, *rj, branch)
+            // `lazy`: the effective radius of a non-spherical pair, taken only where used.
+            let (g, lazy) = if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (&shape[i], &shape[j])
+            {
+                (sphere_sphere(*ri, *rj, branch), None)
             } else {
                 match pair_outcome(
                     &shape[i],
@@ -545,7 +588,7 @@ pub fn narrowphase(
                     cap,
                     &mut st,
                 ) {
-                    PairOutcome::Near(g) => g,
+                    PairOutcome::Near { geometry, r_eff } => (geometry, r_eff),
                     PairOutcome::Rejected { normal, margin, scale } => {
                         if let Some(wv) = warm.as_deref_mut() {
                             let m = &mut wv[k - c * SLOT_CHUNK];
@@ -573,7 +616,8 @@ pub fn narrowphase(
                     }
                 }
             };
-            let mut r_eff = g.r_eff;
+            let fresh = || lazy.map_or(g.r_eff, |l| l.value());
+            let r_eff;
             if let Some(wv) = warm.as_deref_mut() {
                 let m = &mut wv[k - c * SLOT_CHUNK];
                 m.normal = to_f32(g.normal);
@@ -589,13 +633,17 @@ pub fn narrowphase(
                     {
                         r_eff = m.hertz_radius;
                     } else {
-                        m.hertz_radius = g.r_eff;
+                        r_eff = fresh();
+                        m.hertz_radius = r_eff;
                         m.anchor_i = to_f32(ai);
                         m.anchor_j = to_f32(aj);
                     }
                 } else {
+                    r_eff = fresh();
                     m.hertz_radius = 0.0;
                 }
+            } else {
+                r_eff = fresh();
             }
             out.push(Contact {
                 i: s.i,
