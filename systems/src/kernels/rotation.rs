@@ -44,9 +44,16 @@ pub fn rotate_free(q: DQuat, l_world: DVec3, inv_inertia: DVec3, dt: f64) -> Rot
     let isotropic = inv_inertia.x == inv_inertia.y && inv_inertia.y == inv_inertia.z;
     let mut w = dt * inv_inertia * lb;
     let mut iterations = 1;
-    if !isotropic {
+    let lb_new = if isotropic {
+        lb
+    } else {
+        // Start from the second-order predictor w ≈ Δt I⁻¹ (L_b − ½ w₀ × L_b) (cay(w)⁻¹ L_b =
+        // L_b − w × L_b + O(w²)): its error is O(|w|³), as after one fixed-point iteration from w₀,
+        // for a cross product instead of an iteration.
+        w = dt * inv_inertia * (lb - 0.5 * w.cross(lb));
+        let mut lb_new = lb;
         for it in 0..100 {
-            let lb_new = cayley_rotate_inverse(w, lb);
+            lb_new = cayley_rotate_inverse(w, lb);
             let w_new = dt * inv_inertia * (0.5 * (lb + lb_new));
             let change2 = (w_new - w).length_squared();
             w = w_new;
@@ -56,10 +63,14 @@ pub fn rotate_free(q: DQuat, l_world: DVec3, inv_inertia: DVec3, dt: f64) -> Rot
                 break;
             }
         }
-    }
-    let qc = cayley_quat(w);
-    let orientation = (q * qc).normalize();
-    let lb_new = qc.inverse() * lb;
+        // The body momentum rotated by the last iterate but one: it differs from cay(w)⁻¹ L_b by
+        // |Δw| |L_b| ≤ 1e-15 |w| |L_b|, below round-off of L_b, and is a rotation of L_b too (|L_b|
+        // is kept).
+        lb_new
+    };
+    // q · (w/2, 1), normalised once (the Cayley quaternion need not be unit first).
+    let h = 0.5 * w;
+    let orientation = (q * DQuat::from_xyzw(h.x, h.y, h.z, 1.0)).normalize();
     let angular_velocity = orientation * (inv_inertia * lb_new);
     RotationStep { orientation, angular_velocity, iterations }
 }
