@@ -444,7 +444,7 @@ pub fn narrowphase(
     }
     // Shape matrices of every body, once per step (only in beds with non-spherical particles).
     let sphere_stub = BodyShape {
-        matrices: ShapeMatrices { q: Default::default(), m: Default::default(), sphere: Some(0.0) },
+        matrices: ShapeMatrices { q: Default::default(), m: Default::default(), sphere: Some(0.0), axial: None },
         r_eq: 0.0,
     };
     if list.track_normals {

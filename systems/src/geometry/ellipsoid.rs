@@ -359,20 +359,60 @@ impl EllipsoidContact {
 }
 
 /// World-frame matrices of an oriented ellipsoid: the support matrix Q = R S² Rᵀ and the shape
-/// matrix M = R S⁻² Rᵀ (zero for a sphere, whose radius is kept instead). Computed once per body and
-/// step by the narrowphase and shared by all its pairs.
+/// matrix M = R S⁻² Rᵀ (zero for a sphere, whose radius is kept instead, and for a spheroid, whose
+/// axial form [`Axial`] is kept instead). Computed once per body and step by the narrowphase and
+/// shared by all its pairs. Read them through the methods, which take each form.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShapeMatrices {
     pub q: DMat3,
     pub m: DMat3,
     pub sphere: Option<f64>,
+    pub axial: Option<Axial>,
+}
+
+/// A spheroid (two equal semi-axes b, the third a ≠ b along the unit world axis `u`):
+/// Q = b² I + (a² − b²) u uᵀ and M = b⁻² I + (a⁻² − b⁻²) u uᵀ. Quadratic forms in an orthonormal
+/// basis then take a dot product with u each instead of a matrix product.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axial {
+    pub u: DVec3,
+    /// b², a² − b² [m²].
+    pub q_iso: f64,
+    pub q_ax: f64,
+    /// b⁻², a⁻² − b⁻² [1/m²].
+    pub m_iso: f64,
+    pub m_ax: f64,
+}
+
+impl Axial {
+    /// Q n.
+    #[inline(always)]
+    fn q_mul(&self, n: DVec3) -> DVec3 {
+        self.q_iso * n + (self.q_ax * self.u.dot(n)) * self.u
+    }
 }
 
 impl ShapeMatrices {
     pub fn of(e: &Ellipsoid) -> Self {
         let sphere = e.is_sphere().then_some(e.semi_axes.x);
         if sphere.is_some() {
-            return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere };
+            return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere, axial: None };
+        }
+        let s = e.semi_axes;
+        let unique = if s.y == s.z {
+            Some((0, s.x, s.y))
+        } else if s.x == s.z {
+            Some((1, s.y, s.x))
+        } else if s.x == s.y {
+            Some((2, s.z, s.x))
+        } else {
+            None
+        };
+        if let Some((k, a, b)) = unique {
+            let u = DMat3::from_quat(e.orientation).col(k);
+            let (a2, b2) = (a * a, b * b);
+            let axial = Axial { u, q_iso: b2, q_ax: a2 - b2, m_iso: 1.0 / b2, m_ax: 1.0 / a2 - 1.0 / b2 };
+            return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere, axial: Some(axial) };
         }
         // Q = Σ s_k² r_k r_kᵀ, M = Σ r_k r_kᵀ / s_k² over the body axes r_k (columns of R).
         let r = DMat3::from_quat(e.orientation);
@@ -381,7 +421,16 @@ impl ShapeMatrices {
         // add its zeros too).
         let scale = |d: DVec3| DMat3::from_cols(r.x_axis * d.x, r.y_axis * d.y, r.z_axis * d.z);
         let (q, m) = (scale(s2), scale(s2.recip()));
-        ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere }
+        ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere, axial: None }
+    }
+
+    /// Q n (not for a sphere).
+    #[inline(always)]
+    pub fn q_mul(&self, n: DVec3) -> DVec3 {
+        match &self.axial {
+            Some(a) => a.q_mul(n),
+            None => self.q * n,
+        }
     }
 
     /// Support distance h(n) = √(nᵀQn) along unit `n` [m].
@@ -389,7 +438,7 @@ impl ShapeMatrices {
     pub fn support_distance(&self, n: DVec3) -> f64 {
         match self.sphere {
             Some(r) => r,
-            None => n.dot(self.q * n).sqrt(),
+            None => n.dot(self.q_mul(n)).sqrt(),
         }
     }
 }
@@ -401,6 +450,7 @@ struct Body<'a> {
     m: &'a DMat3,
     c: DVec3,
     sphere: Option<f64>,
+    axial: Option<&'a Axial>,
 }
 
 /// A support evaluation: (H(n), Q n / H, 1/H) (1/H unused for a sphere).
@@ -409,14 +459,22 @@ type Support = (f64, DVec3, f64);
 impl<'a> Body<'a> {
     #[inline]
     fn with(m: &'a ShapeMatrices, c: DVec3) -> Self {
-        Body { q: &m.q, m: &m.m, c, sphere: m.sphere }
+        Body { q: &m.q, m: &m.m, c, sphere: m.sphere, axial: m.axial.as_ref() }
     }
     /// (H(n), Q n / H, 1/H).
     #[inline(always)]
     fn support(&self, n: DVec3) -> Support {
         match self.sphere {
             Some(r) => (r, r * n, 0.0),
-            None => Self::support_of(*self.q * n, n),
+            None => Self::support_of(self.q_mul(n), n),
+        }
+    }
+    /// Q n (not a sphere).
+    #[inline(always)]
+    fn q_mul(&self, n: DVec3) -> DVec3 {
+        match self.axial {
+            Some(a) => a.q_mul(n),
+            None => *self.q * n,
         }
     }
     /// (H(n), Q n / H, 1/H) from Q n (not a sphere).
@@ -433,9 +491,20 @@ impl<'a> Body<'a> {
         match self.sphere {
             Some(r) => (r, 0.0, r),
             None => {
-                let (q1, q2) = (*self.q * t1, *self.q * t2);
                 let (s1, s2) = (s.dot(t1), s.dot(t2));
-                ((t1.dot(q1) - s1 * s1) * ih, (t1.dot(q2) - s1 * s2) * ih, (t2.dot(q2) - s2 * s2) * ih)
+                // (t1ᵀQt1, t1ᵀQt2, t2ᵀQt2); for a spheroid from t·u (t1, t2 orthonormal).
+                let (q11, q12, q22) = match self.axial {
+                    Some(a) => {
+                        let (u1, u2) = (a.u.dot(t1), a.u.dot(t2));
+                        let (w1, w2) = (a.q_ax * u1, a.q_ax * u2);
+                        (a.q_iso + w1 * u1, w1 * u2, a.q_iso + w2 * u2)
+                    }
+                    None => {
+                        let (q1, q2) = (*self.q * t1, *self.q * t2);
+                        (t1.dot(q1), t1.dot(q2), t2.dot(q2))
+                    }
+                };
+                ((q11 - s1 * s1) * ih, (q12 - s1 * s2) * ih, (q22 - s2 * s2) * ih)
             }
         }
     }
@@ -450,8 +519,18 @@ impl<'a> Body<'a> {
                 PrincipalCurvatures { normal: n, k: [k, k], dirs: [t1, t2] }
             }
             None => {
-                let (m1, m2) = (*self.m * t1, *self.m * t2);
-                let (k, c, sn) = sym2_eigen(h * t1.dot(m1), h * t1.dot(m2), h * t2.dot(m2));
+                let (m11, m12, m22) = match self.axial {
+                    Some(a) => {
+                        let (u1, u2) = (a.u.dot(t1), a.u.dot(t2));
+                        let (w1, w2) = (a.m_ax * u1, a.m_ax * u2);
+                        (a.m_iso + w1 * u1, w1 * u2, a.m_iso + w2 * u2)
+                    }
+                    None => {
+                        let (m1, m2) = (*self.m * t1, *self.m * t2);
+                        (t1.dot(m1), t1.dot(m2), t2.dot(m2))
+                    }
+                };
+                let (k, c, sn) = sym2_eigen(h * m11, h * m12, h * m22);
                 PrincipalCurvatures { normal: n, k, dirs: [-sn * t1 + c * t2, c * t1 + sn * t2] }
             }
         }
@@ -461,7 +540,13 @@ impl<'a> Body<'a> {
         let v = p - self.c;
         match self.sphere {
             Some(r) => v.length_squared() < r * r,
-            None => v.dot(*self.m * v) < 1.0,
+            None => match self.axial {
+                Some(a) => {
+                    let uv = a.u.dot(v);
+                    a.m_iso * v.length_squared() + a.m_ax * uv * uv < 1.0
+                }
+                None => v.dot(*self.m * v) < 1.0,
+            },
         }
     }
 }
@@ -654,7 +739,7 @@ impl SupportSeed {
         let part = |m: &ShapeMatrices| match m.sphere {
             Some(r) => (r, DVec3::ZERO),
             None => {
-                let qn = m.q * normal;
+                let qn = m.q_mul(normal);
                 (normal.dot(qn).sqrt(), qn)
             }
         };
