@@ -904,3 +904,56 @@ fn hundred_thousand_random_pairs() {
     assert_eq!(pw_disagree, 0);
     assert!(worst_sym < 1e-9, "asymmetry {worst_sym}");
 }
+
+/// The axial form of a prolate spheroid's matrices (Q = b²I + (a²−b²)uuᵀ, M likewise) against the
+/// full matrices R S^±2 Rᵀ: the same support values, and over random pairs of spheroids (every
+/// unique axis, prolate in the axial form against oblate ones in the matrix form, separated and
+/// overlapping) the same contact as the matrix form to round-off.
+#[test]
+fn spheroid_axial_form_matches_the_matrix_form() {
+    let mut rng = Rng(0xA11A1);
+    let matrix_form =
+        |e: &Ellipsoid| ShapeMatrices { q: e.support_matrix(), m: e.shape_matrix(), sphere: None, axial: None };
+    let spheroid = |rng: &mut Rng| {
+        let (a, b) = (rng.log_range(0.2e-3, 5e-3), rng.log_range(0.2e-3, 5e-3));
+        let axes = match rng.next_u64() % 3 {
+            0 => DVec3::new(a, b, b),
+            1 => DVec3::new(b, a, b),
+            _ => DVec3::new(b, b, a),
+        };
+        (Ellipsoid::new(DVec3::ZERO, rng.quat(), axes), a > b)
+    };
+    let mut worst = [0.0f64; 4];
+    let mut worst_matrix_support = 0.0f64;
+    for _ in 0..20_000 {
+        let ((ei, pi), (mut ej, pj)) = (spheroid(&mut rng), spheroid(&mut rng));
+        let (ai, aj) = (ShapeMatrices::of(&ei), ShapeMatrices::of(&ej));
+        assert_eq!((ai.axial.is_some(), aj.axial.is_some()), (pi, pj));
+        let n = rng.unit();
+        let h = ei.support_distance(n);
+        worst[0] = worst[0].max(rel(ai.support_distance(n), h));
+        worst_matrix_support = worst_matrix_support.max(rel(matrix_form(&ei).support_distance(n), h));
+        let reach = ei.bounding_radius() + ej.bounding_radius();
+        let d = rng.unit() * reach * rng.range(0.3, 1.3);
+        ej.center = d;
+        let (mi, mj) = (matrix_form(&ei), matrix_form(&ej));
+        let warm = Some((d + 0.3 * reach * rng.unit()).normalize());
+        let x = ellipsoid_pair_lean(&ei, &ai, &ej, &aj, d, warm);
+        let y = ellipsoid_pair_lean(&ei, &mi, &ej, &mj, d, warm);
+        assert_eq!(x.touching, y.touching);
+        let scale = d.length() + reach;
+        worst[1] = worst[1].max((x.gap - y.gap).abs() / scale);
+        worst[2] = worst[2].max((x.normal - y.normal).length());
+        for k in 0..2 {
+            worst[3] = worst[3].max(rel(x.relative_curvature[k], y.relative_curvature[k]));
+            worst[3] = worst[3].max(rel(x.surface_curvature[k], y.surface_curvature[k]));
+        }
+    }
+    println!(
+        "axial form: support {:.1e} (matrix form {:.1e}) against the body frame; against the matrix form: gap {:.1e} \
+         of the length scale, normal {:.1e}, curvatures {:.1e}",
+        worst[0], worst_matrix_support, worst[1], worst[2], worst[3]
+    );
+    assert!(worst[0] <= worst_matrix_support.max(1e-15), "support distance {:e}", worst[0]);
+    assert!(worst[1] < 1e-12 && worst[2] < 1e-9 && worst[3] < 1e-8, "{worst:?}");
+}

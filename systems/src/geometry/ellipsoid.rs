@@ -359,8 +359,8 @@ impl EllipsoidContact {
 }
 
 /// World-frame matrices of an oriented ellipsoid: the support matrix Q = R S² Rᵀ and the shape
-/// matrix M = R S⁻² Rᵀ (zero for a sphere, whose radius is kept instead, and for a spheroid, whose
-/// axial form [`Axial`] is kept instead). Computed once per body and step by the narrowphase and
+/// matrix M = R S⁻² Rᵀ (zero for a sphere, whose radius is kept instead, and for a prolate
+/// spheroid, whose axial form [`Axial`] is kept instead). Computed once per body and step by the narrowphase and
 /// shared by all its pairs. Read them through the methods, which take each form.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShapeMatrices {
@@ -370,7 +370,7 @@ pub struct ShapeMatrices {
     pub axial: Option<Axial>,
 }
 
-/// A spheroid (two equal semi-axes b, the third a ≠ b along the unit world axis `u`):
+/// A prolate spheroid (two equal semi-axes b, the third a > b along the unit world axis `u`):
 /// Q = b² I + (a² − b²) u uᵀ and M = b⁻² I + (a⁻² − b⁻²) u uᵀ. Quadratic forms in an orthonormal
 /// basis then take a dot product with u each instead of a matrix product.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -385,10 +385,12 @@ pub struct Axial {
 }
 
 impl Axial {
-    /// Q n.
+    /// (h(n), Q n) for a unit `n`: h² = b² + (a² − b²)(u·n)², a sum of positive terms (prolate).
     #[inline(always)]
-    fn q_mul(&self, n: DVec3) -> DVec3 {
-        self.q_iso * n + (self.q_ax * self.u.dot(n)) * self.u
+    fn support(&self, n: DVec3) -> (f64, DVec3) {
+        let un = self.u.dot(n);
+        let w = self.q_ax * un;
+        ((self.q_iso + w * un).sqrt(), self.q_iso * n + w * self.u)
     }
 }
 
@@ -408,7 +410,8 @@ impl ShapeMatrices {
         } else {
             None
         };
-        if let Some((k, a, b)) = unique {
+        // Prolate only: for an oblate spheroid b² + (a² − b²)(u·n)² would cancel near the axis.
+        if let Some((k, a, b)) = unique.filter(|&(_, a, b)| a > b) {
             let u = DMat3::from_quat(e.orientation).col(k);
             let (a2, b2) = (a * a, b * b);
             let axial = Axial { u, q_iso: b2, q_ax: a2 - b2, m_iso: 1.0 / b2, m_ax: 1.0 / a2 - 1.0 / b2 };
@@ -424,12 +427,15 @@ impl ShapeMatrices {
         ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere, axial: None }
     }
 
-    /// Q n (not for a sphere).
+    /// (h(n), Q n) along unit `n` (not for a sphere).
     #[inline(always)]
-    pub fn q_mul(&self, n: DVec3) -> DVec3 {
+    pub fn support_and_q_mul(&self, n: DVec3) -> (f64, DVec3) {
         match &self.axial {
-            Some(a) => a.q_mul(n),
-            None => self.q * n,
+            Some(a) => a.support(n),
+            None => {
+                let qn = self.q * n;
+                (n.dot(qn).sqrt(), qn)
+            }
         }
     }
 
@@ -438,7 +444,7 @@ impl ShapeMatrices {
     pub fn support_distance(&self, n: DVec3) -> f64 {
         match self.sphere {
             Some(r) => r,
-            None => n.dot(self.q_mul(n)).sqrt(),
+            None => self.support_and_q_mul(n).0,
         }
     }
 }
@@ -466,23 +472,18 @@ impl<'a> Body<'a> {
     fn support(&self, n: DVec3) -> Support {
         match self.sphere {
             Some(r) => (r, r * n, 0.0),
-            None => Self::support_of(self.q_mul(n), n),
+            None => {
+                let (h, qn) = match self.axial {
+                    Some(a) => a.support(n),
+                    None => {
+                        let qn = *self.q * n;
+                        (n.dot(qn).sqrt(), qn)
+                    }
+                };
+                let ih = 1.0 / h;
+                (h, qn * ih, ih)
+            }
         }
-    }
-    /// Q n (not a sphere).
-    #[inline(always)]
-    fn q_mul(&self, n: DVec3) -> DVec3 {
-        match self.axial {
-            Some(a) => a.q_mul(n),
-            None => *self.q * n,
-        }
-    }
-    /// (H(n), Q n / H, 1/H) from Q n (not a sphere).
-    #[inline(always)]
-    fn support_of(qn: DVec3, n: DVec3) -> Support {
-        let h = n.dot(qn).sqrt();
-        let ih = 1.0 / h;
-        (h, qn * ih, ih)
     }
     /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H, with
     /// `ih` = 1/H as the support evaluation computed it.
@@ -736,14 +737,14 @@ impl SupportSeed {
     /// The support values of the two bodies along the unit `normal`.
     #[inline]
     pub fn of(mi: &ShapeMatrices, mj: &ShapeMatrices, normal: DVec3) -> Self {
-        let part = |m: &ShapeMatrices| match m.sphere {
-            Some(r) => (r, DVec3::ZERO),
-            None => {
-                let qn = m.q_mul(normal);
-                (normal.dot(qn).sqrt(), qn)
+        #[inline(always)]
+        fn part(m: &ShapeMatrices, normal: DVec3) -> (f64, DVec3) {
+            match m.sphere {
+                Some(r) => (r, DVec3::ZERO),
+                None => m.support_and_q_mul(normal),
             }
-        };
-        let ((hi, qni), (hj, qnj)) = (part(mi), part(mj));
+        }
+        let ((hi, qni), (hj, qnj)) = (part(mi, normal), part(mj, normal));
         SupportSeed { normal, hi, qni, hj, qnj }
     }
 }
