@@ -45,7 +45,9 @@ use rayon::prelude::*;
 use crate::bodies::Bodies;
 use crate::broadphase::{NeighborList, SlotMemory};
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
-use crate::geometry::{ellipsoid_pair_lean_seeded, ellipsoid_wall, Ellipsoid, ShapeMatrices, SupportSeed};
+use crate::geometry::{
+    ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, ShapeMatrices, SupportSeed,
+};
 use crate::shape::Shape;
 use crate::walls::{Domain, Wall};
 
@@ -341,7 +343,7 @@ fn vec_of(w: [f32; 3]) -> DVec3 {
 #[inline]
 fn from_f32(w: [f32; 3]) -> Option<DVec3> {
     let v = vec_of(w);
-    (v.length_squared() > 0.25).then(|| v.normalize())
+    (v.length_squared() > 0.25).then(|| normalize_near_unit(v))
 }
 
 /// Motion bounds of the bodies for the far-pair skip (see the module documentation).

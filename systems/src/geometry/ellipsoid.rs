@@ -193,6 +193,20 @@ impl Ellipsoid {
     }
 }
 
+/// `v` normalised, for a `v` whose length is already close to 1 (a Newton step of a unit normal, a
+/// single-precision unit normal): then 1/|v| = (1 + e)^(-1/2) ≈ 1 − e/2 + 3e²/8, e = |v|² − 1, whose
+/// truncation error 5|e|³/16 < 3e-19 for |e| < 1e-6 is below round-off (no square root, no
+/// division); otherwise `v.normalize()`.
+#[inline(always)]
+pub fn normalize_near_unit(v: DVec3) -> DVec3 {
+    let e = v.length_squared() - 1.0;
+    if e.abs() < 1e-6 {
+        v * (1.0 - 0.5 * e + 0.375 * (e * e))
+    } else {
+        v.normalize()
+    }
+}
+
 /// √(x² + y²) without `f64::hypot` (a slow libm call; the arguments here are well scaled).
 #[inline]
 fn norm2(x: f64, y: f64) -> f64 {
@@ -665,7 +679,7 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
         let mut alpha = 1.0;
         let mut accepted = None;
         for _ in 0..40 {
-            let cand = (e.n + alpha * (s1 * t1 + s2 * t2)).normalize();
+            let cand = normalize_near_unit(e.n + alpha * (s1 * t1 + s2 * t2));
             let ec = eval(bi, bj, cand);
             if ec.g >= e.g - slack {
                 accepted = Some(ec);

@@ -8,6 +8,7 @@ pub mod ellipsoid;
 
 pub use ellipsoid::{
     ellipsoid_ellipsoid, ellipsoid_ellipsoid_branch, ellipsoid_ellipsoid_with, ellipsoid_pair_lean,
-    ellipsoid_pair_lean_seeded, ellipsoid_plane, ellipsoid_wall, johnson_relative_curvature, perram_wertheim,
-    Ellipsoid, EllipsoidContact, LeanContact, PlaneContact, PrincipalCurvatures, ShapeMatrices, SupportSeed,
+    ellipsoid_pair_lean_seeded, ellipsoid_plane, ellipsoid_wall, johnson_relative_curvature, normalize_near_unit,
+    perram_wertheim, Ellipsoid, EllipsoidContact, LeanContact, PlaneContact, PrincipalCurvatures, ShapeMatrices,
+    SupportSeed,
 };
