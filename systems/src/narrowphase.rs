@@ -460,10 +460,15 @@ pub fn narrowphase(
             );
         }
         for (i, b) in cache.iter_mut().enumerate() {
-            b.matrices = match shape[i] {
-                Shape::Sphere { radius } => ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices },
-                s => ShapeMatrices::of(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
-            };
+            match shape[i] {
+                Shape::Sphere { radius } => {
+                    b.matrices = ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices };
+                }
+                // Same shape as last step: only the orientation is new (a spheroid keeps its axial
+                // constants; the values are those of `ShapeMatrices::of`).
+                s if keep => b.matrices.reorient(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
+                s => b.matrices = ShapeMatrices::of(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
+            }
         }
     } else {
         cache.clear();

@@ -390,6 +390,8 @@ pub struct ShapeMatrices {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Axial {
     pub u: DVec3,
+    /// Which body axis (0, 1, 2) `u` is.
+    pub axis: usize,
     /// b², a² − b² [m²].
     pub q_iso: f64,
     pub q_ax: f64,
@@ -428,7 +430,7 @@ impl ShapeMatrices {
         if let Some((k, a, b)) = unique.filter(|&(_, a, b)| a > b) {
             let u = DMat3::from_quat(e.orientation).col(k);
             let (a2, b2) = (a * a, b * b);
-            let axial = Axial { u, q_iso: b2, q_ax: a2 - b2, m_iso: 1.0 / b2, m_ax: 1.0 / a2 - 1.0 / b2 };
+            let axial = Axial { u, axis: k, q_iso: b2, q_ax: a2 - b2, m_iso: 1.0 / b2, m_ax: 1.0 / a2 - 1.0 / b2 };
             return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere, axial: Some(axial) };
         }
         // Q = Σ s_k² r_k r_kᵀ, M = Σ r_k r_kᵀ / s_k² over the body axes r_k (columns of R).
@@ -439,6 +441,16 @@ impl ShapeMatrices {
         let scale = |d: DVec3| DMat3::from_cols(r.x_axis * d.x, r.y_axis * d.y, r.z_axis * d.z);
         let (q, m) = (scale(s2), scale(s2.recip()));
         ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere, axial: None }
+    }
+
+    /// `ShapeMatrices::of(e)` for matrices that were made for `e`'s shape (semi-axes) at another
+    /// orientation: the same values; a spheroid's axial constants are kept, only its axis turns.
+    #[inline]
+    pub fn reorient(&mut self, e: &Ellipsoid) {
+        match &mut self.axial {
+            Some(a) => a.u = DMat3::from_quat(e.orientation).col(a.axis),
+            None => *self = ShapeMatrices::of(e),
+        }
     }
 
     /// (h(n), Q n) along unit `n` (not for a sphere).
