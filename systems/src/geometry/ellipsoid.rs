@@ -193,6 +193,20 @@ impl Ellipsoid {
     }
 }
 
+/// `v` normalised, for a `v` whose length is already close to 1 (a Newton step of a unit normal, a
+/// single-precision unit normal): then 1/|v| = (1 + e)^(-1/2) ≈ 1 − e/2 + 3e²/8, e = |v|² − 1, whose
+/// truncation error 5|e|³/16 < 3e-19 for |e| < 1e-6 is below round-off (no square root, no
+/// division); otherwise `v.normalize()`.
+#[inline(always)]
+pub fn normalize_near_unit(v: DVec3) -> DVec3 {
+    let e = v.length_squared() - 1.0;
+    if e.abs() < 1e-6 {
+        v * (1.0 - 0.5 * e + 0.375 * (e * e))
+    } else {
+        v.normalize()
+    }
+}
+
 /// √(x² + y²) without `f64::hypot` (a slow libm call; the arguments here are well scaled).
 #[inline]
 fn norm2(x: f64, y: f64) -> f64 {
@@ -359,26 +373,96 @@ impl EllipsoidContact {
 }
 
 /// World-frame matrices of an oriented ellipsoid: the support matrix Q = R S² Rᵀ and the shape
-/// matrix M = R S⁻² Rᵀ (zero for a sphere, whose radius is kept instead). Computed once per body and
-/// step by the narrowphase and shared by all its pairs.
+/// matrix M = R S⁻² Rᵀ (zero for a sphere, whose radius is kept instead, and for a prolate
+/// spheroid, whose axial form [`Axial`] is kept instead). Computed once per body and step by the narrowphase and
+/// shared by all its pairs. Read them through the methods, which take each form.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShapeMatrices {
     pub q: DMat3,
     pub m: DMat3,
     pub sphere: Option<f64>,
+    pub axial: Option<Axial>,
+}
+
+/// A prolate spheroid (two equal semi-axes b, the third a > b along the unit world axis `u`):
+/// Q = b² I + (a² − b²) u uᵀ and M = b⁻² I + (a⁻² − b⁻²) u uᵀ. Quadratic forms in an orthonormal
+/// basis then take a dot product with u each instead of a matrix product.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axial {
+    pub u: DVec3,
+    /// Which body axis (0, 1, 2) `u` is.
+    pub axis: usize,
+    /// b², a² − b² [m²].
+    pub q_iso: f64,
+    pub q_ax: f64,
+    /// b⁻², a⁻² − b⁻² [1/m²].
+    pub m_iso: f64,
+    pub m_ax: f64,
+}
+
+impl Axial {
+    /// (h(n), Q n) for a unit `n`: h² = b² + (a² − b²)(u·n)², a sum of positive terms (prolate).
+    #[inline(always)]
+    fn support(&self, n: DVec3) -> (f64, DVec3) {
+        let un = self.u.dot(n);
+        let w = self.q_ax * un;
+        ((self.q_iso + w * un).sqrt(), self.q_iso * n + w * self.u)
+    }
 }
 
 impl ShapeMatrices {
     pub fn of(e: &Ellipsoid) -> Self {
         let sphere = e.is_sphere().then_some(e.semi_axes.x);
         if sphere.is_some() {
-            return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere };
+            return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere, axial: None };
+        }
+        let s = e.semi_axes;
+        let unique = if s.y == s.z {
+            Some((0, s.x, s.y))
+        } else if s.x == s.z {
+            Some((1, s.y, s.x))
+        } else if s.x == s.y {
+            Some((2, s.z, s.x))
+        } else {
+            None
+        };
+        // Prolate only: for an oblate spheroid b² + (a² − b²)(u·n)² would cancel near the axis.
+        if let Some((k, a, b)) = unique.filter(|&(_, a, b)| a > b) {
+            let u = DMat3::from_quat(e.orientation).col(k);
+            let (a2, b2) = (a * a, b * b);
+            let axial = Axial { u, axis: k, q_iso: b2, q_ax: a2 - b2, m_iso: 1.0 / b2, m_ax: 1.0 / a2 - 1.0 / b2 };
+            return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere, axial: Some(axial) };
         }
         // Q = Σ s_k² r_k r_kᵀ, M = Σ r_k r_kᵀ / s_k² over the body axes r_k (columns of R).
         let r = DMat3::from_quat(e.orientation);
         let s2 = e.semi_axes * e.semi_axes;
-        let (q, m) = (r * DMat3::from_diagonal(s2), r * DMat3::from_diagonal(s2.recip()));
-        ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere }
+        // R·diag(s): the columns scaled (a full product with the diagonal matrix would multiply and
+        // add its zeros too).
+        let scale = |d: DVec3| DMat3::from_cols(r.x_axis * d.x, r.y_axis * d.y, r.z_axis * d.z);
+        let (q, m) = (scale(s2), scale(s2.recip()));
+        ShapeMatrices { q: q * r.transpose(), m: m * r.transpose(), sphere, axial: None }
+    }
+
+    /// `ShapeMatrices::of(e)` for matrices that were made for `e`'s shape (semi-axes) at another
+    /// orientation: the same values; a spheroid's axial constants are kept, only its axis turns.
+    #[inline]
+    pub fn reorient(&mut self, e: &Ellipsoid) {
+        match &mut self.axial {
+            Some(a) => a.u = DMat3::from_quat(e.orientation).col(a.axis),
+            None => *self = ShapeMatrices::of(e),
+        }
+    }
+
+    /// (h(n), Q n) along unit `n` (not for a sphere).
+    #[inline(always)]
+    pub fn support_and_q_mul(&self, n: DVec3) -> (f64, DVec3) {
+        match &self.axial {
+            Some(a) => a.support(n),
+            None => {
+                let qn = self.q * n;
+                (n.dot(qn).sqrt(), qn)
+            }
+        }
     }
 
     /// Support distance h(n) = √(nᵀQn) along unit `n` [m].
@@ -386,48 +470,68 @@ impl ShapeMatrices {
     pub fn support_distance(&self, n: DVec3) -> f64 {
         match self.sphere {
             Some(r) => r,
-            None => n.dot(self.q * n).sqrt(),
+            None => self.support_and_q_mul(n).0,
         }
     }
 }
 
-/// A body in the frame of centre i: support matrix, shape matrix, centre offset.
-struct Body {
-    q: DMat3,
-    m: DMat3,
+/// A body in the frame of centre i: support matrix, shape matrix (borrowed from the caller's
+/// [`ShapeMatrices`], not copied), centre offset.
+struct Body<'a> {
+    q: &'a DMat3,
+    m: &'a DMat3,
     c: DVec3,
     sphere: Option<f64>,
+    axial: Option<&'a Axial>,
 }
 
-impl Body {
+/// A support evaluation: (H(n), Q n / H, 1/H) (1/H unused for a sphere).
+type Support = (f64, DVec3, f64);
+
+impl<'a> Body<'a> {
     #[inline]
-    fn with(m: &ShapeMatrices, c: DVec3) -> Self {
-        Body { q: m.q, m: m.m, c, sphere: m.sphere }
+    fn with(m: &'a ShapeMatrices, c: DVec3) -> Self {
+        Body { q: &m.q, m: &m.m, c, sphere: m.sphere, axial: m.axial.as_ref() }
     }
-    /// (H(n), Q n / H).
+    /// (H(n), Q n / H, 1/H).
     #[inline(always)]
-    fn support(&self, n: DVec3) -> (f64, DVec3) {
+    fn support(&self, n: DVec3) -> Support {
         match self.sphere {
-            Some(r) => (r, r * n),
-            None => Self::support_of(self.q * n, n),
+            Some(r) => (r, r * n, 0.0),
+            None => {
+                let (h, qn) = match self.axial {
+                    Some(a) => a.support(n),
+                    None => {
+                        let qn = *self.q * n;
+                        (n.dot(qn).sqrt(), qn)
+                    }
+                };
+                let ih = 1.0 / h;
+                (h, qn * ih, ih)
+            }
         }
     }
-    /// (H(n), Q n / H) from Q n (not a sphere).
+    /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H, with
+    /// `ih` = 1/H as the support evaluation computed it.
     #[inline(always)]
-    fn support_of(qn: DVec3, n: DVec3) -> (f64, DVec3) {
-        let h = n.dot(qn).sqrt();
-        (h, qn * (1.0 / h))
-    }
-    /// ∇²H restricted to the tangent basis: (t1ᵀ·t1, t1ᵀ·t2, t2ᵀ·t2) of Q/H − s sᵀ/H.
-    #[inline(always)]
-    fn hess(&self, h: f64, s: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+    fn hess(&self, ih: f64, s: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
         match self.sphere {
             Some(r) => (r, 0.0, r),
             None => {
-                let (q1, q2) = (self.q * t1, self.q * t2);
                 let (s1, s2) = (s.dot(t1), s.dot(t2));
-                let ih = 1.0 / h;
-                ((t1.dot(q1) - s1 * s1) * ih, (t1.dot(q2) - s1 * s2) * ih, (t2.dot(q2) - s2 * s2) * ih)
+                // (t1ᵀQt1, t1ᵀQt2, t2ᵀQt2); for a spheroid from t·u (t1, t2 orthonormal).
+                let (q11, q12, q22) = match self.axial {
+                    Some(a) => {
+                        let (u1, u2) = (a.u.dot(t1), a.u.dot(t2));
+                        let (w1, w2) = (a.q_ax * u1, a.q_ax * u2);
+                        (a.q_iso + w1 * u1, w1 * u2, a.q_iso + w2 * u2)
+                    }
+                    None => {
+                        let (q1, q2) = (*self.q * t1, *self.q * t2);
+                        (t1.dot(q1), t1.dot(q2), t2.dot(q2))
+                    }
+                };
+                ((q11 - s1 * s1) * ih, (q12 - s1 * s2) * ih, (q22 - s2 * s2) * ih)
             }
         }
     }
@@ -442,8 +546,18 @@ impl Body {
                 PrincipalCurvatures { normal: n, k: [k, k], dirs: [t1, t2] }
             }
             None => {
-                let (m1, m2) = (self.m * t1, self.m * t2);
-                let (k, c, sn) = sym2_eigen(h * t1.dot(m1), h * t1.dot(m2), h * t2.dot(m2));
+                let (m11, m12, m22) = match self.axial {
+                    Some(a) => {
+                        let (u1, u2) = (a.u.dot(t1), a.u.dot(t2));
+                        let (w1, w2) = (a.m_ax * u1, a.m_ax * u2);
+                        (a.m_iso + w1 * u1, w1 * u2, a.m_iso + w2 * u2)
+                    }
+                    None => {
+                        let (m1, m2) = (*self.m * t1, *self.m * t2);
+                        (t1.dot(m1), t1.dot(m2), t2.dot(m2))
+                    }
+                };
+                let (k, c, sn) = sym2_eigen(h * m11, h * m12, h * m22);
                 PrincipalCurvatures { normal: n, k, dirs: [-sn * t1 + c * t2, c * t1 + sn * t2] }
             }
         }
@@ -453,7 +567,13 @@ impl Body {
         let v = p - self.c;
         match self.sphere {
             Some(r) => v.length_squared() < r * r,
-            None => v.dot(self.m * v) < 1.0,
+            None => match self.axial {
+                Some(a) => {
+                    let uv = a.u.dot(v);
+                    a.m_iso * v.length_squared() + a.m_ax * uv * uv < 1.0
+                }
+                None => v.dot(*self.m * v) < 1.0,
+            },
         }
     }
 }
@@ -467,8 +587,11 @@ struct Eval {
     xj: DVec3,
     hi: f64,
     si: DVec3,
+    /// 1/h_i (unused for a sphere).
+    ihi: f64,
     hj: f64,
     sj: DVec3,
+    ihj: f64,
 }
 
 #[inline(always)]
@@ -477,10 +600,22 @@ fn eval(bi: &Body, bj: &Body, n: DVec3) -> Eval {
 }
 
 #[inline(always)]
-fn eval_with((hi, si): (f64, DVec3), bj: &Body, (hj, sj): (f64, DVec3), n: DVec3) -> Eval {
+fn eval_with((hi, si, ihi): Support, bj: &Body, (hj, sj, ihj): Support, n: DVec3) -> Eval {
     let xi = si;
     let xj = bj.c - sj;
-    Eval { n, g: n.dot(bj.c) - hi - hj, xi, xj, hi, si, hj, sj }
+    Eval { n, g: n.dot(bj.c) - hi - hj, xi, xj, hi, si, ihi, hj, sj, ihj }
+}
+
+/// True only if the symmetric 2×2 matrix [[h11, h12], [h12, h22]] has both eigenvalues below
+/// 2e-3 · tr (tr = h11 + h22 < 0) — by a margin far beyond round-off, so then the larger eigenvalue
+/// as `sym2_values` computes it is below −1e-3 (|λ₀| + |λ₁|) too (negative definite, no Levenberg
+/// shift). Two products and no square root; false does not mean the opposite (the caller then
+/// takes the eigenvalues).
+#[inline(always)]
+fn clearly_negative_definite(h11: f64, h12: f64, h22: f64) -> bool {
+    let tr = h11 + h22;
+    let f = -2e-3 * tr;
+    tr < 0.0 && (h11 + f) * (h22 + f) > h12 * h12
 }
 
 struct Ascent {
@@ -508,15 +643,17 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
         let (t1, t2) = e.n.any_orthonormal_pair();
         let r = e.xj - e.xi;
         let (g1, g2) = (r.dot(t1), r.dot(t2));
-        let (ai, bi_, ci) = bi.hess(e.hi, e.si, t1, t2);
-        let (aj, bj_, cj) = bj.hess(e.hj, e.sj, t1, t2);
+        let (ai, bi_, ci) = bi.hess(e.ihi, e.si, t1, t2);
+        let (aj, bj_, cj) = bj.hess(e.ihj, e.sj, t1, t2);
         // Riemannian Hessian of g: −(C_i + C_j) − g I.
         let mut h11 = -(ai + aj) - e.g;
         let h12 = -(bi_ + bj_);
         let mut h22 = -(ci + cj) - e.g;
-        let eig = sym2_values(h11, h12, h22);
+        // The eigenvalues (a square root) only where the Hessian is not clearly negative definite;
+        // the decisions below are those the eigenvalues would give.
+        let clear = clearly_negative_definite(h11, h12, h22);
         if g1 * g1 + g2 * g2 <= tol * tol {
-            converged = eig[1] < 0.0;
+            converged = clear || sym2_values(h11, h12, h22)[1] < 0.0;
             if converged {
                 hess = Some((t1, t2, (ai, bi_, ci), (aj, bj_, cj)));
             }
@@ -524,11 +661,14 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
         }
         iterations += 1;
         // Levenberg shift where the Hessian is not negative definite.
-        let floor = 1e-3 * (eig[0].abs() + eig[1].abs()) + 1e-300;
-        if eig[1] > -floor {
-            let mu = eig[1] + floor;
-            h11 -= mu;
-            h22 -= mu;
+        if !clear {
+            let eig = sym2_values(h11, h12, h22);
+            let floor = 1e-3 * (eig[0].abs() + eig[1].abs()) + 1e-300;
+            if eig[1] > -floor {
+                let mu = eig[1] + floor;
+                h11 -= mu;
+                h22 -= mu;
+            }
         }
         let idet = 1.0 / (h11 * h22 - h12 * h12);
         let (mut s1, mut s2) = (-(h22 * g1 - h12 * g2) * idet, -(-h12 * g1 + h11 * g2) * idet);
@@ -537,17 +677,21 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
             s1 = g1 / scale;
             s2 = g2 / scale;
         }
-        let len = norm2(s1, s2);
-        if len > 0.7 {
-            s1 *= 0.7 / len;
-            s2 *= 0.7 / len;
+        // |s| > 0.7 only if |s|² > 0.48 (the square root only then).
+        let l2 = s1 * s1 + s2 * s2;
+        if l2 > 0.48 {
+            let len = l2.sqrt();
+            if len > 0.7 {
+                s1 *= 0.7 / len;
+                s2 *= 0.7 / len;
+            }
         }
         // Backtracking: accept any step that does not lower g beyond round-off.
         let slack = 4.0 * f64::EPSILON * scale;
         let mut alpha = 1.0;
         let mut accepted = None;
         for _ in 0..40 {
-            let cand = (e.n + alpha * (s1 * t1 + s2 * t2)).normalize();
+            let cand = normalize_near_unit(e.n + alpha * (s1 * t1 + s2 * t2));
             let ec = eval(bi, bj, cand);
             if ec.g >= e.g - slack {
                 accepted = Some(ec);
@@ -619,14 +763,14 @@ impl SupportSeed {
     /// The support values of the two bodies along the unit `normal`.
     #[inline]
     pub fn of(mi: &ShapeMatrices, mj: &ShapeMatrices, normal: DVec3) -> Self {
-        let part = |m: &ShapeMatrices| match m.sphere {
-            Some(r) => (r, DVec3::ZERO),
-            None => {
-                let qn = m.q * normal;
-                (normal.dot(qn).sqrt(), qn)
+        #[inline(always)]
+        fn part(m: &ShapeMatrices, normal: DVec3) -> (f64, DVec3) {
+            match m.sphere {
+                Some(r) => (r, DVec3::ZERO),
+                None => m.support_and_q_mul(normal),
             }
-        };
-        let ((hi, qni), (hj, qnj)) = (part(mi), part(mj));
+        }
+        let ((hi, qni), (hj, qnj)) = (part(mi, normal), part(mj, normal));
         SupportSeed { normal, hi, qni, hj, qnj }
     }
 }
@@ -665,8 +809,11 @@ pub fn ellipsoid_pair_lean_seeded(
     let first = match seed {
         Some(s) => {
             let part = |b: &Body, h: f64, qn: DVec3| match b.sphere {
-                Some(r) => (r, r * s.normal),
-                None => (h, qn * (1.0 / h)),
+                Some(r) => (r, r * s.normal, 0.0),
+                None => {
+                    let ih = 1.0 / h;
+                    (h, qn * ih, ih)
+                }
             };
             let e0 = eval_with(part(&bi, s.hi, s.qni), &bj, part(&bj, s.hj, s.qnj), s.normal);
             ascend_from(&bi, &bj, e0, 30, scale)
