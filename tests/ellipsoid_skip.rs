@@ -14,20 +14,6 @@ use thermobed::systems::contacts::{ContactList, WallContactList};
 use thermobed::systems::narrowphase::{FarPairSkip, NarrowphaseStats};
 use thermobed::systems::prelude::{DQuat, DVec3};
 
-/// A small deterministic generator (xorshift64*), uniform in [0, 1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn sym(&mut self) -> f64 {
-        2.0 * self.next() - 1.0
-    }
-}
-
 fn world(skip: bool, record_gap: f64) -> Simulation {
     let o = ScenarioOpts {
         name: "ell-skip".into(),

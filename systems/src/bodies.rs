@@ -185,7 +185,7 @@ pub fn snapshot_bodies(
         copied = true;
         for (idx, poses, temps) in tables {
             let first = idx.first().map_or(0, |i| i.0 as usize);
-            if !idx.iter().enumerate().all(|(k, i)| i.0 as usize == first + k) || first + idx.len() > n {
+            if !ParticleIndex::is_run(idx, first) || first + idx.len() > n {
                 copied = false;
                 break;
             }

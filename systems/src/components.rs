@@ -42,6 +42,14 @@ pub struct MaterialId(pub u16);
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ParticleIndex(pub u32);
 
+impl ParticleIndex {
+    /// Whether `idx` (a table's index column) is the run `first, first + 1, …` — then the table's
+    /// other columns can be addressed by index directly.
+    pub fn is_run(idx: &[ParticleIndex], first: usize) -> bool {
+        idx.iter().enumerate().all(|(k, i)| i.0 as usize == first + k)
+    }
+}
+
 /// Mass [kg] and principal moments of inertia [kg m²] (body frame). The inverses are computed
 /// where needed (not stored: 32 B less per particle, and the same bits as a stored `1/m`).
 #[derive(Component, Clone, Copy, Debug, PartialEq)]

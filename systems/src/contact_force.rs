@@ -91,7 +91,7 @@ pub fn velocities_by_index<'a>(
             first = tables.next();
         }
         if let Some((idx, v)) = first {
-            let in_order = idx.len() == n && idx.iter().enumerate().all(|(k, i)| i.0 as usize == k);
+            let in_order = idx.len() == n && ParticleIndex::is_run(idx, 0);
             if in_order && tables.all(|(idx, _)| idx.is_empty()) {
                 return v;
             }
@@ -120,7 +120,7 @@ pub fn accumulators_by_index<'a>(
         first = tables.next();
     }
     let (idx, acc) = first?;
-    let in_order = idx.len() == n && idx.iter().enumerate().all(|(k, i)| i.0 as usize == k);
+    let in_order = idx.len() == n && ParticleIndex::is_run(idx, 0);
     if !in_order || !tables.all(|(idx, _)| idx.is_empty()) {
         return None;
     }

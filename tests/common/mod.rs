@@ -295,3 +295,18 @@ pub fn spawn_body(
         300.0,
     )
 }
+
+/// A small deterministic generator (xorshift64*), uniform in [0, 1).
+pub struct Rng(pub u64);
+impl Rng {
+    pub fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Uniform in [−1, 1).
+    pub fn sym(&mut self) -> f64 {
+        2.0 * self.next() - 1.0
+    }
+}
