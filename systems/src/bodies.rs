@@ -2,8 +2,8 @@
 //!
 //! The ECS components are the source of truth. At the start of each step `snapshot_bodies` copies
 //! what the pair loops need into plain arrays so that rayon can work on slices and pair kernels can
-//! address both partners by index. Static data (shape, mass, material) is copied only when it has
-//! changed.
+//! address both partners by index (velocities excepted: the contact force reads that column
+//! directly). Static data (shape, mass, material) is copied only when it has changed.
 
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
@@ -162,10 +162,10 @@ const SNAPSHOT_CHUNK: usize = 1024;
 /// Copy the particles' state into [`Bodies`].
 ///
 /// Velocities are not copied: the one pair loop that needs them, the contact force, reads the ECS
-/// column (`contact_force::velocities_by_index`). The pose and temperature are copied in parallel straight from the component
-/// columns when a table holds a contiguous run of particle indices (the usual case: particles are
-/// spawned in index order and never despawned); static data (shape, mass, material, fixed) only
-/// where it changed.
+/// column (`contact_force::velocities_by_index`). The pose and temperature are copied in parallel
+/// straight from the component columns when a table holds a contiguous run of particle indices (the
+/// usual case: particles are spawned in index order and never despawned); static data (shape, mass,
+/// material, fixed) only where it changed.
 #[allow(clippy::type_complexity)]
 pub fn snapshot_bodies(
     mut bodies: ResMut<Bodies>,

@@ -174,19 +174,12 @@ pub fn broadphase(
     let moved = if fresh { 0.0 } else { moved2.sqrt() + list.reference_error };
     let expired = moved > 0.5 * list.skin;
     let adaptive = list.skin_min < list.skin_max;
-    let retune = adaptive
-        && !fresh
-        && !expired
-        && list.steps_since_build % SKIN_TARGET_STEPS == 0
-        && list.adapted_skin(moved, list.steps_since_build) < 0.5 * list.skin;
+    // The skin the recent motion asks for (the current one for a fixed skin).
+    let wanted = if adaptive { list.adapted_skin(moved, list.steps_since_build) } else { list.skin };
+    let retune =
+        adaptive && !fresh && !expired && list.steps_since_build % SKIN_TARGET_STEPS == 0 && wanted < 0.5 * list.skin;
     if fresh || expired || retune {
-        list.skin = if fresh {
-            list.skin_max
-        } else if adaptive {
-            list.adapted_skin(moved, list.steps_since_build)
-        } else {
-            list.skin
-        };
+        list.skin = if fresh { list.skin_max } else { wanted };
         build(&bodies, &domain, list, clock.map(|c| stamps(c.step).1));
     }
 }

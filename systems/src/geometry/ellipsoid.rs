@@ -384,6 +384,21 @@ pub struct ShapeMatrices {
     pub axial: Option<Axial>,
 }
 
+/// (t1ᵀAt1, t1ᵀAt2, t2ᵀAt2) of a symmetric matrix A.
+#[inline(always)]
+fn tangent_form(a: &DMat3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+    let (a1, a2) = (*a * t1, *a * t2);
+    (t1.dot(a1), t1.dot(a2), t2.dot(a2))
+}
+
+/// The same for A = iso·I + ax·uuᵀ (t1, t2 orthonormal).
+#[inline(always)]
+fn tangent_form_axial(u: DVec3, iso: f64, ax: f64, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+    let (u1, u2) = (u.dot(t1), u.dot(t2));
+    let (w1, w2) = (ax * u1, ax * u2);
+    (iso + w1 * u1, w1 * u2, iso + w2 * u2)
+}
+
 /// A prolate spheroid (two equal semi-axes b, the third a > b along the unit world axis `u`):
 /// Q = b² I + (a² − b²) u uᵀ and M = b⁻² I + (a⁻² − b⁻²) u uᵀ. Quadratic forms in an orthonormal
 /// basis then take a dot product with u each instead of a matrix product.
@@ -521,15 +536,8 @@ impl<'a> Body<'a> {
                 let (s1, s2) = (s.dot(t1), s.dot(t2));
                 // (t1ᵀQt1, t1ᵀQt2, t2ᵀQt2); for a spheroid from t·u (t1, t2 orthonormal).
                 let (q11, q12, q22) = match self.axial {
-                    Some(a) => {
-                        let (u1, u2) = (a.u.dot(t1), a.u.dot(t2));
-                        let (w1, w2) = (a.q_ax * u1, a.q_ax * u2);
-                        (a.q_iso + w1 * u1, w1 * u2, a.q_iso + w2 * u2)
-                    }
-                    None => {
-                        let (q1, q2) = (*self.q * t1, *self.q * t2);
-                        (t1.dot(q1), t1.dot(q2), t2.dot(q2))
-                    }
+                    Some(a) => tangent_form_axial(a.u, a.q_iso, a.q_ax, t1, t2),
+                    None => tangent_form(self.q, t1, t2),
                 };
                 ((q11 - s1 * s1) * ih, (q12 - s1 * s2) * ih, (q22 - s2 * s2) * ih)
             }
@@ -547,15 +555,8 @@ impl<'a> Body<'a> {
             }
             None => {
                 let (m11, m12, m22) = match self.axial {
-                    Some(a) => {
-                        let (u1, u2) = (a.u.dot(t1), a.u.dot(t2));
-                        let (w1, w2) = (a.m_ax * u1, a.m_ax * u2);
-                        (a.m_iso + w1 * u1, w1 * u2, a.m_iso + w2 * u2)
-                    }
-                    None => {
-                        let (m1, m2) = (*self.m * t1, *self.m * t2);
-                        (t1.dot(m1), t1.dot(m2), t2.dot(m2))
-                    }
+                    Some(a) => tangent_form_axial(a.u, a.m_iso, a.m_ax, t1, t2),
+                    None => tangent_form(self.m, t1, t2),
                 };
                 let (k, c, sn) = sym2_eigen(h * m11, h * m12, h * m22);
                 PrincipalCurvatures { normal: n, k, dirs: [-sn * t1 + c * t2, c * t1 + sn * t2] }
