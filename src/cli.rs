@@ -270,6 +270,9 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             *o.sim.world.resource_mut::<thermobed_systems::timings::StageTimings>() = Default::default();
             let bed_heap = crate::run::heap_bytes();
             crate::run::reset_heap_peak();
+            // The peak while the bed was made, then the peak of the timed steps alone.
+            let bed_peak = peak_rss_bytes().unwrap_or(0);
+            let timing_peak_known = crate::run::reset_peak_rss();
             let start = Instant::now();
             o.sim.run("bench", steps, 100, |_| false)?;
             let secs = start.elapsed().as_secs_f64();
@@ -279,7 +282,8 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             let slots = o.sim.world.resource::<thermobed_systems::broadphase::NeighborList>().slots.len();
             let cl = o.sim.world.resource::<thermobed_systems::contacts::ContactList>();
             eprintln!("neighbour pairs {slots}, recorded contacts {}, touching {}", cl.len(), cl.touching());
-            let peak = peak_rss_bytes().unwrap_or(0);
+            let timing_peak = peak_rss_bytes().unwrap_or(0);
+            let peak = bed_peak.max(timing_peak);
             let now = rss_bytes().unwrap_or(0);
             let (anon, file) = (crate::run::rss_anon_bytes().unwrap_or(0), crate::run::rss_file_bytes().unwrap_or(0));
             if let (Some((h0, _)), Some((h, hpeak))) = (heap0, crate::run::heap_bytes()) {
@@ -310,15 +314,23 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
             }
             // Per particle: the anonymous resident memory (heap and stacks) gained since before the
             // bed was made. The binary's code pages touched meanwhile (RssFile, ~1.2 MB whatever the
-            // bed size) are not counted; VmRSS, which holds them, is printed as well.
+            // bed size) are not counted; VmRSS, which holds them, is printed as well. The peak of
+            // the timed steps less the file-backed pages (which only grow) bounds their anonymous
+            // peak from above. A fixed overhead is in all of these; `benches/memory.sh` takes the
+            // slope against bed size, which is the memory per particle without it.
             let per = |b: u64, b0: u64| b.saturating_sub(b0) as f64 / n.max(1) as f64;
+            let timing_peak_anon = if timing_peak_known { timing_peak.saturating_sub(file) } else { 0 };
             eprintln!(
                 "seconds={secs:.3} steps={steps} rss_before_bed_bytes={rss0} rss_settled_bytes={now} \
                  rss_anon_before_bed_bytes={anon0} rss_anon_settled_bytes={anon} code_pages_touched_bytes={} \
-                 settled_bytes_per_particle={:.0} settled_rss_bytes_per_particle={:.0} peak_rss_bytes_per_particle={:.0}",
+                 peak_rss_bed_bytes={bed_peak} peak_rss_timing_bytes={} \
+                 settled_bytes_per_particle={:.0} settled_rss_bytes_per_particle={:.0} \
+                 timing_peak_anon_bytes_per_particle={:.0} peak_rss_bytes_per_particle={:.0}",
                 file.saturating_sub(file0),
+                if timing_peak_known { timing_peak } else { 0 },
                 per(anon, anon0),
                 per(now, rss0),
+                per(timing_peak_anon, anon0),
                 per(peak, rss0)
             );
             say!(

@@ -308,6 +308,12 @@ pub fn peak_rss_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// Restart the peak resident set size (VmHWM) from the current one (Linux ≥ 4.0: `5` into
+/// `/proc/self/clear_refs`). Returns whether it worked.
+pub fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
 /// Return the allocator's free pages to the system (glibc: `malloc_trim`, which also releases whole
 /// free pages inside the heap, not only at its top). A no-op elsewhere.
 pub fn release_free_memory() {

@@ -228,10 +228,10 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
     let flat = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
     let ncell = dims[0] * dims[1] * dims[2];
     // Counting sort of particles into cells.
-    let cells: Vec<usize> = pos.iter().map(|p| flat(cell_of(*p))).collect();
+    let cells: Vec<u32> = pos.iter().map(|p| flat(cell_of(*p)) as u32).collect();
     let mut start = vec![0u32; ncell + 1];
     for &c in &cells {
-        start[c + 1] += 1;
+        start[c as usize + 1] += 1;
     }
     for k in 0..ncell {
         start[k + 1] += start[k];
@@ -239,8 +239,8 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
     let mut fill = start.clone();
     let mut sorted = vec![0u32; n];
     for (i, &c) in cells.iter().enumerate() {
-        sorted[fill[c] as usize] = i as u32;
-        fill[c] += 1;
+        sorted[fill[c as usize] as usize] = i as u32;
+        fill[c as usize] += 1;
     }
     // Neighbour cell offsets along each axis (wrapped on periodic axes, deduplicated when the grid
     // has fewer than three cells).
@@ -303,47 +303,30 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
     // Contacts address their slot by u32 (and the contact force stage relies on it being unique).
     assert!(total < u32::MAX as usize, "neighbour list of {total} pairs exceeds u32 indexing");
     // Only history stamped with the previous step is live (the force stage reads all older history,
-    // and a fresh slot's, as zero): keep just those slots, compactly, so that the old and the new
-    // full lists are never held at once (except with slot memory to carry, below).
+    // and a fresh slot's, as zero).
     let mut old = std::mem::take(&mut list.slots);
     let latest = live_stamp.or_else(|| old.iter().map(|s| s.stamp).filter(|&s| s != u32::MAX).max());
-    let live: Vec<PairSlot> = match latest {
-        Some(m) => old.iter().filter(|s| s.stamp == m).copied().collect(),
-        None => Vec::new(),
+    let new_pairs = || {
+        chunks.iter().enumerate().flat_map(|(c, (js, counts))| {
+            let mut at = 0;
+            counts.iter().enumerate().flat_map(move |(o, &m)| {
+                let i = (c * CHUNK + o) as u32;
+                let s = &js[at..at + m as usize];
+                at += m as usize;
+                s.iter().map(move |&j| (i, j))
+            })
+        })
     };
-    // Reuse the old list's buffer when it fits well (no free and malloc of a large block, whose
-    // pages the allocator would keep), otherwise allocate the exact size (plus 3 %).
-    let reuse = !list.track_normals && old.capacity() >= total && old.capacity() <= total + total / 8 + 64;
-    let mut slots = if reuse {
-        old.clear();
-        std::mem::take(&mut old)
-    } else {
-        if !list.track_normals {
-            old = Vec::new(); // freed before the new list is allocated
-        }
-        Vec::with_capacity(total + total / 32)
-    };
-    for (c, (js, counts)) in chunks.iter().enumerate() {
-        let mut at = 0;
-        for (o, &m) in counts.iter().enumerate() {
-            let i = (c * CHUNK + o) as u32;
-            let m = m as usize;
-            slots.extend(js[at..at + m].iter().map(|&j| PairSlot { i, j, history: DVec3::ZERO, stamp: u32::MAX }));
-            at += m;
-        }
-    }
-    drop(chunks);
-    // Carry the history of persisting pairs (both lists sorted by (i, j)).
-    crate::contacts::carry_over(
-        &mut slots,
-        &live,
-        |s| (s.i, s.j),
-        |s, o| {
-            s.history = o.history;
-            s.stamp = o.stamp;
-        },
-    );
     if list.track_normals {
+        // Slot memory is carried for every old slot: keep the old list whole until the merge.
+        let live: Vec<PairSlot> = match latest {
+            Some(m) => old.iter().filter(|s| s.stamp == m).copied().collect(),
+            None => Vec::new(),
+        };
+        let mut slots = Vec::with_capacity(total + total / 32);
+        slots.extend(new_pairs().map(|(i, j)| PairSlot { i, j, history: DVec3::ZERO, stamp: u32::MAX }));
+        drop(chunks);
+        carry_live(&mut slots, &live);
         let old_warm = std::mem::take(&mut list.warm);
         let mut warm = vec![SlotMemory::default(); slots.len()];
         if old_warm.len() == old.len() {
@@ -358,8 +341,68 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
             }
         }
         list.warm = warm;
-    } else {
-        list.warm.clear();
+        list.slots = slots;
+        return;
     }
-    list.slots = slots;
+    // Spheres: merge in place, so that the old and the new list are never held at once. The live
+    // slots are compacted to the front, moved to the top of a buffer of q + L + 1 slots (q pairs
+    // new in this list, L live), and the new list is written from the bottom up while the live
+    // slots are read ahead of it: the write index stays below the read index (see below).
+    match latest {
+        Some(m) => old.retain(|s| s.stamp == m),
+        None => old.clear(),
+    }
+    let live = old.len();
+    let persisting = {
+        let (mut r, mut p) = (0, 0);
+        for key in new_pairs() {
+            while r < live && (old[r].i, old[r].j) < key {
+                r += 1;
+            }
+            if r < live && (old[r].i, old[r].j) == key {
+                p += 1;
+            }
+        }
+        p
+    };
+    let cap = (total - persisting) + live + 1;
+    old.reserve_exact(cap - live);
+    old.resize(cap, PairSlot::default());
+    old.copy_within(0..live, cap - live);
+    let (mut r, mut k) = (cap - live, 0);
+    for (i, j) in new_pairs() {
+        while r < cap && (old[r].i, old[r].j) < (i, j) {
+            r += 1;
+        }
+        let mut slot = PairSlot { i, j, history: DVec3::ZERO, stamp: u32::MAX };
+        if r < cap && (old[r].i, old[r].j) == (i, j) {
+            (slot.history, slot.stamp) = (old[r].history, old[r].stamp);
+        }
+        // New pairs written so far: k = p< + q< (persisting and new keys below (i, j)); live slots
+        // consumed: r − (cap − L) ≥ p< + d< (d: live pairs no longer listed). So
+        // r − k ≥ q + 1 + d< − q< ≥ 1: the write never reaches a slot not yet read.
+        assert!(k < r || r == cap, "in-place neighbour merge overtook its input");
+        old[k] = slot;
+        k += 1;
+    }
+    drop(chunks);
+    old.truncate(total);
+    if old.capacity() > total + total / 8 + 64 {
+        old.shrink_to(total + total / 32);
+    }
+    list.warm.clear();
+    list.slots = old;
+}
+
+/// Carry the tangential history of `live` slots into `slots` (both sorted by (i, j)).
+fn carry_live(slots: &mut [PairSlot], live: &[PairSlot]) {
+    crate::contacts::carry_over(
+        slots,
+        live,
+        |s| (s.i, s.j),
+        |s, o| {
+            s.history = o.history;
+            s.stamp = o.stamp;
+        },
+    );
 }
