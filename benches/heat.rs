@@ -82,13 +82,13 @@ fn with_paths(s: &Scenario, contact: bool, gas: bool, rad: bool) -> Scenario {
 }
 
 /// Mid-plane ETC of the current temperatures (the definition of the Thermal phase).
-fn etc_now(b: &Bodies, links: &HeatLinks, z: f64, h: f64, area: f64, dt: f64) -> f64 {
+fn etc_now(b: &Bodies, zs: &[f64], links: &HeatLinks, z: f64, h: f64, area: f64, dt: f64) -> f64 {
     let t = &b.temperature;
     let mut q = 0.0;
     for s in &links.sets {
         for k in 0..s.len() {
             let (i, j) = (s.i[k] as usize, s.j[k] as usize);
-            let (zi, zj) = (b.position[i].z, b.position[j].z);
+            let (zi, zj) = (zs[i], zs[j]);
             let c = if zi < z && zj >= z {
                 1.0
             } else if zj < z && zi >= z {
@@ -162,7 +162,8 @@ fn main() {
         l.near_gap = l.near_gap.max(gap);
     }
     refresh_contacts(&mut sim.world);
-    let b = sim.world.resource::<Bodies>().clone();
+    let b = thermobed::systems::bodies::with_poses(&sim.world);
+    let zs: Vec<f64> = b.poses.iter().map(|p| p.position.z).collect();
     let lay = layers(&b, 2.0);
     let fixed = lay.fixed_temperatures(&b, hot, cold);
     set_temperatures(&mut sim.world, &fixed.iter().map(|f| f.unwrap_or(cold)).collect::<Vec<_>>());
@@ -194,7 +195,7 @@ fn main() {
         steps += 100;
         // The snapshot holds the temperatures of the last step's start; one zero step refreshes it.
         let b = sim.world.resource::<Bodies>();
-        k_now = etc_now(b, sim.world.resource::<HeatLinks>(), zm, h, area, hot - cold);
+        k_now = etc_now(b, &zs, sim.world.resource::<HeatLinks>(), zm, h, area, hot - cold);
         for (k, tol) in targets.iter().enumerate() {
             if reached[k].is_none() && (k_now - k_conv).abs() <= tol * k_conv {
                 reached[k] = Some((steps, t_all.elapsed().as_secs_f64()));

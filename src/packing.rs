@@ -597,6 +597,7 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
     // Borrowed, not cloned: a copy of the snapshot was the largest transient allocation of a run.
     let world = &*world;
     let bodies = world.resource::<Bodies>();
+    let poses = thermobed_systems::bodies::poses_of(world);
     let domain = world.resource::<Domain>();
     let contacts = world.resource::<ContactList>();
     let n = bodies.len();
@@ -604,7 +605,7 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
         return PackingStats::default();
     }
     let dmean = 2.0 * bodies.shape.iter().map(|s| s.equivalent_radius()).sum::<f64>() / n as f64;
-    let mut tops: Vec<f64> = (0..n).map(|i| bodies.position[i].z + bodies.radius[i]).collect();
+    let mut tops: Vec<f64> = (0..n).map(|i| poses[i].position.z + bodies.radius[i]).collect();
     tops.sort_by(f64::total_cmp);
     let surface = tops[((n as f64 * 0.99) as usize).min(n - 1)];
     let floor = 0.0;
@@ -675,11 +676,11 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
     let mut axes: Vec<DVec3> = Vec::new();
     let mut axes_g: Vec<Vec<DVec3>> = vec![Vec::new(); ng];
     for i in 0..n {
-        let p = bodies.position[i];
+        let p = poses[i].position;
         if !lateral_ok(p) {
             continue;
         }
-        let v = slab_volume(&bodies.shape[i], bodies.orientation[i], p.z, a, b);
+        let v = slab_volume(&bodies.shape[i], poses[i].orientation, p.z, a, b);
         solid += v;
         solid_g[group[i]] += v;
         if p.z >= a && p.z <= b {
@@ -687,7 +688,7 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
             count += 1;
             count_g[group[i]] += 1;
             if let Some(u) = order_axis(&bodies.shape[i]) {
-                let w = bodies.orientation[i] * u;
+                let w = poses[i].orientation * u;
                 axes.push(w);
                 axes_g[group[i]].push(w);
             }

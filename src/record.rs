@@ -113,7 +113,8 @@ pub fn frame(world: &mut World) {
         return;
     }
     with(world, |rec, w| {
-        record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), w.resource::<SimClock>())
+        let poses = thermobed_systems::bodies::poses_of(w);
+        record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), &poses, w.resource::<SimClock>())
     });
 }
 
@@ -126,13 +127,14 @@ pub fn thermal(world: &mut World, r: &crate::thermal::ThermalResults) {
         let d = w.resource::<Domain>();
         rec.log_layers("bed/layers", (lay.z_min, lay.z_hot), (lay.z_cold, lay.z_max), (d.size.x, d.size.y))?;
         let b = w.resource::<Bodies>();
+        let poses = thermobed_systems::bodies::poses_of(w);
         if let Some(links) = w.get_resource::<HeatLinks>() {
             let mut seg = Vec::new();
             let mut q = Vec::new();
             for s in &links.sets {
                 for k in 0..s.len() {
                     let (i, j) = (s.i[k] as usize, s.j[k] as usize);
-                    let (pi, pj) = (b.position[i], b.position[j]);
+                    let (pi, pj) = (poses[i].position, poses[j].position);
                     let pj = pi + d.min_image(pj - pi);
                     seg.push((pi, pj));
                     q.push((s.g[k] * (b.temperature[i] - b.temperature[j])).abs());
@@ -151,7 +153,7 @@ pub fn thermal(world: &mut World, r: &crate::thermal::ThermalResults) {
         }
         // Mean temperature by height: hot layer, bulk, cold layer.
         let mean = |f: &dyn Fn(f64) -> bool| {
-            let v: Vec<f64> = (0..b.len()).filter(|&i| f(b.position[i].z)).map(|i| b.temperature[i]).collect();
+            let v: Vec<f64> = (0..b.len()).filter(|&i| f(poses[i].position.z)).map(|i| b.temperature[i]).collect();
             if v.is_empty() {
                 f64::NAN
             } else {

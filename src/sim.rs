@@ -349,9 +349,9 @@ impl Simulation {
                 clock.dt
             );
         }
-        let bodies = self.world.resource::<Bodies>();
+        let poses = thermobed_systems::bodies::poses_of(&self.world);
         let domain = self.world.resource::<Domain>();
-        for (i, p) in bodies.position.iter().enumerate() {
+        for (i, p) in poses.iter().map(|p| &p.position).enumerate() {
             for w in &domain.walls {
                 if w.distance(*p) < 0.0 {
                     bail!(

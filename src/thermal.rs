@@ -120,16 +120,16 @@ pub fn thermal_table(s: &Scenario, h: &HeatSpec, table: &MaterialTable) -> Resul
 }
 
 impl Layers {
-    /// The held temperature of every particle: `hot` below the hot layer's inner face, `cold` above
+    /// The held temperature of every particle (`bodies` with its poses, [`thermobed_systems::bodies::with_poses`]): `hot` below the hot layer's inner face, `cold` above
     /// the cold layer's, `None` (free) between.
     pub fn fixed_temperatures(&self, bodies: &Bodies, hot: f64, cold: f64) -> Vec<Option<f64>> {
         bodies
-            .position
+            .poses
             .iter()
             .map(|p| {
-                if p.z < self.z_hot {
+                if p.position.z < self.z_hot {
                     Some(hot)
-                } else if p.z > self.z_cold {
+                } else if p.position.z > self.z_cold {
                     Some(cold)
                 } else {
                     None
@@ -150,7 +150,8 @@ pub fn thermal_step_bound_in(world: &World) -> f64 {
     )
 }
 
-/// Hot and cold layers as LAMMPS' etc.sh defines them: centres below z_min + L·d are hot, above
+/// Hot and cold layers (of `bodies` with its poses, [`thermobed_systems::bodies::with_poses`]) as LAMMPS' etc.sh
+/// defines them: centres below z_min + L·d are hot, above
 /// z_max − L·d cold; z_min/z_max the lowest bottom and the highest top; d the median diameter.
 pub fn layers(bodies: &Bodies, layers_d: f64) -> Layers {
     let n = bodies.len();
@@ -158,21 +159,21 @@ pub fn layers(bodies: &Bodies, layers_d: f64) -> Layers {
         match bodies.shape[i] {
             thermobed_systems::shape::Shape::Sphere { radius } => radius,
             thermobed_systems::shape::Shape::Ellipsoid { semi_axes: s } => {
-                let e = bodies.orientation[i].inverse() * glam_z();
+                let e = bodies.poses[i].orientation.inverse() * glam_z();
                 ((s.x * e.x).powi(2) + (s.y * e.y).powi(2) + (s.z * e.z).powi(2)).sqrt()
             }
         }
     };
-    let z_min = (0..n).map(|i| bodies.position[i].z - half_height(i)).fold(f64::INFINITY, f64::min);
-    let z_max = (0..n).map(|i| bodies.position[i].z + half_height(i)).fold(f64::NEG_INFINITY, f64::max);
+    let z_min = (0..n).map(|i| bodies.poses[i].position.z - half_height(i)).fold(f64::INFINITY, f64::min);
+    let z_max = (0..n).map(|i| bodies.poses[i].position.z + half_height(i)).fold(f64::NEG_INFINITY, f64::max);
     let mut d: Vec<f64> = bodies.shape.iter().map(|s| 2.0 * s.equivalent_radius()).collect();
     d.sort_by(f64::total_cmp);
     // Median as Python's statistics.median (mean of the middle two for an even count).
     let diameter = if n % 2 == 1 { d[n / 2] } else { 0.5 * (d[n / 2 - 1] + d[n / 2]) };
     let z_hot = z_min + layers_d * diameter;
     let z_cold = z_max - layers_d * diameter;
-    let hot_particles = bodies.position.iter().filter(|p| p.z < z_hot).count();
-    let cold_particles = bodies.position.iter().filter(|p| p.z > z_cold).count();
+    let hot_particles = bodies.poses.iter().filter(|p| p.position.z < z_hot).count();
+    let cold_particles = bodies.poses.iter().filter(|p| p.position.z > z_cold).count();
     Layers { z_min, z_max, z_hot, z_cold, diameter, hot_particles, cold_particles }
 }
 
@@ -182,7 +183,7 @@ fn glam_z() -> thermobed_systems::prelude::DVec3 {
 
 /// Heat flow upwards [W] through the plane z = `z` by each link set (radiation last).
 fn plane_flows(bodies: &Bodies, links: &HeatLinks, t: &[f64], z: f64) -> Vec<f64> {
-    let pz = |i: usize| bodies.position[i].z;
+    let pz = |i: usize| bodies.poses[i].position.z;
     let cross = |i: usize, j: usize| -> f64 {
         let (zi, zj) = (pz(i), pz(j));
         if zi < z && zj >= z {
@@ -379,7 +380,7 @@ pub fn run_thermal_with(
         list.near_gap = list.near_gap.max(gap);
     }
     crate::run::refresh_contacts(&mut sim.world);
-    let bodies = sim.world.resource::<Bodies>().clone();
+    let bodies = thermobed_systems::bodies::with_poses(&sim.world);
     let n = bodies.len();
     let lay = layers(&bodies, layers_d);
     if lay.z_cold <= lay.z_hot {
@@ -474,9 +475,9 @@ pub fn run_thermal_with(
                     pb.set(steps);
                     let recording = sim.world.contains_resource::<thermobed_record::Recorder>();
                     if *tolerance > 0.0 || recording {
-                        let b = sim.world.resource::<Bodies>();
+                        let b = thermobed_systems::bodies::with_poses(&sim.world);
                         let q: f64 =
-                            plane_flows(b, sim.world.resource::<HeatLinks>(), &b.temperature, z_mid).iter().sum();
+                            plane_flows(&b, sim.world.resource::<HeatLinks>(), &b.temperature, z_mid).iter().sum();
                         if recording {
                             // The running ETC estimate, on the `step` timeline after the mechanics'
                             // steps, and the thermal time on `sim_time`.
@@ -508,7 +509,7 @@ pub fn run_thermal_with(
     let solve_time = start.elapsed().as_secs_f64();
     // Measurement at the final temperatures.
     crate::run::refresh_contacts(&mut sim.world);
-    let b = sim.world.resource::<Bodies>().clone();
+    let b = thermobed_systems::bodies::with_poses(&sim.world);
     let links = sim.world.resource::<HeatLinks>().clone();
     let t = &b.temperature;
     let names = set_names(&links);
@@ -539,8 +540,8 @@ pub fn run_thermal_with(
     // Gradient in the central half of the free region.
     let (za, zb) = (lay.z_hot + 0.25 * (lay.z_cold - lay.z_hot), lay.z_cold - 0.25 * (lay.z_cold - lay.z_hot));
     let pts: Vec<(f64, f64)> = (0..n)
-        .filter(|&i| fixed[i].is_none() && b.position[i].z >= za && b.position[i].z <= zb)
-        .map(|i| (b.position[i].z, t[i]))
+        .filter(|&i| fixed[i].is_none() && b.poses[i].position.z >= za && b.poses[i].position.z <= zb)
+        .map(|i| (b.poses[i].position.z, t[i]))
         .collect();
     let slope = linear_slope(&pts);
     let etc_grad = if slope != 0.0 { -q_mid / area / slope } else { f64::NAN };
@@ -713,7 +714,8 @@ fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64
     for k in 0..nb {
         let (z0, z1) = (lay.z_min + k as f64 * dz, lay.z_min + (k + 1) as f64 * dz);
         let zc = 0.5 * (z0 + z1);
-        let idx: Vec<usize> = (0..b.len()).filter(|&i| b.position[i].z >= z0 && b.position[i].z < z1).collect();
+        let idx: Vec<usize> =
+            (0..b.len()).filter(|&i| b.poses[i].position.z >= z0 && b.poses[i].position.z < z1).collect();
         let nfix = idx.iter().filter(|&&i| fixed[i].is_some()).count();
         let mean = if idx.is_empty() {
             f64::NAN

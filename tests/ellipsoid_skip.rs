@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use thermobed::sim::Simulation;
-use thermobed::systems::bodies::Bodies;
+use thermobed::systems::bodies::poses_of;
 use thermobed::systems::broadphase::NeighborList;
 use thermobed::systems::components::{ParticleIndex, Shape, Velocity};
 use thermobed::systems::contacts::{ContactList, WallContactList};
@@ -79,8 +79,8 @@ fn run(record_gap: f64, steps: usize) {
                 && x.anchor_j == y.anchor_j;
             assert!(same, "step {step}: slot {k} memory differs: {x:?} against {y:?}");
         }
-        let (ba, bb) = (a.world.resource::<Bodies>(), b.world.resource::<Bodies>());
-        assert!(ba.position == bb.position && ba.orientation == bb.orientation, "step {step}: poses differ");
+        let (ba, bb) = (poses_of(&a.world), poses_of(&b.world));
+        assert!(ba == bb, "step {step}: poses differ");
         let vel = |s: &mut Simulation| -> Vec<(u32, Velocity)> {
             let mut v: Vec<_> =
                 s.world.query::<(&ParticleIndex, &Velocity)>().iter(&s.world).map(|(i, v)| (i.0, *v)).collect();

@@ -8,7 +8,6 @@ use std::collections::HashSet;
 
 use common::*;
 use thermobed::sim::Simulation;
-use thermobed::systems::bodies::Bodies;
 use thermobed::systems::broadphase::NeighborList;
 use thermobed::systems::components::Shape;
 use thermobed::systems::contacts::ContactList;
@@ -57,8 +56,10 @@ fn run(record_gap: f64, steps: usize) {
     let mut smallest = f64::INFINITY;
     let mut checked = 0usize;
     for step in 0..steps {
+        // The poses the step's contact detection sees: those at its start.
+        let poses = thermobed::systems::bodies::poses_of(&sim.world).into_owned();
         sim.step().unwrap();
-        let b = sim.world.resource::<Bodies>();
+        let b = sim.world.resource::<thermobed::systems::bodies::Bodies>();
         let d = sim.world.resource::<Domain>();
         let list = sim.world.resource::<NeighborList>();
         let slots: HashSet<(u32, u32)> = list.slots.iter().map(|s| (s.i, s.j)).collect();
@@ -66,7 +67,7 @@ fn run(record_gap: f64, steps: usize) {
         let n = b.len();
         for i in 0..n {
             for j in i + 1..n {
-                let gap = d.min_image(b.position[j] - b.position[i]).length() - b.radius[i] - b.radius[j];
+                let gap = d.min_image(poses[j].position - poses[i].position).length() - b.radius[i] - b.radius[j];
                 if gap < list.near_gap {
                     let key = (i as u32, j as u32);
                     assert!(slots.contains(&key), "step {step}: pair {key:?} (gap {gap:.3e} m) missing from the list");

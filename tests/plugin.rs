@@ -29,9 +29,9 @@ fn volumetric_heating_plug_in_adds_its_power_to_the_steady_balance() {
     // Power of the free particles: power density × their volume.
     let lay = &t["layers"];
     let (z_hot, z_cold) = (lay["z_hot"].as_f64().unwrap(), lay["z_cold"].as_f64().unwrap());
-    let b = o.sim.world.resource::<thermobed_systems::bodies::Bodies>();
+    let b = thermobed_systems::bodies::with_poses(&o.sim.world);
     let power: f64 = (0..b.len())
-        .filter(|&i| b.position[i].z >= z_hot && b.position[i].z <= z_cold)
+        .filter(|&i| b.poses[i].position.z >= z_hot && b.poses[i].position.z <= z_cold)
         .map(|i| 2e5 * b.shape[i].volume())
         .sum();
     println!("out of hot {out_hot:.6e} W, into cold {into_cold:.6e} W, released {power:.6e} W");

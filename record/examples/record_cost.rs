@@ -11,6 +11,7 @@ use std::time::Instant;
 use glam::{DQuat, DVec3};
 use thermobed_record::{Recorder, TemperatureScale};
 use thermobed_systems::bodies::Bodies;
+use thermobed_systems::components::Pose;
 use thermobed_systems::shape::Shape;
 
 fn main() -> anyhow::Result<()> {
@@ -22,8 +23,10 @@ fn main() -> anyhow::Result<()> {
     let mut b = Bodies::default();
     for i in 0..n {
         let f = i as f64;
-        b.position.push(DVec3::new((f * 0.37).fract(), (f * 0.61).fract(), f / n as f64) * 0.05);
-        b.orientation.push(DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 0.1 * f));
+        b.poses.push(Pose {
+            position: DVec3::new((f * 0.37).fract(), (f * 0.61).fract(), f / n as f64) * 0.05,
+            orientation: DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 0.1 * f),
+        });
         b.shape.push(if i % 2 == 0 {
             Shape::Sphere { radius: 5e-4 }
         } else {
@@ -39,11 +42,11 @@ fn main() -> anyhow::Result<()> {
     for frame in 0..frames {
         rec.set_time(frame * 100, frame as f64 * 1e-3);
         let t = Instant::now();
-        rec.log_bodies("bed/particles", &b, scale)?;
+        rec.log_bodies("bed/particles", &b, &b.poses, scale)?;
         logging += t.elapsed();
-        for (k, (p, q)) in b.position.iter_mut().zip(&mut b.orientation).enumerate() {
-            p.z -= 1e-6 * (k % 5) as f64;
-            *q *= DQuat::from_rotation_z(1e-3);
+        for (k, p) in b.poses.iter_mut().enumerate() {
+            p.position.z -= 1e-6 * (k % 5) as f64;
+            p.orientation *= DQuat::from_rotation_z(1e-3);
         }
         for t in &mut b.temperature {
             *t += 0.1;

@@ -9,6 +9,7 @@ use glam::{DQuat, DVec3};
 use rerun::external::arrow::array::{ArrayRef, Float64Array};
 use rerun::{AnyValues, RecordingStream, RecordingStreamBuilder};
 use thermobed_systems::bodies::Bodies;
+use thermobed_systems::components::Pose;
 use thermobed_systems::shape::Shape;
 use thermobed_systems::walls::Domain;
 
@@ -197,9 +198,9 @@ impl Recorder {
         Ok(())
     }
 
-    /// Log all particles of `bodies` (positions, shapes, orientations, temperatures) at `entity`,
-    /// see [`Recorder::log_particles`].
-    pub fn log_bodies(&self, entity: &str, bodies: &Bodies, scale: ColorScale) -> Result<()> {
+    /// Log all particles of `bodies` with their `poses` (index order; positions, shapes,
+    /// orientations, temperatures) at `entity`, see [`Recorder::log_particles`].
+    pub fn log_bodies(&self, entity: &str, bodies: &Bodies, poses: &[Pose], scale: ColorScale) -> Result<()> {
         if !self.is_enabled() {
             return Ok(());
         }
@@ -209,7 +210,9 @@ impl Recorder {
         } else {
             vec![f64::NAN; bodies.len()]
         };
-        self.log_particles(entity, &bodies.position, &half, &bodies.orientation, &temps, scale)
+        let position: Vec<DVec3> = poses.iter().map(|p| p.position).collect();
+        let orientation: Vec<glam::DQuat> = poses.iter().map(|p| p.orientation).collect();
+        self.log_particles(entity, &position, &half, &orientation, &temps, scale)
     }
 
     /// Log the simulation box of `domain` (static): its outline as a wireframe box at

@@ -2,7 +2,8 @@
 
 use anyhow::Result;
 use bevy_ecs::prelude::{Res, ResMut, Resource};
-use thermobed_systems::bodies::Bodies;
+use thermobed_systems::bodies::{Bodies, Poses};
+use thermobed_systems::components::Pose;
 use thermobed_systems::timestep::SimClock;
 
 use crate::colormap::TemperatureScale;
@@ -43,12 +44,18 @@ impl RecordSettings {
 
 /// Log one frame of `bodies` at the clock's time: the particles and, if asked, the temperature
 /// statistics. Use it outside the schedule, e.g. for the initial state.
-pub fn record_frame(rec: &mut Recorder, settings: &RecordSettings, bodies: &Bodies, clock: &SimClock) -> Result<()> {
+pub fn record_frame(
+    rec: &mut Recorder,
+    settings: &RecordSettings,
+    bodies: &Bodies,
+    poses: &[Pose],
+    clock: &SimClock,
+) -> Result<()> {
     if !rec.is_enabled() {
         return Ok(());
     }
     rec.set_time(clock.step, clock.time);
-    rec.log_bodies(&settings.entity, bodies, settings.scale)?;
+    rec.log_bodies(&settings.entity, bodies, poses, settings.scale)?;
     if let Some(prefix) = &settings.stats {
         let (mut sum, mut n, mut lo, mut hi) = (0.0, 0usize, f64::INFINITY, f64::NEG_INFINITY);
         for &t in bodies.temperature.iter().filter(|t| t.is_finite()) {
@@ -67,17 +74,18 @@ pub fn record_frame(rec: &mut Recorder, settings: &RecordSettings, bodies: &Bodi
 }
 
 /// Log the particles every `RecordSettings::every` steps; meant for `StepSet::Record`. Needs the
-/// resources [`Recorder`], [`RecordSettings`], `Bodies` and `SimClock`. A logging error is kept
+/// resources [`Recorder`], [`RecordSettings`], `Bodies` and `SimClock` (and the particles' poses). A logging error is kept
 /// in the recorder and returned by [`Recorder::finish`].
 pub fn record_bodies(
     mut rec: ResMut<Recorder>,
     settings: Res<RecordSettings>,
     bodies: Res<Bodies>,
+    poses: Poses,
     clock: Res<SimClock>,
 ) {
     if !rec.is_enabled() || !settings.is_due(clock.step) {
         return;
     }
-    let r = record_frame(&mut rec, &settings, &bodies, &clock);
+    let r = record_frame(&mut rec, &settings, &bodies, poses.get(), &clock);
     rec.defer_error(r);
 }

@@ -95,7 +95,8 @@ fn disabled_recorder_is_a_no_op_and_bad_paths_fail() {
     assert!(!rec.is_enabled());
     rec.set_time(3, 1.0);
     rec.log_scalar("x", 1.0).unwrap();
-    rec.log_bodies("p", &bodies(2, 2), TemperatureScale::new(0.0, 1.0)).unwrap();
+    let b = bodies(2, 2);
+    rec.log_bodies("p", &b, &b.poses, TemperatureScale::new(0.0, 1.0)).unwrap();
     rec.finish().unwrap();
 
     let missing_dir = scratch("no-such-dir").join("x.rrd");
@@ -108,8 +109,8 @@ fn mismatched_lengths_are_errors() {
     let path = scratch("mismatch.rrd");
     let rec = Recorder::create(&path, "thermobed_test").unwrap();
     let b = bodies(2, 2);
-    let err =
-        rec.log_particles("p", &b.position, &b.position[..3], &[], &b.temperature, TemperatureScale::new(0.0, 1.0));
+    let position: Vec<_> = b.poses.iter().map(|p| p.position).collect();
+    let err = rec.log_particles("p", &position, &position[..3], &[], &b.temperature, TemperatureScale::new(0.0, 1.0));
     assert!(err.is_err());
     rec.finish().unwrap();
 }

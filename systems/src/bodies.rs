@@ -2,8 +2,11 @@
 //!
 //! The ECS components are the source of truth. At the start of each step `snapshot_bodies` copies
 //! what the pair loops need into plain arrays so that rayon can work on slices and pair kernels can
-//! address both partners by index (velocities excepted: the contact force reads that column
-//! directly). Static data (shape, mass, material) is copied only when it has changed.
+//! address both partners by index. Poses and velocities are not copied: systems read those ECS
+//! columns directly in index order ([`Poses`]; `contact_force::velocities_by_index`), which holds
+//! whenever the particles sit in one table in index order (the usual case: spawned in index order,
+//! never despawned, none fixed); otherwise the snapshot gathers a copy of the poses. Static data
+//! (shape, mass, material) is copied only when it has changed.
 
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
@@ -13,8 +16,10 @@ use crate::components::*;
 /// Snapshot of all particles, indexed by [`ParticleIndex`] (resource).
 #[derive(Resource, Default, Clone, Debug)]
 pub struct Bodies {
-    pub position: Vec<DVec3>,
-    pub orientation: Vec<DQuat>,
+    /// A copy of the poses in index order, kept only when the ECS column is not in index order
+    /// (see [`Poses`], which systems read them through), or filled by code that builds a `Bodies`
+    /// by hand (tests, tools); empty otherwise.
+    pub poses: Vec<Pose>,
     pub shape: Vec<Shape>,
     /// Bounding radius of the shape [m].
     pub radius: Vec<f64>,
@@ -30,11 +35,11 @@ pub struct Bodies {
 
 impl Bodies {
     pub fn len(&self) -> usize {
-        self.position.len()
+        self.shape.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.position.is_empty()
+        self.shape.is_empty()
     }
 
     /// Largest bounding radius [m] (0 when empty).
@@ -48,8 +53,7 @@ impl Bodies {
             (x.len() * size_of::<T>(), x.capacity() * size_of::<T>())
         }
         [
-            v(&self.position),
-            v(&self.orientation),
+            v(&self.poses),
             v(&self.shape),
             v(&self.radius),
             v(&self.mass),
@@ -63,12 +67,10 @@ impl Bodies {
     }
 
     fn resize(&mut self, n: usize) {
-        // Exact capacity (growth by doubling would leave up to 2x; the snapshot is 130 B/particle).
+        // Exact capacity (growth by doubling would leave up to 2x; the snapshot is 74 B/particle).
         fn exact<T>(v: &mut Vec<T>, n: usize) {
             v.reserve_exact(n.saturating_sub(v.len()));
         }
-        exact(&mut self.position, n);
-        exact(&mut self.orientation, n);
         exact(&mut self.shape, n);
         exact(&mut self.radius, n);
         exact(&mut self.mass, n);
@@ -76,8 +78,6 @@ impl Bodies {
         exact(&mut self.inv_mass, n);
         exact(&mut self.inv_inertia, n);
         exact(&mut self.temperature, n);
-        self.position.resize(n, DVec3::ZERO);
-        self.orientation.resize(n, DQuat::IDENTITY);
         self.shape.resize(n, Shape::Sphere { radius: 0.0 });
         self.radius.resize(n, 0.0);
         self.mass.resize(n, 0.0);
@@ -161,16 +161,15 @@ const SNAPSHOT_CHUNK: usize = 1024;
 
 /// Copy the particles' state into [`Bodies`].
 ///
-/// Velocities are not copied: the one pair loop that needs them, the contact force, reads the ECS
-/// column (`contact_force::velocities_by_index`). The pose and temperature are copied in parallel
-/// straight from the component columns when a table holds a contiguous run of particle indices (the
-/// usual case: particles are spawned in index order and never despawned); static data (shape, mass,
-/// material, fixed) only where it changed.
+/// Velocities and poses are not copied when their columns are in index order (see [`Poses`]). The
+/// temperature is copied in parallel straight from its column when a table holds a contiguous run of
+/// particle indices; static data (shape, mass, material, fixed) only where it changed.
 #[allow(clippy::type_complexity)]
 pub fn snapshot_bodies(
     mut bodies: ResMut<Bodies>,
     q: Query<(&ParticleIndex, &Pose, &Temperature, Ref<Shape>, Ref<MassProps>, Ref<MaterialId>, Has<Fixed>)>,
-    dynamic: Query<(&ParticleIndex, &Pose, &Temperature)>,
+    dynamic: Query<(&ParticleIndex, &Temperature)>,
+    poses: Query<(&ParticleIndex, &Pose)>,
 ) {
     use rayon::prelude::*;
     let bodies = bodies.bypass_change_detection();
@@ -179,36 +178,41 @@ pub fn snapshot_bodies(
     if grew {
         bodies.resize(n);
     }
-    // Moving state: per table, in parallel where its indices are a contiguous run.
+    // Temperatures: per table, in parallel where its indices are a contiguous run.
     let mut copied = false;
     if let Ok(tables) = dynamic.contiguous_iter() {
         copied = true;
-        for (idx, poses, temps) in tables {
+        for (idx, temps) in tables {
             let first = idx.first().map_or(0, |i| i.0 as usize);
             if !ParticleIndex::is_run(idx, first) || first + idx.len() > n {
                 copied = false;
                 break;
             }
-            let r = first..first + idx.len();
-            bodies.position[r.clone()]
+            bodies.temperature[first..first + idx.len()]
                 .par_chunks_mut(SNAPSHOT_CHUNK)
-                .zip(bodies.orientation[r.clone()].par_chunks_mut(SNAPSHOT_CHUNK))
-                .zip(bodies.temperature[r].par_chunks_mut(SNAPSHOT_CHUNK))
-                .zip(poses.par_chunks(SNAPSHOT_CHUNK).zip(temps.par_chunks(SNAPSHOT_CHUNK)))
-                .for_each(|(((x, q), t), (p, tt))| {
-                    for k in 0..x.len() {
-                        x[k] = p[k].position;
-                        q[k] = p[k].orientation;
+                .zip(temps.par_chunks(SNAPSHOT_CHUNK))
+                .for_each(|(t, tt)| {
+                    for k in 0..t.len() {
                         t[k] = tt[k].0;
                     }
                 });
         }
     }
+    // Poses: read in place when the column is in index order, else gathered.
+    if column_in_order(&poses, n).is_some() {
+        bodies.poses = Vec::new();
+    } else {
+        bodies.poses.clear();
+        bodies.poses.reserve_exact(n);
+        bodies.poses.resize(n, Pose::default());
+        for (idx, pose) in poses.iter() {
+            bodies.poses[idx.0 as usize] = *pose;
+        }
+    }
     for (idx, pose, temp, shape, mass, mat, fixed) in q.iter() {
         let i = idx.0 as usize;
+        let _ = pose;
         if !copied {
-            bodies.position[i] = pose.position;
-            bodies.orientation[i] = pose.orientation;
             bodies.temperature[i] = temp.0;
         }
         if grew || shape.is_changed() || mass.is_changed() || mat.is_changed() {
@@ -221,5 +225,98 @@ pub fn snapshot_bodies(
             bodies.inv_mass[i] = if fixed { 0.0 } else { mass.inv_mass() };
             bodies.inv_inertia[i] = if fixed { 0.0 } else { mass.inv_inertia().element_sum() / 3.0 };
         }
+    }
+}
+
+/// The pose column of `q` as one slice in [`ParticleIndex`] order, if the `n` particles sit in one table
+/// in index order (other tables empty).
+pub fn column_in_order<'a>(q: &'a Query<(&ParticleIndex, &Pose)>, n: usize) -> Option<&'a [Pose]> {
+    let mut tables = q.contiguous_iter().ok()?;
+    let mut first = tables.next();
+    while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
+        first = tables.next();
+    }
+    let (idx, v) = first?;
+    (idx.len() == n && ParticleIndex::is_run(idx, 0) && tables.all(|(idx, _)| idx.is_empty())).then_some(v)
+}
+
+/// The particles' poses in index order, for systems: the ECS [`Pose`] column itself when the
+/// particles sit in one table in index order (the usual case), else the copy that
+/// [`snapshot_bodies`] gathered at the start of the step.
+#[derive(bevy_ecs::system::SystemParam)]
+pub struct Poses<'w, 's> {
+    query: Query<'w, 's, (&'static ParticleIndex, &'static Pose)>,
+    bodies: Res<'w, Bodies>,
+}
+
+impl Poses<'_, '_> {
+    /// All poses, indexed by [`ParticleIndex`].
+    pub fn get(&self) -> &[Pose] {
+        let n = self.bodies.len();
+        if self.bodies.poses.len() == n && n > 0 {
+            return &self.bodies.poses;
+        }
+        column_in_order(&self.query, n).unwrap_or_else(|| {
+            assert!(n == 0, "particles were added or reordered since the step's snapshot");
+            &[]
+        })
+    }
+}
+
+/// The poses of all particles of `world` in [`ParticleIndex`] order, for code outside the step's
+/// systems: the ECS column itself when it is in index order, else a copy.
+pub fn poses_of(world: &World) -> std::borrow::Cow<'_, [Pose]> {
+    use std::borrow::Cow;
+    let Some(mut q) = world.try_query::<(&ParticleIndex, &Pose)>() else {
+        return Cow::Owned(Vec::new());
+    };
+    let n = q.iter(world).count();
+    if let Ok(mut tables) = q.contiguous_iter(world) {
+        let mut first = tables.next();
+        while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
+            first = tables.next();
+        }
+        if let Some((idx, v)) = first {
+            if idx.len() == n && ParticleIndex::is_run(idx, 0) && tables.all(|(idx, _)| idx.is_empty()) {
+                return Cow::Borrowed(v);
+            }
+        }
+    }
+    let mut out = vec![Pose::default(); n];
+    for (idx, pose) in q.iter(world) {
+        out[idx.0 as usize] = *pose;
+    }
+    Cow::Owned(out)
+}
+
+/// A copy of `world`'s [`Bodies`] with [`Bodies::poses`] filled (for analysis code outside the
+/// step's systems that wants one self-contained snapshot).
+pub fn with_poses(world: &World) -> Bodies {
+    let mut b = world.resource::<Bodies>().clone();
+    b.poses = poses_of(world).into_owned();
+    b
+}
+
+/// The positions of a pose slice, indexed like it: `Positions(poses)[i] == poses[i].position`.
+#[derive(Clone, Copy, Debug)]
+pub struct Positions<'a>(pub &'a [Pose]);
+
+impl std::ops::Index<usize> for Positions<'_> {
+    type Output = DVec3;
+    #[inline]
+    fn index(&self, i: usize) -> &DVec3 {
+        &self.0[i].position
+    }
+}
+
+/// The orientations of a pose slice, indexed like it: `Orientations(poses)[i] == poses[i].orientation`.
+#[derive(Clone, Copy, Debug)]
+pub struct Orientations<'a>(pub &'a [Pose]);
+
+impl std::ops::Index<usize> for Orientations<'_> {
+    type Output = DQuat;
+    #[inline]
+    fn index(&self, i: usize) -> &DQuat {
+        &self.0[i].orientation
     }
 }

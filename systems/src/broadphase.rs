@@ -11,7 +11,8 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::bodies::Bodies;
+use crate::bodies::{Bodies, Poses};
+use crate::components::Pose;
 use crate::walls::Domain;
 
 /// A candidate pair, i < j, and the state it carries between steps.
@@ -143,12 +144,14 @@ pub fn stamps(step: u64) -> (u32, u32) {
 /// positions only, so results stay independent of the thread count.
 pub fn broadphase(
     bodies: Res<Bodies>,
+    poses: Poses,
     domain: Res<Domain>,
     clock: Option<Res<crate::timestep::SimClock>>,
     mut list: ResMut<NeighborList>,
 ) {
     let list = list.bypass_change_detection();
     let n = bodies.len();
+    let poses = poses.get();
     list.steps_since_build += 1;
     let fresh = list.dirty || list.reference.len() != n;
     // In parallel chunks (the workers are kept awake across the step, `crate::warm`); a maximum is
@@ -156,15 +159,16 @@ pub fn broadphase(
     let moved2 = if fresh {
         0.0
     } else {
-        bodies
-            .position
+        poses
             .par_chunks(4096)
             .zip(list.reference.par_chunks(4096))
             .map(|(ps, rs)| {
                 ps.iter()
                     .zip(rs)
                     .map(|(p, r)| {
-                        domain.min_image(*p - DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64)).length_squared()
+                        domain
+                            .min_image(p.position - DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64))
+                            .length_squared()
                     })
                     .fold(0.0, f64::max)
             })
@@ -180,14 +184,14 @@ pub fn broadphase(
         adaptive && !fresh && !expired && list.steps_since_build % SKIN_TARGET_STEPS == 0 && wanted < 0.5 * list.skin;
     if fresh || expired || retune {
         list.skin = if fresh { list.skin_max } else { wanted };
-        build(&bodies, &domain, list, clock.map(|c| stamps(c.step).1));
+        build(&bodies, poses, &domain, list, clock.map(|c| stamps(c.step).1));
     }
 }
 
 /// Build the neighbour list from scratch (keeping the history of pairs that persist). `live_stamp`:
 /// the stamp of history the next force stage reads as live (see [`stamps`]; `None`: the latest
 /// stamp in the list).
-pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_stamp: Option<u32>) {
+pub fn build(bodies: &Bodies, poses: &[Pose], domain: &Domain, list: &mut NeighborList, live_stamp: Option<u32>) {
     let n = bodies.len();
     list.dirty = false;
     list.builds += 1;
@@ -195,9 +199,9 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
     list.track_normals |= bodies.shape.iter().any(|s| !s.is_sphere());
     list.reference.clear();
     list.reference.reserve_exact(n);
-    list.reference.extend(bodies.position.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]));
+    list.reference.extend(poses.iter().map(|p| p.position.as_vec3().to_array()));
     // Rounding to f32 moves a coordinate by at most |x|·2⁻²⁴; a vector by √3 times the largest.
-    let largest = bodies.position.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max);
+    let largest = poses.iter().map(|p| p.position.abs().max_element()).fold(0.0, f64::max);
     list.reference_error = 3f64.sqrt() * largest * f64::powi(2.0, -24) * (1.0 + 1e-6);
     if n == 0 {
         list.slots.clear();
@@ -207,8 +211,9 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
     let rmax = bodies.max_radius();
     let extra = list.near_gap + list.skin;
     let cell = (2.0 * rmax + extra).max(1e-300);
-    let pos = &bodies.position;
-    let (zmin, zmax) = pos.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.z), b.max(p.z)));
+    let pos = |i: usize| poses[i].position;
+    let (zmin, zmax) =
+        poses.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.position.z), b.max(p.position.z)));
     let size = domain.size;
     // Cell counts are capped in f64 before any integer cast; the z cells grow when the particles
     // spread over a tall range (one ejected particle must not allocate a huge grid).
@@ -228,7 +233,7 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
     let flat = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
     let ncell = dims[0] * dims[1] * dims[2];
     // Counting sort of particles into cells.
-    let cells: Vec<u32> = pos.iter().map(|p| flat(cell_of(*p)) as u32).collect();
+    let cells: Vec<u32> = poses.iter().map(|p| flat(cell_of(p.position)) as u32).collect();
     let mut start = vec![0u32; ncell + 1];
     for &c in &cells {
         start[c as usize + 1] += 1;
@@ -273,7 +278,7 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
             let mut counts = Vec::with_capacity(CHUNK);
             let mut mine: Vec<u32> = Vec::new();
             for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
-                let pi = pos[i];
+                let pi = pos(i);
                 let c = cell_of(pi);
                 mine.clear();
                 for &cz in &axis_neighbours(2, c[2]) {
@@ -285,7 +290,7 @@ pub fn build(bodies: &Bodies, domain: &Domain, list: &mut NeighborList, live_sta
                                     continue;
                                 }
                                 let range = radius[i] + radius[j as usize] + extra;
-                                if domain.min_image(pos[j as usize] - pi).length_squared() < range * range {
+                                if domain.min_image(pos(j as usize) - pi).length_squared() < range * range {
                                     mine.push(j);
                                 }
                             }

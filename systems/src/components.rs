@@ -16,6 +16,13 @@ pub struct Pose {
     pub orientation: DQuat,
 }
 
+impl Default for Pose {
+    /// At the origin, body frame aligned with the world frame.
+    fn default() -> Self {
+        Pose { position: DVec3::ZERO, orientation: DQuat::IDENTITY }
+    }
+}
+
 /// Linear velocity of the centre [m/s] and angular velocity [rad/s], both in the world frame.
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
 pub struct Velocity {

@@ -10,7 +10,7 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::bodies::Bodies;
+use crate::bodies::{Bodies, Poses};
 use crate::broadphase::{NeighborList, PairSlot};
 use crate::components::{Accumulators, ParticleIndex, Velocity};
 use crate::contacts::{ContactList, WallContactList};
@@ -143,6 +143,7 @@ unsafe impl Sync for Slots {}
 #[allow(clippy::too_many_arguments)]
 pub fn contact_force(
     bodies: Res<Bodies>,
+    poses: Poses,
     domain: Res<Domain>,
     table: Res<MaterialTable>,
     clock: Res<SimClock>,
@@ -156,6 +157,7 @@ pub fn contact_force(
     let dt = clock.dt;
     let (stamp_now, stamp_prev) = crate::broadphase::stamps(clock.step);
     let b = &*bodies;
+    let poses = poses.get();
     let n = b.len();
     let mut gathered = Vec::new();
     let vel = velocities_by_index(&velocities, n, &mut gathered);
@@ -255,7 +257,7 @@ pub fn contact_force(
             let mut history = if slot.stamp == stamp_prev { slot.history } else { DVec3::ZERO };
             let inv_i = if rolling { (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j)) } else { 1.0 };
             let p = table.pair(b.material[i], b.material[j]);
-            let lever_j = c.lever_j(c.branch(&b.position, &domain));
+            let lever_j = c.lever_j(c.branch(poses, &domain));
             let (ui, uj) = (&vel[i], &vel[j]);
             let vi = ui.linear + ui.angular.cross(c.lever_i);
             let vj = uj.linear + uj.angular.cross(lever_j);
@@ -330,6 +332,7 @@ pub fn contact_force(
 /// to the contacts' normal force.
 pub fn van_der_waals_force(
     bodies: Res<Bodies>,
+    poses: Poses,
     domain: Res<Domain>,
     table: Res<MaterialTable>,
     mut contacts: ResMut<ContactList>,
@@ -338,6 +341,7 @@ pub fn van_der_waals_force(
     mut accumulators: Query<(&ParticleIndex, &mut Accumulators)>,
 ) {
     let b = &*bodies;
+    let poses = poses.get();
     let buffers = buffers.bypass_change_detection();
     let n = b.len();
     let buf: &mut [[DVec3; 2]] = if buffers.direct {
@@ -362,7 +366,7 @@ pub fn van_der_waals_force(
             continue;
         }
         c.normal_force -= f.dot(c.normal) as f32;
-        let lever_j = c.lever_j(c.branch(&b.position, &domain));
+        let lever_j = c.lever_j(c.branch(poses, &domain));
         buf[i][0] += f;
         buf[i][1] += c.lever_i.cross(f);
         buf[j][0] -= f;

@@ -8,6 +8,7 @@
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
+use crate::components::Pose;
 use crate::walls::Domain;
 
 /// Geometry (and, after the contact force stage, forces) of one near or touching pair.
@@ -62,8 +63,8 @@ impl Contact {
     /// Centre-to-centre vector x_j − x_i [m], minimum image, from the body positions of this step
     /// (the same expression the narrowphase evaluated, so the same bits).
     #[inline]
-    pub fn branch(&self, position: &[DVec3], domain: &Domain) -> DVec3 {
-        domain.min_image(position[self.j as usize] - position[self.i as usize])
+    pub fn branch(&self, poses: &[Pose], domain: &Domain) -> DVec3 {
+        domain.min_image(poses[self.j as usize].position - poses[self.i as usize].position)
     }
 
     /// Contact point relative to the centre of j [m], given the [`Contact::branch`] vector.

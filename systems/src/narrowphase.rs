@@ -42,8 +42,9 @@ use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
-use crate::bodies::Bodies;
+use crate::bodies::{Bodies, Orientations, Poses, Positions};
 use crate::broadphase::{NeighborList, SlotMemory};
+use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::geometry::{
     ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, ShapeMatrices, SupportSeed,
@@ -362,7 +363,7 @@ pub struct MotionLedger {
 impl MotionLedger {
     /// Advance the motion bounds to the bodies' current poses; true if the bounds were reset (every
     /// standing proof is then void).
-    fn advance(&mut self, bodies: &Bodies, domain: &Domain, builds: u64, near: f64) -> bool {
+    fn advance(&mut self, bodies: &Bodies, poses: &[Pose], domain: &Domain, builds: u64, near: f64) -> bool {
         let n = bodies.len();
         let mut reset = !self.valid
             || self.travel.len() != n
@@ -375,13 +376,13 @@ impl MotionLedger {
             let cap = 4.0 * bodies.max_radius();
             let mut max_t: f64 = 0.0;
             for i in 0..n {
-                let (p, p0) = (bodies.position[i], self.position[i]);
+                let (p, p0) = (poses[i].position, self.position[i]);
                 let dx = domain.min_image(p - p0).length();
                 let a = match bodies.shape[i] {
                     Shape::Sphere { .. } => 0.0,
                     Shape::Ellipsoid { semi_axes } => semi_axes.max_element(),
                 };
-                let rel = self.orientation[i].conjugate() * bodies.orientation[i];
+                let rel = self.orientation[i].conjugate() * poses[i].orientation;
                 let chord = 2.0 * DVec3::new(rel.x, rel.y, rel.z).length();
                 let pad = 8.0 * f64::EPSILON * (p.abs().max_element() + p0.abs().max_element() + wrap);
                 let inc = (dx + a * chord) * (1.0 + 1e-12) + pad;
@@ -397,8 +398,10 @@ impl MotionLedger {
             self.travel.resize(n, 0.0);
             self.shape.clone_from(&bodies.shape);
         }
-        self.position.clone_from(&bodies.position);
-        self.orientation.clone_from(&bodies.orientation);
+        self.position.clear();
+        self.position.extend(poses.iter().map(|p| p.position));
+        self.orientation.clear();
+        self.orientation.extend(poses.iter().map(|p| p.orientation));
         self.builds = builds;
         self.near = near;
         self.valid = true;
@@ -421,6 +424,7 @@ fn f32_below(x: f64) -> f32 {
 #[allow(clippy::too_many_arguments)]
 pub fn narrowphase(
     bodies: Res<Bodies>,
+    poses: Poses,
     domain: Res<Domain>,
     settings: Res<NarrowphaseSettings>,
     mut stats: ResMut<NarrowphaseStats>,
@@ -436,8 +440,9 @@ pub fn narrowphase(
     let stats = stats.bypass_change_detection();
     let near = list.near_gap;
     let cap = settings.r_eff_cap;
-    let pos = &bodies.position;
-    let orient = &bodies.orientation;
+    let poses = poses.get();
+    let pos = Positions(poses);
+    let orient = Orientations(poses);
     let shape = &bodies.shape;
     let radius = &bodies.radius;
     let slots = &list.slots;
@@ -478,7 +483,7 @@ pub fn narrowphase(
     // Far-pair skip: advance the motion bounds; a reset voids every standing proof.
     let skip_on = list.track_normals && skip.is_none_or(|s| s.0);
     if skip_on {
-        if ledger.advance(&bodies, &domain, list.builds, near) {
+        if ledger.advance(&bodies, poses, &domain, list.builds, near) {
             list.warm.iter_mut().for_each(|m| m.clear_until = 0.0);
         }
     } else {

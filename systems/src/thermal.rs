@@ -14,7 +14,7 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::bodies::Bodies;
+use crate::bodies::{Bodies, Poses};
 use crate::components::{MaterialId, ParticleIndex, Temperature};
 use crate::contacts::{Contact, ContactList};
 use crate::geometry::Ellipsoid;
@@ -470,6 +470,7 @@ pub fn gas_gap_link(
 /// Gas-gap conduction system: one link per recorded pair within the model's cut-off.
 pub fn gas_gap_conduction(
     bodies: Res<Bodies>,
+    poses: Poses,
     domain: Res<Domain>,
     contacts: Res<ContactList>,
     table: Res<ThermalTable>,
@@ -482,6 +483,7 @@ pub fn gas_gap_conduction(
     // Each pair costs a quadrature (~0.5 µs for spheres, a few µs for ellipsoids): parallel over the contact-list chunks, then appended
     // in chunk order (deterministic).
     let b = &*bodies;
+    let poses = poses.get();
     let per_chunk: Vec<Vec<(u32, u32, f64)>> = contacts
         .chunks
         .par_iter()
@@ -496,11 +498,11 @@ pub fn gas_gap_conduction(
                     let factor = correction.radius_factor(e_sim, e_real);
                     let g = gas_gap_link(
                         c,
-                        c.branch(&b.position, &domain),
+                        c.branch(poses, &domain),
                         &b.shape[i],
                         &b.shape[j],
-                        b.orientation[i],
-                        b.orientation[j],
+                        poses[i].orientation,
+                        poses[j].orientation,
                         table.conductivity[mi],
                         table.conductivity[mj],
                         kf,
@@ -523,6 +525,7 @@ pub fn gas_gap_conduction(
 /// conserved exactly.
 pub fn radiation_exchange(
     bodies: Res<Bodies>,
+    poses: Poses,
     domain: Res<Domain>,
     contacts: Res<ContactList>,
     table: Res<ThermalTable>,
@@ -534,10 +537,11 @@ pub fn radiation_exchange(
         return;
     }
     let n = bodies.len();
+    let poses = poses.get();
     let within = |c: &Contact| -> bool {
         let (i, j) = (c.i as usize, c.j as usize);
         let d = bodies.shape[i].equivalent_radius() + bodies.shape[j].equivalent_radius();
-        c.branch(&bodies.position, &domain).length_squared() <= (params.neighbourhood * d).powi(2)
+        c.branch(poses, &domain).length_squared() <= (params.neighbourhood * d).powi(2)
     };
     let mut count = vec![0usize; n];
     for c in contacts.iter().filter(|c| within(c)) {

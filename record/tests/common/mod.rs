@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use glam::{DQuat, DVec3};
 use thermobed_record::{Level, RecordSettings, Recorder, TemperatureScale};
 use thermobed_systems::bodies::Bodies;
+use thermobed_systems::components::Pose;
 use thermobed_systems::shape::Shape;
 use thermobed_systems::timestep::SimClock;
 use thermobed_systems::walls::Domain;
@@ -39,8 +40,10 @@ pub fn bodies(n_spheres: usize, n_ellipsoids: usize) -> Bodies {
         } else {
             Shape::Ellipsoid { semi_axes: DVec3::new(6e-4, 4e-4, 3e-4) }
         };
-        b.position.push(p);
-        b.orientation.push(DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 0.1 * f));
+        b.poses.push(Pose {
+            position: p,
+            orientation: DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 0.1 * f),
+        });
         b.radius.push(shape.bounding_radius());
         b.shape.push(shape);
         b.mass.push(1e-6);
@@ -75,17 +78,17 @@ pub fn write_reference(name: &str) -> PathBuf {
     for frame in 0..FRAMES {
         clock.step = frame * EVERY;
         clock.time = clock.step as f64 * DT;
-        thermobed_record::record_frame(&mut rec, &settings, &b, &clock).unwrap();
+        thermobed_record::record_frame(&mut rec, &settings, &b, &b.poses, &clock).unwrap();
         rec.log_scalar("stats/heat_flux", 10.0 * frame as f64).unwrap();
         rec.log_text(Level::Info, &format!("frame {frame}")).unwrap();
         for t in &mut b.temperature {
             *t += 1.0;
         }
-        for p in &mut b.position {
-            p.z -= 1e-5;
+        for p in &mut b.poses {
+            p.position.z -= 1e-5;
         }
     }
-    let segs: Vec<(DVec3, DVec3)> = (0..N - 1).map(|i| (b.position[i], b.position[i + 1])).collect();
+    let segs: Vec<(DVec3, DVec3)> = (0..N - 1).map(|i| (b.poses[i].position, b.poses[i + 1].position)).collect();
     let vals: Vec<f64> = (0..N - 1).map(|i| i as f64).collect();
     rec.log_contacts("bed/contacts", &segs, &vals, TemperatureScale::new(0.0, N as f64), 2e-5).unwrap();
     rec.finish().unwrap();
