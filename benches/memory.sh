@@ -9,20 +9,25 @@
 # Usage: benches/memory.sh [WORKDIR=out/bench_beds] [STEPS=2000] [THREADS=1] [KIND=spheres|ellipsoids]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-work=${1:-out/bench_beds} steps=${2:-2000} threads=${3:-1} kind=${4:-spheres}
+work=${1:-out/bench_beds} steps=${2:-2000} threads=${3:-1} kind=${4:-spheres} source=${5:-import}
 cargo build --release -q
 bin=${CARGO_TARGET_DIR:-target}/release/thermobed
 mkdir -p "$work"
-if [ ! -s "$work/$kind/packing.txt" ]; then
+if [ "$source" = import ] && [ ! -s "$work/$kind/packing.txt" ]; then
   "$bin" run "scenarios/bench_$kind.ron" --out "$work/$kind" --no-record | tail -1
 fi
 for k in 1 2; do
-  python3 - "scenarios/bench_$kind.ron" "$work/$kind/packing.txt" "$work/tile${k}_$kind" "$k" <<'PY'
+  python3 - "scenarios/bench_$kind.ron" "$work/$kind/packing.txt" "$work/tile${k}_$kind" "$k" "$source" <<'PY'
 import os, re, sys
-src, packing, out, k = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+src, packing, out, k, source = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5]
 s = open(src).read()
 m = re.search(r'size: \(([^,]+), ([^,]+), ([^)]+)\)', s)
 lx, ly = float(m.group(1)), float(m.group(2))
+if source == 'pour':
+    s = s[:m.start()] + 'size: (%r, %r, %s)' % (k * lx, k * ly, m.group(3)) + s[m.end():]
+    s = re.sub(r'count: (\d+)', lambda c: 'count: %d' % (k * k * int(c.group(1))), s)
+    open(out + '.ron', 'w').write(s)
+    sys.exit(0)
 rows = [l.split() for l in open(packing) if l.strip() and not l.startswith('#')]
 with open(out + '.txt', 'w') as f:
     f.write('# tiled %dx%d from %s\n' % (k, k, packing))
