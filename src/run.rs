@@ -36,12 +36,15 @@ pub struct RunOutcome {
     pub stats: PackingStats,
 }
 
-/// Refresh the contact list for the current positions without moving anything.
+/// Refresh the contact list for the current positions without moving anything. The neighbour list
+/// is rebuilt only if it has to be (particles added, moved more than half the skin since it was
+/// built, or a larger recorded gap); set `NeighborList::dirty` to force it. (Forcing it at the end
+/// of every phase rebuilt a settled bed's list with the largest skin: 1.6x the pairs for the next
+/// 100 steps, the peak memory of a run.)
 pub fn refresh_contacts(world: &mut World) {
     let mut s = Schedule::default();
     s.set_executor(SingleThreadedExecutor::new());
     s.add_systems((snapshot_bodies, broadphase, narrowphase).chain());
-    world.resource_mut::<NeighborList>().dirty = true;
     s.run(world);
 }
 

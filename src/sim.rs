@@ -48,6 +48,9 @@ pub struct Simulation {
     pub steps: u64,
 }
 
+/// Steps between returns of free heap pages to the system in [`Simulation::run`].
+pub const TRIM_EVERY: u64 = 500;
+
 impl Simulation {
     /// A world with the scenario's resources and no particles yet.
     pub fn new(s: &Scenario, timings: bool) -> Self {
@@ -364,8 +367,10 @@ impl Simulation {
         Ok(())
     }
 
-    /// Run `steps` steps, showing progress as `label`; `stop` may end the run early (checked every
-    /// `check_every` steps, returning true to stop).
+    /// Run `steps` steps (fewer if `stop` says so, asked every `check_every` steps), with a
+    /// progress bar `label` on long runs. Every [`TRIM_EVERY`] steps the allocator's free pages go back to
+    /// the system: the per-step temporaries otherwise spread over the holes a pour leaves in the
+    /// heap and keep them resident.
     pub fn run(
         &mut self,
         label: &str,
@@ -387,6 +392,9 @@ impl Simulation {
                 if stop(self) {
                     break;
                 }
+            }
+            if done % TRIM_EVERY == 0 {
+                crate::run::release_free_memory();
             }
         }
         progress.finish(done);

@@ -30,7 +30,8 @@ fn pour(split: bool) -> Simulation {
     for layer in 0..6 {
         for iy in 0..4 {
             for ix in 0..4 {
-                let x = DVec3::new((ix as f64 + 0.4) * 3.0e-3, (iy as f64 + 0.4) * 3.0e-3, 1.5e-3 + layer as f64 * 3.0e-3);
+                let x =
+                    DVec3::new((ix as f64 + 0.4) * 3.0e-3, (iy as f64 + 0.4) * 3.0e-3, 1.5e-3 + layer as f64 * 3.0e-3);
                 let shape = if (ix + iy + layer) % 4 == 0 {
                     Shape::Ellipsoid { semi_axes: DVec3::new(1.2e-3, 0.7e-3, 0.6e-3) }
                 } else {

@@ -73,6 +73,8 @@ pub struct NeighborList {
     pub steps_since_build: u64,
     /// Surface separation out to which pairs are recorded as contacts [m] (≥ force range).
     pub near_gap: f64,
+    /// `near_gap` when the list was built (a larger one needs a new list).
+    built_near_gap: f64,
     /// Number of rebuilds so far.
     pub builds: u64,
     /// Force a rebuild at the next step.
@@ -140,20 +142,23 @@ pub fn stamps(step: u64) -> (u32, u32) {
 /// the fastest particle's recent speed would take about [`SKIN_TARGET_STEPS`] steps to use up, and
 /// a list whose skin is more than twice what the motion needs is rebuilt smaller (checked every
 /// [`SKIN_TARGET_STEPS`] steps). A pouring bed keeps the large skin; a settled bed gets a thin one,
-/// which is fewer candidate pairs to test each step (and less memory). The choice depends on
-/// positions only, so results stay independent of the thread count.
+/// which is fewer candidate pairs to test each step (and less memory). A list built from scratch
+/// (particles added, a larger recorded gap, `dirty`) takes the skin from the fastest particle's
+/// current speed. The choice depends on positions and velocities only, so results stay independent
+/// of the thread count.
 pub fn broadphase(
     bodies: Res<Bodies>,
     poses: Poses,
     domain: Res<Domain>,
     clock: Option<Res<crate::timestep::SimClock>>,
+    velocities: Query<&crate::components::Velocity>,
     mut list: ResMut<NeighborList>,
 ) {
     let list = list.bypass_change_detection();
     let n = bodies.len();
     let poses = poses.get();
     list.steps_since_build += 1;
-    let fresh = list.dirty || list.reference.len() != n;
+    let fresh = list.dirty || list.reference.len() != n || list.near_gap.to_bits() != list.built_near_gap.to_bits();
     // In parallel chunks (the workers are kept awake across the step, `crate::warm`); a maximum is
     // exact in any order.
     let moved2 = if fresh {
@@ -183,7 +188,18 @@ pub fn broadphase(
     let retune =
         adaptive && !fresh && !expired && list.steps_since_build % SKIN_TARGET_STEPS == 0 && wanted < 0.5 * list.skin;
     if fresh || expired || retune {
-        list.skin = if fresh { list.skin_max } else { wanted };
+        list.skin = if !fresh {
+            wanted
+        } else if adaptive {
+            // No motion history: the skin the fastest particle's speed uses up in the target number
+            // of steps (a bed imported at rest gets the thin list at once; any skin is correct, the
+            // list expires when some particle has moved half of it).
+            let dt = clock.as_ref().map_or(0.0, |c| c.dt);
+            let vmax = velocities.iter().map(|v| v.linear.length()).fold(0.0, f64::max);
+            list.adapted_skin(vmax * dt, 1)
+        } else {
+            list.skin_max
+        };
         build(&bodies, poses, &domain, list, clock.map(|c| stamps(c.step).1));
     }
 }
@@ -194,6 +210,7 @@ pub fn broadphase(
 pub fn build(bodies: &Bodies, poses: &[Pose], domain: &Domain, list: &mut NeighborList, live_stamp: Option<u32>) {
     let n = bodies.len();
     list.dirty = false;
+    list.built_near_gap = list.near_gap;
     list.builds += 1;
     list.steps_since_build = 0;
     list.track_normals |= bodies.shape.iter().any(|s| !s.is_sphere());
