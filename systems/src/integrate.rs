@@ -8,7 +8,7 @@ use bevy_ecs::prelude::*;
 use crate::components::*;
 use glam::{DQuat, DVec3};
 
-use crate::kernels::rotation::{angular_momentum, rotate_free};
+use crate::kernels::rotation::rotate_free_body;
 use crate::timestep::SimClock;
 use crate::walls::Domain;
 
@@ -26,8 +26,11 @@ pub fn step_particle(pose: &mut Pose, vel: &mut Velocity, mass: &MassProps, acc:
         let h = vel.angular * (0.5 * dt);
         pose.orientation = (DQuat::from_xyzw(h.x, h.y, h.z, 1.0) * pose.orientation).normalize();
     } else {
-        let l = angular_momentum(pose.orientation, mass.inertia, vel.angular) + acc.torque * dt;
-        let r = rotate_free(pose.orientation, l, ii, dt);
+        // Body-frame momentum I q⁻¹ω + q⁻¹(τ Δt) (the kick is linear: the same as q⁻¹ of the kicked
+        // world momentum, one rotation fewer).
+        let qc = pose.orientation.conjugate();
+        let lb = mass.inertia * (qc * vel.angular) + qc * (acc.torque * dt);
+        let r = rotate_free_body(pose.orientation, lb, ii, dt);
         pose.orientation = r.orientation;
         vel.angular = r.angular_velocity;
     }

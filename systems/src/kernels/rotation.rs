@@ -23,7 +23,18 @@ pub fn cayley_quat(w: DVec3) -> DQuat {
 pub fn cayley_rotate_inverse(w: DVec3, v: DVec3) -> DVec3 {
     let h = 0.5 * w;
     let hv = h.cross(v);
-    v + (2.0 / (1.0 + h.length_squared())) * (h.cross(hv) - hv)
+    v + cayley_factor(h.length_squared()) * (h.cross(hv) - hv)
+}
+
+/// 2/(1 + s) for s = |h|² ≥ 0. Below s = 1e-6 by the series 2(1 − s + s²), no division: its
+/// truncation error 2s³ ≤ 2e-18 is below round-off (and the factor multiplies terms of order |h|).
+#[inline]
+fn cayley_factor(s: f64) -> f64 {
+    if s < 1e-6 {
+        2.0 * (1.0 - s + s * s)
+    } else {
+        2.0 / (1.0 + s)
+    }
 }
 
 /// Result of one free-rotation step.
@@ -40,7 +51,12 @@ pub struct RotationStep {
 /// Free rotation over `dt` of a body with orientation `q`, world angular momentum `l_world`
 /// [kg m²/s] and inverse principal inertia `inv_inertia` [1/(kg m²)].
 pub fn rotate_free(q: DQuat, l_world: DVec3, inv_inertia: DVec3, dt: f64) -> RotationStep {
-    let lb = q.inverse() * l_world;
+    rotate_free_body(q, q.inverse() * l_world, inv_inertia, dt)
+}
+
+/// [`rotate_free`] with the angular momentum given in the body frame, `lb` = q⁻¹ L (the caller
+/// that has the body-frame momentum at hand saves a rotation).
+pub fn rotate_free_body(q: DQuat, lb: DVec3, inv_inertia: DVec3, dt: f64) -> RotationStep {
     let isotropic = inv_inertia.x == inv_inertia.y && inv_inertia.y == inv_inertia.z;
     let mut w = dt * inv_inertia * lb;
     let mut iterations = 1;
@@ -68,9 +84,13 @@ pub fn rotate_free(q: DQuat, l_world: DVec3, inv_inertia: DVec3, dt: f64) -> Rot
         // is kept).
         lb_new
     };
-    // q · (w/2, 1), normalised once (the Cayley quaternion need not be unit first).
+    // q · (w/2, 1), normalised once (the Cayley quaternion need not be unit first): near unit length
+    // by the series 1 − e/2 + 3e²/8 of (1 + e)^(-1/2) (truncation 5|e|³/16 below round-off for
+    // |e| < 1e-6; no square root and division), else `normalize()`.
     let h = 0.5 * w;
-    let orientation = (q * DQuat::from_xyzw(h.x, h.y, h.z, 1.0)).normalize();
+    let p = q * DQuat::from_xyzw(h.x, h.y, h.z, 1.0);
+    let e = p.length_squared() - 1.0;
+    let orientation = if e.abs() < 1e-6 { p * (1.0 - 0.5 * e + 0.375 * (e * e)) } else { p.normalize() };
     let angular_velocity = orientation * (inv_inertia * lb_new);
     RotationStep { orientation, angular_velocity, iterations }
 }
