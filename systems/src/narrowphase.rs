@@ -214,10 +214,17 @@ impl LazyReff {
     fn raw(&self) -> f64 {
         1.0 / self.product.sqrt()
     }
-    /// The uncapped radius exceeds the cap (as the two values compare).
+    /// The uncapped radius exceeds the cap (as the two values compare). The comparison of the two
+    /// values is out of line and marked cold: inlined, the compiler computes both (a square root and
+    /// two divisions) for every pair to save the branch.
     #[inline]
     fn capped(&self) -> bool {
-        !self.clearly_uncapped() && self.raw() > self.cap_r()
+        #[cold]
+        #[inline(never)]
+        fn compare(l: &LazyReff) -> bool {
+            l.raw() > l.cap_r()
+        }
+        !self.clearly_uncapped() && compare(self)
     }
     #[inline]
     fn value(&self) -> f64 {
