@@ -419,9 +419,27 @@ impl Axial {
     /// (h(n), Q n) for a unit `n`: h² = b² + (a² − b²)(u·n)², a sum of positive terms (prolate).
     #[inline(always)]
     fn support(&self, n: DVec3) -> (f64, DVec3) {
+        let (h2, qn) = self.support_squared(n);
+        (h2.sqrt(), qn)
+    }
+    /// (h(n)², Q n).
+    #[inline(always)]
+    fn support_squared(&self, n: DVec3) -> (f64, DVec3) {
         let un = self.u.dot(n);
         let w = self.q_ax * un;
-        ((self.q_iso + w * un).sqrt(), self.q_iso * n + w * self.u)
+        (self.q_iso + w * un, self.q_iso * n + w * self.u)
+    }
+}
+
+/// Column `k` of the rotation matrix of the unit quaternion `q`: the same operations as
+/// `DMat3::from_quat(q).col(k)` (bit for bit), without the other two columns.
+#[inline(always)]
+fn rotation_column(q: DQuat, k: usize) -> DVec3 {
+    let (x2, y2, z2) = (q.x + q.x, q.y + q.y, q.z + q.z);
+    match k {
+        0 => DVec3::new(1.0 - (q.y * y2 + q.z * z2), q.x * y2 + q.w * z2, q.x * z2 - q.w * y2),
+        1 => DVec3::new(q.x * y2 - q.w * z2, 1.0 - (q.x * x2 + q.z * z2), q.y * z2 + q.w * x2),
+        _ => DVec3::new(q.x * z2 + q.w * y2, q.y * z2 - q.w * x2, 1.0 - (q.x * x2 + q.y * y2)),
     }
 }
 
@@ -443,7 +461,7 @@ impl ShapeMatrices {
         };
         // Prolate only: for an oblate spheroid b² + (a² − b²)(u·n)² would cancel near the axis.
         if let Some((k, a, b)) = unique.filter(|&(_, a, b)| a > b) {
-            let u = DMat3::from_quat(e.orientation).col(k);
+            let u = rotation_column(e.orientation, k);
             let (a2, b2) = (a * a, b * b);
             let axial = Axial { u, axis: k, q_iso: b2, q_ax: a2 - b2, m_iso: 1.0 / b2, m_ax: 1.0 / a2 - 1.0 / b2 };
             return ShapeMatrices { q: DMat3::ZERO, m: DMat3::ZERO, sphere, axial: Some(axial) };
@@ -463,8 +481,20 @@ impl ShapeMatrices {
     #[inline]
     pub fn reorient(&mut self, e: &Ellipsoid) {
         match &mut self.axial {
-            Some(a) => a.u = DMat3::from_quat(e.orientation).col(a.axis),
+            Some(a) => a.u = rotation_column(e.orientation, a.axis),
             None => *self = ShapeMatrices::of(e),
+        }
+    }
+
+    /// (h(n)², Q n) along unit `n` (not for a sphere).
+    #[inline(always)]
+    pub fn support_squared_and_q_mul(&self, n: DVec3) -> (f64, DVec3) {
+        match &self.axial {
+            Some(a) => a.support_squared(n),
+            None => {
+                let qn = self.q * n;
+                (n.dot(qn), qn)
+            }
         }
     }
 
@@ -514,14 +544,17 @@ impl<'a> Body<'a> {
         match self.sphere {
             Some(r) => (r, r * n, 0.0),
             None => {
-                let (h, qn) = match self.axial {
-                    Some(a) => a.support(n),
+                let (h2, qn) = match self.axial {
+                    Some(a) => a.support_squared(n),
                     None => {
                         let qn = *self.q * n;
-                        (n.dot(qn).sqrt(), qn)
+                        (n.dot(qn), qn)
                     }
                 };
-                let ih = 1.0 / h;
+                // 1/H = H · (1/H²): the square root and the division side by side, not one after
+                // the other.
+                let (h, ih2) = (h2.sqrt(), 1.0 / h2);
+                let ih = h * ih2;
                 (h, qn * ih, ih)
             }
         }
@@ -758,6 +791,9 @@ pub struct SupportSeed {
     pub qni: DVec3,
     pub hj: f64,
     pub qnj: DVec3,
+    /// 1/h_i, 1/h_j (0 for a sphere).
+    pub ihi: f64,
+    pub ihj: f64,
 }
 
 impl SupportSeed {
@@ -765,14 +801,19 @@ impl SupportSeed {
     #[inline]
     pub fn of(mi: &ShapeMatrices, mj: &ShapeMatrices, normal: DVec3) -> Self {
         #[inline(always)]
-        fn part(m: &ShapeMatrices, normal: DVec3) -> (f64, DVec3) {
+        fn part(m: &ShapeMatrices, normal: DVec3) -> (f64, DVec3, f64) {
             match m.sphere {
-                Some(r) => (r, DVec3::ZERO),
-                None => m.support_and_q_mul(normal),
+                Some(r) => (r, DVec3::ZERO, 0.0),
+                None => {
+                    // 1/h = h · (1/h²): the square root and the division side by side.
+                    let (h2, qn) = m.support_squared_and_q_mul(normal);
+                    let h = h2.sqrt();
+                    (h, qn, h * (1.0 / h2))
+                }
             }
         }
-        let ((hi, qni), (hj, qnj)) = (part(mi, normal), part(mj, normal));
-        SupportSeed { normal, hi, qni, hj, qnj }
+        let ((hi, qni, ihi), (hj, qnj, ihj)) = (part(mi, normal), part(mj, normal));
+        SupportSeed { normal, hi, qni, hj, qnj, ihi, ihj }
     }
 }
 
@@ -805,42 +846,49 @@ pub fn ellipsoid_pair_lean_seeded(
     let bi = Body::with(mi, DVec3::ZERO);
     let bj = Body::with(mj, d);
     let scale = d.length() + ei.bounding_radius() + ej.bounding_radius();
-    let dl = d.length();
-    let default_n = if dl > 0.0 { d / dl } else { ei.orientation * DVec3::Z };
     let first = match seed {
         Some(s) => {
-            let part = |b: &Body, h: f64, qn: DVec3| match b.sphere {
+            let part = |b: &Body, h: f64, qn: DVec3, ih: f64| match b.sphere {
                 Some(r) => (r, r * s.normal, 0.0),
-                None => {
-                    let ih = 1.0 / h;
-                    (h, qn * ih, ih)
-                }
+                None => (h, qn * ih, ih),
             };
-            let e0 = eval_with(part(&bi, s.hi, s.qni), &bj, part(&bj, s.hj, s.qnj), s.normal);
+            let e0 = eval_with(part(&bi, s.hi, s.qni, s.ihi), &bj, part(&bj, s.hj, s.qnj, s.ihj), s.normal);
             ascend_from(&bi, &bj, e0, 30, scale)
         }
         None => {
+            let dl = d.length();
             let n0 = match warm {
                 Some(w) if w.is_finite() && w.length_squared() > 0.0 => w.normalize(),
-                _ => default_n,
+                _ if dl > 0.0 => d / dl,
+                _ => ei.orientation * DVec3::Z,
             };
             ascend(&bi, &bj, n0, 30, scale)
         }
     };
     let e = &first.e;
-    let certified =
-        e.g > 0.0 || [0.5 * (e.xi + e.xj), e.xi, e.xj, DVec3::ZERO, d].iter().any(|&p| bi.inside(p) && bj.inside(p));
+    // (In order, each point only if the ones before did not prove it.)
+    #[inline(always)]
+    fn common(bi: &Body, bj: &Body, p: DVec3) -> bool {
+        bi.inside(p) && bj.inside(p)
+    }
+    let certified = e.g > 0.0
+        || common(&bi, &bj, 0.5 * (e.xi + e.xj))
+        || common(&bi, &bj, e.xi)
+        || common(&bi, &bj, e.xj)
+        || common(&bi, &bj, DVec3::ZERO)
+        || common(&bi, &bj, d);
     let deep = e.g < -0.5 * ei.semi_axes.min_element().min(ej.semi_axes.min_element());
     match first.hess {
         Some((_, _, hi, hj)) if first.converged && certified && !deep => {
-            // Curvature tensors K = R⁻¹ of the two 2×2 radii tensors (symmetric positive definite).
-            let inv = |(a, b, c): (f64, f64, f64)| {
-                let det = a * c - b * b;
-                let id = 1.0 / det;
-                ((c * id, -b * id, a * id), det)
-            };
-            let ((ka, kb, kc), det_i) = inv(hi);
-            let ((la, lb, lc), det_j) = inv(hj);
+            // Curvature tensors K = R⁻¹ of the two 2×2 radii tensors (symmetric positive definite),
+            // both inverse determinants from one division: 1/det_i = det_j / (det_i det_j).
+            let det = |(a, b, c): (f64, f64, f64)| a * c - b * b;
+            let (det_i, det_j) = (det(hi), det(hj));
+            let p = 1.0 / (det_i * det_j);
+            let (id_i, id_j) = (det_j * p, det_i * p);
+            let adj = |(a, b, c): (f64, f64, f64), id: f64| (c * id, -b * id, a * id);
+            let (ka, kb, kc) = adj(hi, id_i);
+            let (la, lb, lc) = adj(hj, id_j);
             let rel = sym2_values(ka + la, kb + lb, kc + lc);
             LeanContact {
                 touching: e.g <= 0.0,
@@ -848,8 +896,8 @@ pub fn ellipsoid_pair_lean_seeded(
                 normal: e.n,
                 lever_i: e.xi + 0.5 * e.g * e.n,
                 relative_curvature: rel,
-                // √(det K) = 1/√(det R).
-                surface_curvature: [1.0 / det_i.sqrt(), 1.0 / det_j.sqrt()],
+                // √(det K) = √(1/det R).
+                surface_curvature: [id_i.sqrt(), id_j.sqrt()],
                 iterations: first.iterations,
                 fallback: false,
                 converged: true,
@@ -1054,5 +1102,29 @@ fn sphere_pair(ei: &Ellipsoid, ej: &Ellipsoid, d: DVec3) -> EllipsoidContact {
         iterations: 0,
         fallback: false,
         converged: true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_column_is_the_matrix_column_bit_for_bit() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..10_000 {
+            let q = DQuat::from_xyzw(next(), next(), next(), next()).normalize();
+            let m = DMat3::from_quat(q);
+            for k in 0..3 {
+                let (a, b) = (rotation_column(q, k), m.col(k));
+                assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits), "{q:?} column {k}");
+            }
+        }
     }
 }
