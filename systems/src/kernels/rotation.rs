@@ -67,6 +67,10 @@ pub fn rotate_free_body(q: DQuat, lb: DVec3, inv_inertia: DVec3, dt: f64) -> Rot
         // L_b − w × L_b + O(w²)): its error is O(|w|³), as after one fixed-point iteration from w₀,
         // for a cross product instead of an iteration.
         w = dt * inv_inertia * (lb - 0.5 * w.cross(lb));
+        // Contraction constant of the fixed-point map w ↦ Δt I⁻¹ (L_b + cay(w)⁻¹ L_b)/2, squared:
+        // the derivative of cay(w)⁻¹ v in w is −[v]× at w = 0 and stays below 2|v| in norm for
+        // |w| < 0.1, so c = Δt max(I⁻¹) |L_b| bounds it.
+        let c2 = (dt * inv_inertia.max_element()).powi(2) * lb.length_squared();
         let mut lb_new = lb;
         for it in 0..100 {
             lb_new = cayley_rotate_inverse(w, lb);
@@ -74,14 +78,19 @@ pub fn rotate_free_body(q: DQuat, lb: DVec3, inv_inertia: DVec3, dt: f64) -> Rot
             let change2 = (w_new - w).length_squared();
             w = w_new;
             iterations = it + 1;
-            // |Δw| ≤ 1e-15 |w|, squared (no square roots in the loop).
-            if change2 <= 1e-30 * w.length_squared() {
+            let w2 = w.length_squared();
+            // Converged (squared, no square roots in the loop): |Δw| ≤ 1e-15 |w|; or, for a
+            // contraction with c ≤ 1/2 and |w| < 0.01, the error c/(1 − c) |Δw| of the new iterate
+            // is ≤ 1e-15 |w| and |Δw| ≤ 3e-17 (the body momentum below is then within 6e-17 |L_b|
+            // of cay(w)⁻¹ L_b: below round-off). The second typically holds after one iteration
+            // from the predictor, whose error is O(|w|³).
+            if change2 <= 1e-30 * w2 || (c2 <= 0.25 && w2 < 1e-4 && change2 <= 1e-33 && c2 * change2 <= 0.25e-30 * w2) {
                 break;
             }
         }
         // The body momentum rotated by the last iterate but one: it differs from cay(w)⁻¹ L_b by
-        // |Δw| |L_b| ≤ 1e-15 |w| |L_b|, below round-off of L_b, and is a rotation of L_b too (|L_b|
-        // is kept).
+        // at most 2 |Δw| |L_b| and ≤ 2e-15 |w| |L_b| (by the tests above), below round-off of L_b, and
+        // is a rotation of L_b too (|L_b| is kept).
         lb_new
     };
     // q · (w/2, 1), normalised once (the Cayley quaternion need not be unit first): near unit length
