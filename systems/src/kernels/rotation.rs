@@ -56,6 +56,7 @@ pub fn rotate_free(q: DQuat, l_world: DVec3, inv_inertia: DVec3, dt: f64) -> Rot
 
 /// [`rotate_free`] with the angular momentum given in the body frame, `lb` = q⁻¹ L (the caller
 /// that has the body-frame momentum at hand saves a rotation).
+#[inline]
 pub fn rotate_free_body(q: DQuat, lb: DVec3, inv_inertia: DVec3, dt: f64) -> RotationStep {
     let isotropic = inv_inertia.x == inv_inertia.y && inv_inertia.y == inv_inertia.z;
     let mut w = dt * inv_inertia * lb;
