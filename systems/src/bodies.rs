@@ -231,13 +231,7 @@ pub fn snapshot_bodies(
 /// The pose column of `q` as one slice in [`ParticleIndex`] order, if the `n` particles sit in one table
 /// in index order (other tables empty).
 pub fn column_in_order<'a>(q: &'a Query<(&ParticleIndex, &Pose)>, n: usize) -> Option<&'a [Pose]> {
-    let mut tables = q.contiguous_iter().ok()?;
-    let mut first = tables.next();
-    while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
-        first = tables.next();
-    }
-    let (idx, v) = first?;
-    (idx.len() == n && ParticleIndex::is_run(idx, 0) && tables.all(|(idx, _)| idx.is_empty())).then_some(v)
+    ParticleIndex::single_run(q.contiguous_iter().ok()?, n)
 }
 
 /// The particles' poses in index order, for systems: the ECS [`Pose`] column itself when the
@@ -271,16 +265,8 @@ pub fn poses_of(world: &World) -> std::borrow::Cow<'_, [Pose]> {
         return Cow::Owned(Vec::new());
     };
     let n = q.iter(world).count();
-    if let Ok(mut tables) = q.contiguous_iter(world) {
-        let mut first = tables.next();
-        while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
-            first = tables.next();
-        }
-        if let Some((idx, v)) = first {
-            if idx.len() == n && ParticleIndex::is_run(idx, 0) && tables.all(|(idx, _)| idx.is_empty()) {
-                return Cow::Borrowed(v);
-            }
-        }
+    if let Some(v) = q.contiguous_iter(world).ok().and_then(|t| ParticleIndex::single_run(t, n)) {
+        return Cow::Borrowed(v);
     }
     let mut out = vec![Pose::default(); n];
     for (idx, pose) in q.iter(world) {

@@ -55,6 +55,16 @@ impl ParticleIndex {
     pub fn is_run(idx: &[ParticleIndex], first: usize) -> bool {
         idx.iter().enumerate().all(|(k, i)| i.0 as usize == first + k)
     }
+
+    /// From the per-table (indices, data) pairs of a contiguous query: the data of the one table
+    /// that holds all `n` particles in index order (other tables empty), or `None` (the particles
+    /// are spread over tables, or out of order). This is how systems read a component column in
+    /// place, indexed by particle.
+    pub fn single_run<'a, D>(tables: impl IntoIterator<Item = (&'a [ParticleIndex], D)>, n: usize) -> Option<D> {
+        let mut tables = tables.into_iter().filter(|(idx, _)| !idx.is_empty());
+        let (idx, data) = tables.next()?;
+        (idx.len() == n && Self::is_run(idx, 0) && tables.next().is_none()).then_some(data)
+    }
 }
 
 /// Mass [kg] and principal moments of inertia [kg m²] (body frame). The inverses are computed

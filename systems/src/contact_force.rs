@@ -85,17 +85,8 @@ pub fn velocities_by_index<'a>(
     n: usize,
     scratch: &'a mut Vec<Velocity>,
 ) -> &'a [Velocity] {
-    if let Ok(mut tables) = q.contiguous_iter() {
-        let mut first = tables.next();
-        while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
-            first = tables.next();
-        }
-        if let Some((idx, v)) = first {
-            let in_order = idx.len() == n && ParticleIndex::is_run(idx, 0);
-            if in_order && tables.all(|(idx, _)| idx.is_empty()) {
-                return v;
-            }
-        }
+    if let Some(v) = q.contiguous_iter().ok().and_then(|t| ParticleIndex::single_run(t, n)) {
+        return v;
     }
     scratch.clear();
     scratch.resize(n, Velocity::default());
@@ -114,16 +105,7 @@ pub fn accumulators_by_index<'a>(
     const _: () = assert!(
         size_of::<Accumulators>() == size_of::<[DVec3; 2]>() && align_of::<Accumulators>() == align_of::<[DVec3; 2]>()
     );
-    let mut tables = q.contiguous_iter_mut().ok()?;
-    let mut first = tables.next();
-    while first.as_ref().is_some_and(|(idx, _)| idx.is_empty()) {
-        first = tables.next();
-    }
-    let (idx, acc) = first?;
-    let in_order = idx.len() == n && ParticleIndex::is_run(idx, 0);
-    if !in_order || !tables.all(|(idx, _)| idx.is_empty()) {
-        return None;
-    }
+    let acc = ParticleIndex::single_run(q.contiguous_iter_mut().ok()?, n)?;
     let (acc, _) = bevy_ecs::change_detection::ContiguousMut::bypass_change_detection_split(acc);
     // SAFETY: `Accumulators` is `repr(C)` with two `DVec3` fields: the same size, alignment and
     // layout as `[DVec3; 2]` (asserted above), plain f64 data with no invalid bit patterns.
