@@ -167,7 +167,7 @@ const SNAPSHOT_CHUNK: usize = 1024;
 #[allow(clippy::type_complexity)]
 pub fn snapshot_bodies(
     mut bodies: ResMut<Bodies>,
-    q: Query<(&ParticleIndex, &Pose, &Temperature, Ref<Shape>, Ref<MassProps>, Ref<MaterialId>, Has<Fixed>)>,
+    q: Query<(&ParticleIndex, &Temperature, Ref<Shape>, Ref<MassProps>, Ref<MaterialId>, Has<Fixed>)>,
     dynamic: Query<(&ParticleIndex, &Temperature)>,
     poses: Query<(&ParticleIndex, &Pose)>,
 ) {
@@ -209,9 +209,8 @@ pub fn snapshot_bodies(
             bodies.poses[idx.0 as usize] = *pose;
         }
     }
-    for (idx, pose, temp, shape, mass, mat, fixed) in q.iter() {
+    for (idx, temp, shape, mass, mat, fixed) in q.iter() {
         let i = idx.0 as usize;
-        let _ = pose;
         if !copied {
             bodies.temperature[i] = temp.0;
         }
