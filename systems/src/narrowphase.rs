@@ -381,22 +381,30 @@ impl MotionLedger {
             // Periodic wrap lengths enter the min-image displacement: pad by their round-off too.
             let wrap = (0..2).filter(|&a| domain.periodic[a]).map(|a| domain.size[a]).fold(0.0, f64::max);
             let cap = 4.0 * bodies.max_radius();
-            let mut max_t: f64 = 0.0;
-            for i in 0..n {
-                let (p, p0) = (poses[i].position, self.position[i]);
-                let dx = domain.min_image(p - p0).length();
-                let a = match bodies.shape[i] {
-                    Shape::Sphere { .. } => 0.0,
-                    Shape::Ellipsoid { semi_axes } => semi_axes.max_element(),
-                };
-                let rel = self.orientation[i].conjugate() * poses[i].orientation;
-                let chord = 2.0 * DVec3::new(rel.x, rel.y, rel.z).length();
-                let pad = 8.0 * f64::EPSILON * (p.abs().max_element() + p0.abs().max_element() + wrap);
-                let inc = (dx + a * chord) * (1.0 + 1e-12) + pad;
-                let t = (self.travel[i] + inc).next_up();
-                self.travel[i] = t;
-                max_t = max_t.max(t);
-            }
+            // Per body in parallel; the maximum is exact in any order (and ignores NaN either way).
+            let max_t = self
+                .travel
+                .par_iter_mut()
+                .zip(poses.par_iter())
+                .zip(self.position.par_iter().zip(self.orientation.par_iter()))
+                .zip(bodies.shape.par_iter())
+                .with_min_len(1024)
+                .map(|(((travel, pose), (&p0, &q0)), shape)| {
+                    let p = pose.position;
+                    let dx = domain.min_image(p - p0).length();
+                    let a = match shape {
+                        Shape::Sphere { .. } => 0.0,
+                        Shape::Ellipsoid { semi_axes } => semi_axes.max_element(),
+                    };
+                    let rel = q0.conjugate() * pose.orientation;
+                    let chord = 2.0 * DVec3::new(rel.x, rel.y, rel.z).length();
+                    let pad = 8.0 * f64::EPSILON * (p.abs().max_element() + p0.abs().max_element() + wrap);
+                    let inc = (dx + a * chord) * (1.0 + 1e-12) + pad;
+                    let t = (*travel + inc).next_up();
+                    *travel = t;
+                    t
+                })
+                .reduce(|| 0.0, f64::max);
             // (A NaN motion never passes a skip test: comparisons with NaN are false.)
             reset = max_t > cap;
         }
@@ -471,7 +479,7 @@ pub fn narrowphase(
                 shape.iter().map(|s| BodyShape { matrices: sphere_stub.matrices, r_eq: s.equivalent_radius() }),
             );
         }
-        for (i, b) in cache.iter_mut().enumerate() {
+        cache.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, b)| {
             match shape[i] {
                 Shape::Sphere { radius } => {
                     b.matrices = ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices };
@@ -481,7 +489,7 @@ pub fn narrowphase(
                 s if keep => b.matrices.reorient(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
                 s => b.matrices = ShapeMatrices::of(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
             }
-        }
+        });
     } else {
         cache.clear();
     }
