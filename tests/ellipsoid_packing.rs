@@ -3,8 +3,8 @@
 //! the run (flat discs stacking face to face, needles, a triaxial bed, stiff glass with the
 //! automatic step), and the packing export/import round trip with orientations.
 //!
-//! The full pours of 2,000 particles per aspect ratio are `#[ignore]`d (about an hour on the 2-core
-//! test machine); run them with `cargo test --release --test ellipsoid_packing -- --ignored`.
+//! The full pours of 2,000 particles per aspect ratio take about four minutes on the 2-core test
+//! machine (session 5; an hour in session 3, before the far-pair skip and the cheaper solve).
 
 mod common;
 
@@ -382,7 +382,6 @@ fn check_pours(pours: &[Pour], phi_order: bool, z_order: bool, require_settled: 
 /// The pours: about 2,000 spheroids at α = 0.5, 1.0, 1.8 and 3 with the same friction.
 /// φ at α = 1.8 and 0.5 exceeds the spheres', and Z rises as α leaves 1.
 #[test]
-#[ignore = "about an hour on 2 cores; run with --ignored"]
 fn pour_2000_spheroids_four_aspect_ratios() {
     let pours: Vec<Pour> = [0.5, 1.0, 1.8, 3.0].iter().map(|&a| pour(a, 2000, 0.02, 0.08, None, 0.0, 60_000)).collect();
     check_pours(&pours, true, true, true);
