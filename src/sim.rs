@@ -284,8 +284,9 @@ impl Simulation {
         };
         self.world.resource_mut::<SimClock>().dt = dt;
         let mut list = self.world.resource_mut::<NeighborList>();
-        list.set_skin(s.neighbor.min_skin * dmin, s.neighbor.skin * dmin); // min is capped at max
-                                                                           // Minimum image needs every interaction range below half the periodic length.
+        // (`set_skin` caps the smallest skin at the largest.)
+        list.set_skin(s.neighbor.min_skin * dmin, s.neighbor.skin * dmin);
+        // Minimum image needs every interaction range below half the periodic length.
         let rmax = self
             .world
             .resource::<Bodies>()

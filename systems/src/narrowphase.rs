@@ -357,8 +357,8 @@ fn from_f32(w: [f32; 3]) -> Option<DVec3> {
 /// Motion bounds of the bodies for the far-pair skip (see the module documentation).
 #[derive(Default)]
 pub struct MotionLedger {
-    position: Vec<DVec3>,
-    orientation: Vec<DQuat>,
+    /// Poses at the last advance.
+    poses: Vec<Pose>,
     shape: Vec<Shape>,
     /// Upper bound [m] of the motion of each body's surface since the last reset.
     travel: Vec<f64>,
@@ -386,11 +386,11 @@ impl MotionLedger {
                 .travel
                 .par_iter_mut()
                 .zip(poses.par_iter())
-                .zip(self.position.par_iter().zip(self.orientation.par_iter()))
+                .zip(self.poses.par_iter())
                 .zip(bodies.shape.par_iter())
                 .with_min_len(1024)
-                .map(|(((travel, pose), (&p0, &q0)), shape)| {
-                    let p = pose.position;
+                .map(|(((travel, pose), before), shape)| {
+                    let (p, p0, q0) = (pose.position, before.position, before.orientation);
                     let dx = domain.min_image(p - p0).length();
                     let a = match shape {
                         Shape::Sphere { .. } => 0.0,
@@ -413,10 +413,8 @@ impl MotionLedger {
             self.travel.resize(n, 0.0);
             self.shape.clone_from(&bodies.shape);
         }
-        self.position.clear();
-        self.position.extend(poses.iter().map(|p| p.position));
-        self.orientation.clear();
-        self.orientation.extend(poses.iter().map(|p| p.orientation));
+        self.poses.clear();
+        self.poses.extend_from_slice(poses);
         self.builds = builds;
         self.near = near;
         self.valid = true;
