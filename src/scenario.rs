@@ -171,6 +171,15 @@ pub struct ContactSpec {
     /// give unbounded radii). Default 10. Spheres never reach it.
     #[serde(default = "default_r_eff_cap")]
     pub r_eff_cap: f64,
+    /// Accuracy of the common normal of ellipsoid contacts [rad] (the Newton solve stops where its
+    /// next step would turn the normal by at most this much; 0: only at the round-off criterion).
+    /// Default 1e-6, at most 1e-3.
+    #[serde(default = "default_normal_tolerance")]
+    pub normal_tolerance: f64,
+}
+
+fn default_normal_tolerance() -> f64 {
+    thermobed_systems::narrowphase::DEFAULT_NORMAL_TOLERANCE
 }
 
 fn default_r_eff_cap() -> f64 {
@@ -890,6 +899,11 @@ fn validate_fields(s: &Scenario) -> Checked {
         s.contact.r_eff_cap.is_finite() && s.contact.r_eff_cap >= 1.0,
         "contact.r_eff_cap",
         format_args!("must be at least 1 (a multiple of the equivalent-sphere radius), got {}", s.contact.r_eff_cap),
+    )?;
+    check(
+        (0.0..=1e-3).contains(&s.contact.normal_tolerance),
+        "contact.normal_tolerance",
+        format_args!("must be in [0, 1e-3] rad, got {}", s.contact.normal_tolerance),
     )?;
     positive(s.neighbor.skin, "neighbor.skin")?;
     positive(s.neighbor.min_skin, "neighbor.min_skin")?;

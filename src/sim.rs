@@ -99,7 +99,10 @@ impl Simulation {
         world.insert_resource(ParticleCount::default());
         // The scenario's particle counts (an import may differ; then the storage grows as usual).
         thermobed_systems::bodies::reserve_particles(&mut world, s.particles.iter().map(|p| p.count).sum());
-        world.insert_resource(NarrowphaseSettings { r_eff_cap: s.contact.r_eff_cap });
+        world.insert_resource(NarrowphaseSettings {
+            r_eff_cap: s.contact.r_eff_cap,
+            normal_tolerance: s.contact.normal_tolerance,
+        });
         world.insert_resource(NarrowphaseStats::default());
         let mut schedule = build_step_schedule(StepOptions { mechanics: true, timings });
         // Van der Waals only when the scene has it (fine particles): its own system.

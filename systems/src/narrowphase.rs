@@ -72,11 +72,23 @@ pub struct NarrowphaseSettings {
     /// (disc faces, needle sides) otherwise give radii that grow without bound. Spheres never reach
     /// it for caps ≥ 1.
     pub r_eff_cap: f64,
+    /// Accuracy of the common normal of an ellipsoid pair [rad]: the warm-started Newton iteration
+    /// stops where its next step would turn the normal by at most this much (the gap is then within
+    /// about ½ (R_i + R_j) ε² of the separation, R the radii of curvature: round-off for the default),
+    /// or where the gradient is at round-off; 0 keeps only the round-off criterion. Default
+    /// [`DEFAULT_NORMAL_TOLERANCE`].
+    pub normal_tolerance: f64,
 }
+
+/// Default of [`NarrowphaseSettings::normal_tolerance`]: 1e-6 rad. On the settled `bench_ellipsoids`
+/// bed most warm starts are within it already, so most solves take no Newton step (0.27 steps per
+/// solve, against 1.04 with the round-off criterion alone, whose floor is one step from the
+/// single-precision warm normal).
+pub const DEFAULT_NORMAL_TOLERANCE: f64 = 1e-6;
 
 impl Default for NarrowphaseSettings {
     fn default() -> Self {
-        NarrowphaseSettings { r_eff_cap: 10.0 }
+        NarrowphaseSettings { r_eff_cap: 10.0, normal_tolerance: DEFAULT_NORMAL_TOLERANCE }
     }
 }
 
@@ -248,6 +260,7 @@ fn pair_outcome(
     warm: Option<DVec3>,
     near: f64,
     cap: f64,
+    normal_tolerance: f64,
     stats: &mut NarrowphaseStats,
 ) -> PairOutcome {
     if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (si, sj) {
@@ -270,7 +283,8 @@ fn pair_outcome(
     let ei = as_ellipsoid(si, DVec3::ZERO, qi);
     let ej = as_ellipsoid(sj, branch, qj);
     // The iteration starts from the support values of the bound.
-    let c = ellipsoid_pair_lean_seeded(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm, Some(&seed));
+    let c =
+        ellipsoid_pair_lean_seeded(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm, Some(&seed), normal_tolerance);
     stats.solves += 1;
     stats.iterations += c.iterations as u64;
     stats.fallbacks += c.fallback as u64;
@@ -297,8 +311,9 @@ fn pair_outcome(
     }
 }
 
-/// Geometry of bodies i and j (public form of the narrowphase's pair dispatch, for tests and tools):
-/// `None` if the surfaces are at least `near` apart.
+/// Geometry of bodies i and j (public form of the narrowphase's pair dispatch, for tests and tools,
+/// with the default [`NarrowphaseSettings::normal_tolerance`]): `None` if the surfaces are at least
+/// `near` apart.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_geometry(
     si: &Shape,
@@ -316,7 +331,7 @@ pub fn pair_geometry(
         return (g.gap < near).then_some(g);
     }
     let (bi, bj) = (BodyShape::of(si, qi), BodyShape::of(sj, qj));
-    match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, near, r_eff_cap, &mut stats) {
+    match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, near, r_eff_cap, DEFAULT_NORMAL_TOLERANCE, &mut stats) {
         PairOutcome::Near { geometry, r_eff } => {
             Some(PairGeometry { r_eff: r_eff.map_or(geometry.r_eff, |l| l.value()), ..geometry })
         }
@@ -453,6 +468,7 @@ pub fn narrowphase(
     let stats = stats.bypass_change_detection();
     let near = list.near_gap;
     let cap = settings.r_eff_cap;
+    let normal_tolerance = settings.normal_tolerance;
     let poses = poses.get();
     let pos = Positions(poses);
     let orient = Orientations(poses);
@@ -611,6 +627,7 @@ pub fn narrowphase(
                     w,
                     near,
                     cap,
+                    normal_tolerance,
                     &mut st,
                 ) {
                     PairOutcome::Near { geometry, r_eff } => (geometry, r_eff),

@@ -661,13 +661,20 @@ struct Ascent {
     hess: Option<(DVec3, DVec3, (f64, f64, f64), (f64, f64, f64))>,
 }
 
-/// Damped Newton ascent of g on the unit sphere from `n0`.
+/// Damped Newton ascent of g on the unit sphere from `n0`, to the strict criterion (tangential
+/// gradient at most 1e-12 `scale`).
 fn ascend(bi: &Body, bj: &Body, n0: DVec3, max_iter: u32, scale: f64) -> Ascent {
-    ascend_from(bi, bj, eval(bi, bj, n0), max_iter, scale)
+    ascend_from(bi, bj, eval(bi, bj, n0), max_iter, scale, 0.0)
 }
 
-/// [`ascend`] from the evaluation at the start.
-fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Ascent {
+/// [`ascend`] from the evaluation at the start. It stops at an iterate whose tangential gradient is
+/// at most 1e-12 `scale`, or, for `step_tol` > 0, at one where the Hessian is clearly negative
+/// definite and the Newton step it would take is at most `step_tol` [rad] long. Newton's step is the
+/// first-order distance to the maximiser, so that iterate's normal is within about `step_tol` of the
+/// common normal and its g within ½ |H| `step_tol`² (|H| ≲ the radii of curvature plus |g|) of the
+/// separation; the support points and the curvature tensors are those of that normal. A warm start
+/// from last step's normal in a slowly moving bed is mostly such an iterate already.
+fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64, step_tol: f64) -> Ascent {
     let tol = 1e-12 * scale;
     let mut e = e0;
     let mut iterations = 0;
@@ -693,7 +700,6 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
             }
             break;
         }
-        iterations += 1;
         // Levenberg shift where the Hessian is not negative definite.
         if !clear {
             let eig = sym2_values(h11, h12, h22);
@@ -706,6 +712,13 @@ fn ascend_from(bi: &Body, bj: &Body, e0: Eval, max_iter: u32, scale: f64) -> Asc
         }
         let idet = 1.0 / (h11 * h22 - h12 * h12);
         let (mut s1, mut s2) = (-(h22 * g1 - h12 * g2) * idet, -(-h12 * g1 + h11 * g2) * idet);
+        // (Not shifted where clear: the plain Newton step. False for a NaN step.)
+        if clear && s1 * s1 + s2 * s2 <= step_tol * step_tol {
+            converged = true;
+            hess = Some((t1, t2, (ai, bi_, ci), (aj, bj_, cj)));
+            break;
+        }
+        iterations += 1;
         if !(s1.is_finite() && s2.is_finite()) {
             // Gradient step scaled by the length scale.
             s1 = g1 / scale;
@@ -778,7 +791,7 @@ pub fn ellipsoid_pair_lean(
     d: DVec3,
     warm: Option<DVec3>,
 ) -> LeanContact {
-    ellipsoid_pair_lean_seeded(ei, mi, ej, mj, d, warm, None)
+    ellipsoid_pair_lean_seeded(ei, mi, ej, mj, d, warm, None, 0.0)
 }
 
 /// Support values of two bodies along a unit normal n (from i to j): h_i(n), Q_i n, h_j(n), Q_j n
@@ -818,7 +831,9 @@ impl SupportSeed {
 }
 
 /// [`ellipsoid_pair_lean`] started from `seed` (its normal is the warm start, used as given) when
-/// given: the first evaluation of the iteration is taken from it.
+/// given: the first evaluation of the iteration is taken from it. `normal_tolerance` [rad] > 0 lets
+/// the Newton iteration stop where its next step would be at most that long (see `ascend_from`); 0
+/// keeps the strict gradient criterion. The fallback solve is always strict.
 #[allow(clippy::too_many_arguments)]
 pub fn ellipsoid_pair_lean_seeded(
     ei: &Ellipsoid,
@@ -828,6 +843,7 @@ pub fn ellipsoid_pair_lean_seeded(
     d: DVec3,
     warm: Option<DVec3>,
     seed: Option<&SupportSeed>,
+    normal_tolerance: f64,
 ) -> LeanContact {
     let full = |c: EllipsoidContact| LeanContact {
         touching: c.touching,
@@ -853,7 +869,7 @@ pub fn ellipsoid_pair_lean_seeded(
                 None => (h, qn * ih, ih),
             };
             let e0 = eval_with(part(&bi, s.hi, s.qni, s.ihi), &bj, part(&bj, s.hj, s.qnj, s.ihj), s.normal);
-            ascend_from(&bi, &bj, e0, 30, scale)
+            ascend_from(&bi, &bj, e0, 30, scale, normal_tolerance)
         }
         None => {
             let dl = d.length();
@@ -862,7 +878,7 @@ pub fn ellipsoid_pair_lean_seeded(
                 _ if dl > 0.0 => d / dl,
                 _ => ei.orientation * DVec3::Z,
             };
-            ascend(&bi, &bj, n0, 30, scale)
+            ascend_from(&bi, &bj, eval(&bi, &bj, n0), 30, scale, normal_tolerance)
         }
     };
     let e = &first.e;
