@@ -82,8 +82,8 @@ pub struct NarrowphaseSettings {
 
 /// Default of [`NarrowphaseSettings::normal_tolerance`]: 1e-6 rad. On the settled `bench_ellipsoids`
 /// bed most warm starts are within it already, so most solves take no Newton step (0.27 steps per
-/// solve, against 1.04 with the round-off criterion alone, whose floor is one step from the
-/// single-precision warm normal).
+/// solve over 1,000 steps after the import, against 1.04 with the round-off criterion alone, whose
+/// floor is one step from the single-precision warm normal).
 pub const DEFAULT_NORMAL_TOLERANCE: f64 = 1e-6;
 
 impl Default for NarrowphaseSettings {
