@@ -256,7 +256,8 @@ pub fn run_scenario_recorded(
             json!({"solves": np.solves, "rejected_by_support_bound": np.rejected,
                 "skipped_by_standing_proof": np.skipped, "fallbacks": np.fallbacks,
                 "fallback_fraction": np.fallbacks as f64 / np.solves.max(1) as f64, "unconverged": np.unconverged,
-                "newton_iterations_per_solve": np.iterations as f64 / np.solves.max(1) as f64, "r_eff_capped": np.capped}),
+                "newton_iterations_per_solve": np.iterations as f64 / np.solves.max(1) as f64, "r_eff_capped": np.capped,
+                "normal_tolerance_rad": sim.world.resource::<thermobed_systems::narrowphase::NarrowphaseSettings>().normal_tolerance}),
         );
     }
     results.insert("phases".into(), Value::Array(phases_out));
