@@ -173,7 +173,8 @@ pub struct ContactSpec {
     pub r_eff_cap: f64,
     /// Accuracy of the common normal of ellipsoid contacts [rad] (the Newton solve stops where its
     /// next step would turn the normal by at most this much; 0: only at the round-off criterion).
-    /// Default 1e-6, at most 1e-3.
+    /// Default 1e-6, at most 1e-4: the gap error (R_i + R_j) ε² is then 6e-11 m on the α = 2 bench
+    /// bed, below 1e-4 of its overlaps, and a looser ε gains no speed there.
     #[serde(default = "default_normal_tolerance")]
     pub normal_tolerance: f64,
 }
@@ -901,9 +902,9 @@ fn validate_fields(s: &Scenario) -> Checked {
         format_args!("must be at least 1 (a multiple of the equivalent-sphere radius), got {}", s.contact.r_eff_cap),
     )?;
     check(
-        (0.0..=1e-3).contains(&s.contact.normal_tolerance),
+        (0.0..=1e-4).contains(&s.contact.normal_tolerance),
         "contact.normal_tolerance",
-        format_args!("must be in [0, 1e-3] rad, got {}", s.contact.normal_tolerance),
+        format_args!("must be in [0, 1e-4] rad, got {}", s.contact.normal_tolerance),
     )?;
     positive(s.neighbor.skin, "neighbor.skin")?;
     positive(s.neighbor.min_skin, "neighbor.min_skin")?;
