@@ -1415,7 +1415,22 @@ fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
         )?;
     }
     match &h.gas_gap {
-        Some(GasGapModel::VoronoiCone { porosity, cutoff_gap, faces, .. }) => {
+        Some(GasGapModel::VoronoiCone { porosity, cutoff_gap, faces, tubes, .. }) => {
+            if let thermobed_systems::thermal::Tubes::Prism { spreading } = tubes {
+                let ellipsoids = s.particles.iter().any(|p| !matches!(p.shape, ShapeSpec::Sphere { .. }));
+                check(
+                    !ellipsoids,
+                    "heat.gas_gap.VoronoiCone.tubes",
+                    "`Prism` is the sphere-pair form; this bed has ellipsoids: use `Cone`",
+                )?;
+                if let Some(c) = *spreading {
+                    check(
+                        c.is_finite() && c > 0.0,
+                        "heat.gas_gap.VoronoiCone.tubes.Prism.spreading",
+                        format_args!("the spreading constant must be positive (or None for plain tubes), got {c}"),
+                    )?;
+                }
+            }
             if *faces == thermobed_systems::thermal::VoronoiFaces::Tessellation {
                 let ellipsoids = s.particles.iter().any(|p| !matches!(p.shape, ShapeSpec::Sphere { .. }));
                 check(

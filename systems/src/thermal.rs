@@ -128,16 +128,39 @@ pub enum VoronoiFaces {
     Tessellation,
 }
 
+/// How the Voronoi model's heat tubes run between a pair of spheres (ellipsoid pairs always take
+/// `Cone`; `Prism` is for beds of spheres).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum Tubes {
+    /// From the surface of the double cone on the face (Cheng, Yu & Zulli 1999). The default.
+    #[default]
+    Cone,
+    /// Through the cylinder on the face, between the two centre planes, with the solid-side
+    /// spreading limit c·r ([`crate::heat::prism`]): exact for a uniform medium (k_s = k_f gives
+    /// k_e = k_f on any bed, where the cone gives ≈ 1.3 k_f) and, with `spreading` c = 2.54,
+    /// within 2 % of the exact simple-cubic cell with point contacts at k_s/k_f = 10–1000.
+    /// `spreading: None`: plain tubes.
+    Prism {
+        #[serde(default = "default_spreading")]
+        spreading: Option<f64>,
+    },
+}
+
+fn default_spreading() -> Option<f64> {
+    Some(crate::heat::prism::DEFAULT_SPREADING)
+}
+
 impl GasGapModel {
     /// The model with `faces: Auto` resolved for a bed whose shapes are `shapes`.
     pub fn resolved(self, shapes: &[Shape]) -> Self {
         match self {
-            GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, faces: VoronoiFaces::Auto } => {
+            GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, faces: VoronoiFaces::Auto, tubes } => {
                 let spheres = shapes.iter().all(|s| matches!(s, Shape::Sphere { .. }));
                 GasGapModel::VoronoiCone {
                     porosity,
                     cutoff_gap,
                     ellipsoids,
+                    tubes,
                     faces: if spheres { VoronoiFaces::Tessellation } else { VoronoiFaces::Mean },
                 }
             }
@@ -169,6 +192,9 @@ pub enum GasGapModel {
         /// Each pair's face: `Auto` (default), `Mean` (the formula) or `Tessellation` (the bed's own).
         #[serde(default)]
         faces: VoronoiFaces,
+        /// The heat tubes of a sphere pair: `Cone` (default) or `Prism()` (beds of spheres).
+        #[serde(default)]
+        tubes: Tubes,
     },
     /// Fluid lens between isothermal particles (Rong & Horio 1999; Zhou, Yu, Zulli 2009).
     FluidLens {
@@ -201,6 +227,7 @@ impl Default for GasGapModel {
             cutoff_gap: default_cutoff_gap(),
             ellipsoids: EllipsoidGasGap::Surface,
             faces: VoronoiFaces::Auto,
+            tubes: Tubes::Cone,
         }
     }
 }
@@ -489,8 +516,16 @@ pub fn gas_gap_link(
     if spheres {
         let pair = gas_gap_pair(c, branch, si, sj, rc);
         return match model.model {
-            GasGapModel::VoronoiCone { porosity, cutoff_gap, .. } => {
+            GasGapModel::VoronoiCone { porosity, cutoff_gap, tubes: Tubes::Cone, .. } => {
                 VoronoiCone { porosity, cutoff_gap }.conductance(&pair, k_i, k_j, k_f, model.bed_porosity)
+            }
+            GasGapModel::VoronoiCone { porosity, tubes: Tubes::Prism { spreading }, .. } => {
+                // The cut-off was applied above (`GasGap::cutoff`).
+                let face = crate::heat::gas_gap::voronoi_face_radius(
+                    0.5 * (pair.r1 + pair.r2),
+                    porosity.unwrap_or(model.bed_porosity),
+                );
+                crate::heat::prism::voronoi_prism(&pair, k_i, k_j, k_f, face, spreading)
             }
             GasGapModel::FluidLens { shell_thickness, min_gap, .. } => {
                 let l = FluidLens { shell_thickness, min_gap };
@@ -557,7 +592,11 @@ pub fn gas_gap_conduction(
     if let GasGapModel::VoronoiCone { faces: VoronoiFaces::Tessellation, .. } = params.model {
         let poses = poses.get();
         let tess = tessellation.get_or_build(&bodies, poses, &domain);
-        for (i, j, g) in tessellation_links(&bodies, poses, &domain, &table, correction, tess) {
+        let tubes = match params.model {
+            GasGapModel::VoronoiCone { tubes, .. } => tubes,
+            _ => Tubes::Cone,
+        };
+        for (i, j, g) in tessellation_links(&bodies, poses, &domain, &table, correction, tess, tubes) {
             set.push(i as usize, j as usize, g);
         }
         return;
@@ -633,6 +672,7 @@ pub fn tessellation_links(
     table: &ThermalTable,
     correction: StiffnessCorrection,
     faces: &Faces,
+    tubes: Tubes,
 ) -> Vec<(u32, u32, f64)> {
     let pairs = faces.pairs();
     pairs
@@ -650,13 +690,15 @@ pub fn tessellation_links(
                 0.0
             };
             let (ti, tj) = (bodies.temperature[iu], bodies.temperature[ju]);
-            let g = crate::heat::gas_gap::voronoi_cone_face(
-                &SpherePair::new(ri, rj, d, rc),
-                table.solid_conductivity(mi, ti),
-                table.solid_conductivity(mj, tj),
-                table.gap_gas(ti, tj),
-                (area / std::f64::consts::PI).sqrt(),
-            );
+            let (pair, ki, kj) =
+                (SpherePair::new(ri, rj, d, rc), table.solid_conductivity(mi, ti), table.solid_conductivity(mj, tj));
+            let face = (area / std::f64::consts::PI).sqrt();
+            let g = match tubes {
+                Tubes::Cone => crate::heat::gas_gap::voronoi_cone_face(&pair, ki, kj, table.gap_gas(ti, tj), face),
+                Tubes::Prism { spreading } => {
+                    crate::heat::prism::voronoi_prism(&pair, ki, kj, table.gap_gas(ti, tj), face, spreading)
+                }
+            };
             (g > 0.0).then_some((i, j, g))
         })
         .collect()

@@ -47,6 +47,7 @@ fn ellipsoid_links_match_true_surface_integrals() {
             cutoff_gap: 0.4,
             ellipsoids: Default::default(),
             faces: Default::default(),
+            tubes: Default::default(),
         },
         bed_porosity: 0.4,
     };
@@ -143,9 +144,13 @@ fn ellipsoid_links_match_true_surface_integrals() {
 
 fn with_ellipsoids(g: &GasGap, e: EllipsoidGasGap) -> GasGap {
     let model = match g.model {
-        GasGapModel::VoronoiCone { porosity, cutoff_gap, .. } => {
-            GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids: e, faces: Default::default() }
-        }
+        GasGapModel::VoronoiCone { porosity, cutoff_gap, .. } => GasGapModel::VoronoiCone {
+            porosity,
+            cutoff_gap,
+            ellipsoids: e,
+            faces: Default::default(),
+            tubes: Default::default(),
+        },
         GasGapModel::FluidLens { shell_thickness, min_gap, .. } => {
             GasGapModel::FluidLens { shell_thickness, min_gap, ellipsoids: e }
         }
@@ -179,6 +184,7 @@ fn sphere_links_ignore_the_ellipsoid_option() {
                 cutoff_gap: 0.4,
                 ellipsoids: EllipsoidGasGap::Surface,
                 faces: Default::default(),
+                tubes: Default::default(),
             },
         ] {
             let g = GasGap { model, bed_porosity: 0.4 };

@@ -224,7 +224,7 @@ fn gl16() -> &'static [(f64, f64)] {
 
 /// ∫_a^b f with the fixed 16-point Gauss–Legendre rule.
 #[inline]
-fn gl_panel(a: f64, b: f64, f: impl Fn(f64) -> f64) -> f64 {
+pub(crate) fn gl_panel(a: f64, b: f64, f: impl Fn(f64) -> f64) -> f64 {
     let h = 0.5 * (b - a);
     let c = 0.5 * (b + a);
     gl16().iter().map(|&(x, w)| w * f(c + h * x)).sum::<f64>() * h
@@ -256,7 +256,7 @@ fn gl_graded_with(rule: &[(f64, f64)], a: f64, b: f64, w: f64, f: impl Fn(f64) -
 
 /// ∫_a^b f with the exponential grading x = a + w(e^τ − 1), τ ∈ [0, ln(1 + (b − a)/w)].
 #[inline]
-fn gl_graded(a: f64, b: f64, w: f64, f: impl Fn(f64) -> f64) -> f64 {
+pub(crate) fn gl_graded(a: f64, b: f64, w: f64, f: impl Fn(f64) -> f64) -> f64 {
     let tau = ((b - a) / w).ln_1p();
     gl_panel(0.0, tau, |t| {
         let et = t.exp();
@@ -337,7 +337,7 @@ pub fn integrate_adaptive(f: impl Fn(f64) -> f64, a: f64, b: f64, rel_tol: f64) 
 
 /// √((R − r)(R + r)) = √(R² − r²), clamped at 0.
 #[inline]
-fn cap(r_big: f64, r: f64) -> f64 {
+pub(crate) fn cap(r_big: f64, r: f64) -> f64 {
     ((r_big - r) * (r_big + r)).max(0.0).sqrt()
 }
 

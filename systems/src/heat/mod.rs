@@ -9,5 +9,6 @@ pub mod correlations;
 pub mod gas_gap;
 pub mod library;
 pub mod network;
+pub mod prism;
 pub mod radiation;
 pub mod tessellation;
