@@ -214,3 +214,32 @@ fn etc_against_gas_pressure() {
         assert!((p_dem / p_zbs).ln().abs() < 3f64.ln(), "{gas}: half-way pressures {p_dem:.0} vs {p_zbs:.0} Pa");
     }
 }
+
+/// A bed of particles exactly as conductive as the gas is a uniform medium: its ETC is the gas's.
+/// The Voronoi prism tubes give that on a poured bed (from the temperature gradient in the central
+/// half, as `validate` reports it), whatever the spreading constant; the default cone tubes do
+/// not (they give ≈ 1.3 k_f: their tubes shorten towards each face's edge).
+#[test]
+fn a_bed_as_conductive_as_its_gas_conducts_like_the_gas() {
+    let kf = library::gas("air").unwrap().conductivity.at(300.0);
+    let heat = r#"(gas: "air", gas_pressure: 1e12)"#;
+    let mut text = bed_text("uniform", 5e7, 0.5e-3, 300, 5e-3, heat);
+    text = text.replace("poisson_ratio: 0.22)", &format!("poisson_ratio: 0.22, conductivity: Some({kf:?}))"));
+    assert!(text.contains("conductivity:"));
+    let ls = load(&text, "uniform");
+    let (mut sim, results) = pour(&ls);
+    let porosity = results["thermal"]["porosity"].as_f64().unwrap();
+    let with = |sim: &mut Simulation, gas_gap: &str| {
+        let mut s = ls.scenario.clone();
+        s.heat.as_mut().unwrap().gas_gap = Some(ron::from_str(gas_gap).unwrap());
+        thermal(sim, &s, 300.0, porosity).etc_gradient_w_per_m_k / kf
+    };
+    let prism = with(&mut sim, "VoronoiCone(tubes: Prism())");
+    let plain = with(&mut sim, "VoronoiCone(tubes: Prism(spreading: None))");
+    let cone = with(&mut sim, "VoronoiCone()");
+    println!("k_e/k_f at k_s = k_f: prism {prism:.4}, plain prism {plain:.4}, cone {cone:.4}");
+    assert!((prism - 1.0).abs() < 0.03, "prism {prism}");
+    // Spreading vanishes at k_s = k_f; only k_f(T) across the bed's ±5 K departs from it.
+    assert!((plain / prism - 1.0).abs() < 1e-3, "spreading must vanish at k_s = k_f: {plain} vs {prism}");
+    assert!(cone > 1.15, "the cone's excess at k_s = k_f is documented as about 30 %: {cone}");
+}
