@@ -1,7 +1,7 @@
 //! Recording a run to `bed.rrd` (rerun, off-screen) from the application side: the particles every
 //! `output.record_every` steps (`thermobed_record::record_bodies` in `StepSet::Record`), kinetic
-//! energy and contact counts as time series, the box, the hot and cold layers, the thermal state with
-//! the contact network coloured by heat flow, and a text log of the phases.
+//! energy and contact counts as time series, the box, and a text log of the phases; the thermal
+//! phase logs its state through [`with`] ([`crate::thermal::record_state`]).
 
 use std::path::Path;
 
@@ -12,7 +12,6 @@ use thermobed_record::{record_bodies, record_frame, ColorScale, Level, RecordSet
 use thermobed_systems::bodies::Bodies;
 use thermobed_systems::observe::BedStats;
 use thermobed_systems::schedule::StepSet;
-use thermobed_systems::thermal::HeatLinks;
 use thermobed_systems::timestep::SimClock;
 use thermobed_systems::walls::Domain;
 
@@ -115,58 +114,6 @@ pub fn frame(world: &mut World) {
     with(world, |rec, w| {
         let poses = thermobed_systems::bodies::poses_of(w);
         record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), &poses, w.resource::<SimClock>())
-    });
-}
-
-/// The thermal state: layers, the particles' temperatures, the contact network coloured by its
-/// heat flow [W], and the ETC with the path shares as values.
-pub fn thermal(world: &mut World, r: &crate::thermal::ThermalResults) {
-    frame(world);
-    let lay = r.layers;
-    with(world, |rec, w| {
-        let d = w.resource::<Domain>();
-        rec.log_layers("bed/layers", (lay.z_min, lay.z_hot), (lay.z_cold, lay.z_max), (d.size.x, d.size.y))?;
-        let b = w.resource::<Bodies>();
-        let poses = thermobed_systems::bodies::poses_of(w);
-        if let Some(links) = w.get_resource::<HeatLinks>() {
-            let mut seg = Vec::new();
-            let mut q = Vec::new();
-            for s in &links.sets {
-                for k in 0..s.len() {
-                    let (i, j) = (s.i[k] as usize, s.j[k] as usize);
-                    let (pi, pj) = (poses[i].position, poses[j].position);
-                    let pj = pi + d.min_image(pj - pi);
-                    seg.push((pi, pj));
-                    q.push((s.g[k] * (b.temperature[i] - b.temperature[j])).abs());
-                }
-            }
-            if !seg.is_empty() {
-                let qmax = q.iter().copied().fold(0.0, f64::max).max(1e-300);
-                let radius = 0.05 * lay.diameter;
-                rec.log_contacts("bed/heat_network", &seg, &q, ColorScale::new(0.0, qmax), radius)?;
-            }
-        }
-        rec.log_scalar("thermal/etc_w_per_m_k", r.etc_w_per_m_k)?;
-        rec.log_scalar("thermal/etc_gradient_w_per_m_k", r.etc_gradient_w_per_m_k)?;
-        for (name, v) in &r.path_fractions {
-            rec.log_scalar(&format!("thermal/path_fraction/{name}"), v.as_f64().unwrap_or(0.0))?;
-        }
-        // Mean temperature by height: hot layer, bulk, cold layer.
-        let mean = |f: &dyn Fn(f64) -> bool| {
-            let v: Vec<f64> = (0..b.len()).filter(|&i| f(poses[i].position.z)).map(|i| b.temperature[i]).collect();
-            if v.is_empty() {
-                f64::NAN
-            } else {
-                v.iter().sum::<f64>() / v.len() as f64
-            }
-        };
-        rec.log_scalar("thermal/mean_temperature_k/hot_layer", mean(&|z| z < lay.z_hot))?;
-        rec.log_scalar("thermal/mean_temperature_k/bulk", mean(&|z| z >= lay.z_hot && z <= lay.z_cold))?;
-        rec.log_scalar("thermal/mean_temperature_k/cold_layer", mean(&|z| z > lay.z_cold))?;
-        rec.log_text(
-            Level::Info,
-            &format!("thermal: ETC {:.5} W/(m K) ({}), paths {:?}", r.etc_w_per_m_k, r.solver, r.path_fractions),
-        )
     });
 }
 

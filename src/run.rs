@@ -4,13 +4,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use bevy_ecs::prelude::{IntoScheduleConfigs, Schedule, World};
-use bevy_ecs::schedule::SingleThreadedExecutor;
 use serde_json::{json, Map, Value};
 
-use thermobed_systems::bodies::snapshot_bodies;
-use thermobed_systems::broadphase::{broadphase, NeighborList};
-use thermobed_systems::narrowphase::narrowphase;
+use thermobed_systems::broadphase::NeighborList;
 use thermobed_systems::prelude::DVec3;
 use thermobed_systems::timings::StageTimings;
 
@@ -36,17 +32,7 @@ pub struct RunOutcome {
     pub stats: PackingStats,
 }
 
-/// Refresh the contact list for the current positions without moving anything. The neighbour list
-/// is rebuilt only if it has to be (particles added, moved more than half the skin since it was
-/// built, or a larger recorded gap); set `NeighborList::dirty` to force it. (Forcing it at the end
-/// of every phase rebuilt a settled bed's list with the largest skin: 1.6x the pairs for the next
-/// 100 steps, the peak memory of a run.)
-pub fn refresh_contacts(world: &mut World) {
-    let mut s = Schedule::default();
-    s.set_executor(SingleThreadedExecutor::new());
-    s.add_systems((snapshot_bodies, broadphase, narrowphase).chain());
-    s.run(world);
-}
+pub use crate::sim::refresh_contacts;
 
 /// Run every phase of the scenario (built-in heat models).
 pub fn run_scenario(ls: &LoadedScenario, opts: &RunOptions) -> Result<RunOutcome> {
@@ -201,7 +187,7 @@ pub fn run_scenario_recorded(
                     phases_out.push(ph);
                     continue;
                 }
-                crate::record::thermal(&mut sim.world, &r);
+                crate::thermal::record_state(&mut sim.world, &r);
                 if let Value::Object(m) = &v {
                     for key in [
                         "etc_w_per_m_k",
@@ -336,59 +322,9 @@ pub fn write_results(dir: &Path, results: &Map<String, Value>) -> Result<PathBuf
     Ok(path)
 }
 
-/// Peak resident set size of this process [bytes] (Linux: VmHWM), if known.
-pub fn peak_rss_bytes() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
-}
-
-/// Restart the peak resident set size (VmHWM) from the current one (Linux ≥ 4.0: `5` into
-/// `/proc/self/clear_refs`). Returns whether it worked.
-pub fn reset_peak_rss() -> bool {
-    std::fs::write("/proc/self/clear_refs", "5").is_ok()
-}
-
-/// Return the allocator's free pages to the system (glibc: `malloc_trim`, which also releases whole
-/// free pages inside the heap, not only at its top). A no-op elsewhere.
-pub fn release_free_memory() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        extern "C" {
-            fn malloc_trim(pad: usize) -> i32;
-        }
-        // SAFETY: malloc_trim only returns free memory of the allocator to the system; it takes the
-        // allocator's locks and may be called from any thread at any time.
-        unsafe {
-            malloc_trim(0);
-        }
-    }
-}
-
-/// Current resident set size [bytes] (Linux: VmRSS), if known.
-pub fn rss_bytes() -> Option<u64> {
-    status_bytes("VmRSS:")
-}
-
-/// Current resident anonymous memory [bytes] (Linux: RssAnon: heap, stacks; not the binary's
-/// code and other file-backed pages), if known.
-pub fn rss_anon_bytes() -> Option<u64> {
-    status_bytes("RssAnon:")
-}
-
-/// Current resident file-backed memory [bytes] (Linux: RssFile: mostly the pages of the binary's
-/// code touched so far), if known.
-pub fn rss_file_bytes() -> Option<u64> {
-    status_bytes("RssFile:")
-}
-
-fn status_bytes(key: &str) -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with(key))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
-}
+pub use crate::memory::{
+    peak_rss_bytes, release_free_memory, reset_peak_rss, rss_anon_bytes, rss_bytes, rss_file_bytes,
+};
 
 fn phase_name(p: &Phase) -> &'static str {
     match p {

@@ -43,7 +43,7 @@ pub struct Scenario {
     pub length_scale: f64,
     /// Parameter sweep: every combination of the listed values is run as its own case.
     #[serde(default)]
-    pub sweep: Option<crate::sweep::SweepSpec>,
+    pub sweep: Option<SweepSpec>,
     #[serde(default)]
     pub output: OutputSpec,
     /// Data this bed is compared with by `thermobed validate` (measurements or a correlation);
@@ -2256,4 +2256,19 @@ fn describe_ron_error(text: &str, file: &str, e: &ron::error::SpannedError) -> S
     };
     let p = t.pos(at);
     format!("{file}:{}:{}: {msg}{hint}", p.line, p.col)
+}
+
+/// A sweep: the cartesian product of the values of each parameter.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    pub parameters: Vec<SweepParameter>,
+}
+
+/// One swept field: its path in the scenario (as written in the file) and the values (RON).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepParameter {
+    pub path: String,
+    pub values: Vec<Box<ron::value::RawValue>>,
 }

@@ -7,12 +7,13 @@ use anyhow::{bail, Result};
 use bevy_ecs::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use thermobed_systems::bodies::{Bodies, ParticleCount};
-use thermobed_systems::broadphase::NeighborList;
+use bevy_ecs::schedule::SingleThreadedExecutor;
+use thermobed_systems::bodies::{snapshot_bodies, Bodies, ParticleCount};
+use thermobed_systems::broadphase::{broadphase, NeighborList};
 use thermobed_systems::components::*;
 use thermobed_systems::contacts::{ContactList, WallContactList};
 use thermobed_systems::material::{ContactLaw, Material, MaterialTable};
-use thermobed_systems::narrowphase::{NarrowphaseSettings, NarrowphaseStats};
+use thermobed_systems::narrowphase::{narrowphase, NarrowphaseSettings, NarrowphaseStats};
 use thermobed_systems::observe::BedStats;
 use thermobed_systems::prelude::DVec3;
 use thermobed_systems::schedule::{build_step_schedule, StepOptions};
@@ -398,7 +399,7 @@ impl Simulation {
                 }
             }
             if done % TRIM_EVERY == 0 {
-                crate::run::release_free_memory();
+                crate::memory::release_free_memory();
             }
         }
         progress.finish(done);
@@ -488,4 +489,16 @@ pub fn system_names(schedule: &mut Schedule, world: &mut World) -> Vec<String> {
         })
         .filter(|n| !n.starts_with("end_stage") && !n.starts_with("begin_step"))
         .collect()
+}
+
+/// Refresh the contact list for the current positions without moving anything. The neighbour list
+/// is rebuilt only if it has to be (particles added, moved more than half the skin since it was
+/// built, or a larger recorded gap); set `NeighborList::dirty` to force it. (Forcing it at the end
+/// of every phase rebuilt a settled bed's list with the largest skin: 1.6x the pairs for the next
+/// 100 steps, the peak memory of a run.)
+pub fn refresh_contacts(world: &mut World) {
+    let mut s = Schedule::default();
+    s.set_executor(SingleThreadedExecutor::new());
+    s.add_systems((snapshot_bodies, broadphase, narrowphase).chain());
+    s.run(world);
 }

@@ -33,27 +33,13 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{anyhow, Context, Result};
-use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 
 use crate::models::ModelRegistry;
 use crate::run::{prepare_out_dir, run_scenario_with, write_results, RunOptions};
 use crate::scenario::{self, LoadedScenario, Phase, Scenario, ScenarioError};
 
-/// A sweep: the cartesian product of the values of each parameter.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepSpec {
-    pub parameters: Vec<SweepParameter>,
-}
-
-/// One swept field: its path in the scenario (as written in the file) and the values (RON).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepParameter {
-    pub path: String,
-    pub values: Vec<Box<ron::value::RawValue>>,
-}
+pub use crate::scenario::{SweepParameter, SweepSpec};
 
 /// Most cases a sweep may have.
 pub const MAX_CASES: usize = 10_000;

@@ -379,7 +379,7 @@ pub fn install_coupled(sim: &mut Simulation, s: &Scenario, porosity: f64, regist
         list.near_gap = list.near_gap.max(gap);
         list.dirty = true;
     }
-    crate::run::refresh_contacts(&mut sim.world);
+    crate::sim::refresh_contacts(&mut sim.world);
     // Build the links once to check the step against the thermal bound.
     let mut probe = thermal_schedule(&models);
     sim.world.resource_mut::<ThermalClock>().dt = 0.0;
@@ -438,14 +438,14 @@ pub fn run_thermal_with(
 ) -> Result<ThermalResults> {
     let models = install_heat_with(sim, s, porosity, registry)?;
     // Record every pair the heat paths need, then freeze.
-    crate::run::refresh_contacts(&mut sim.world);
+    crate::sim::refresh_contacts(&mut sim.world);
     let r_max = sim.world.resource::<Bodies>().shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);
     let gap = models.iter().map(|m| m.record_gap(r_max)).fold(0.0, f64::max);
     {
         let mut list = sim.world.resource_mut::<NeighborList>();
         list.near_gap = list.near_gap.max(gap);
     }
-    crate::run::refresh_contacts(&mut sim.world);
+    crate::sim::refresh_contacts(&mut sim.world);
     let bodies = thermobed_systems::bodies::with_poses(&sim.world);
     let n = bodies.len();
     let lay = layers(&bodies, layers_d);
@@ -578,7 +578,7 @@ pub fn run_thermal_with(
     }
     let solve_time = start.elapsed().as_secs_f64();
     // Measurement at the final temperatures.
-    crate::run::refresh_contacts(&mut sim.world);
+    crate::sim::refresh_contacts(&mut sim.world);
     let b = thermobed_systems::bodies::with_poses(&sim.world);
     let links = sim.world.resource::<HeatLinks>().clone();
     let t = &b.temperature;
@@ -822,4 +822,56 @@ fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64
     }
     std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
+}
+
+/// The thermal state: layers, the particles' temperatures, the contact network coloured by its
+/// heat flow [W], and the ETC with the path shares as values.
+pub fn record_state(world: &mut World, r: &ThermalResults) {
+    crate::record::frame(world);
+    let lay = r.layers;
+    crate::record::with(world, |rec, w| {
+        let d = w.resource::<thermobed_systems::walls::Domain>();
+        rec.log_layers("bed/layers", (lay.z_min, lay.z_hot), (lay.z_cold, lay.z_max), (d.size.x, d.size.y))?;
+        let b = w.resource::<thermobed_systems::bodies::Bodies>();
+        let poses = thermobed_systems::bodies::poses_of(w);
+        if let Some(links) = w.get_resource::<thermobed_systems::thermal::HeatLinks>() {
+            let mut seg = Vec::new();
+            let mut q = Vec::new();
+            for s in &links.sets {
+                for k in 0..s.len() {
+                    let (i, j) = (s.i[k] as usize, s.j[k] as usize);
+                    let (pi, pj) = (poses[i].position, poses[j].position);
+                    let pj = pi + d.min_image(pj - pi);
+                    seg.push((pi, pj));
+                    q.push((s.g[k] * (b.temperature[i] - b.temperature[j])).abs());
+                }
+            }
+            if !seg.is_empty() {
+                let qmax = q.iter().copied().fold(0.0, f64::max).max(1e-300);
+                let radius = 0.05 * lay.diameter;
+                rec.log_contacts("bed/heat_network", &seg, &q, thermobed_record::ColorScale::new(0.0, qmax), radius)?;
+            }
+        }
+        rec.log_scalar("thermal/etc_w_per_m_k", r.etc_w_per_m_k)?;
+        rec.log_scalar("thermal/etc_gradient_w_per_m_k", r.etc_gradient_w_per_m_k)?;
+        for (name, v) in &r.path_fractions {
+            rec.log_scalar(&format!("thermal/path_fraction/{name}"), v.as_f64().unwrap_or(0.0))?;
+        }
+        // Mean temperature by height: hot layer, bulk, cold layer.
+        let mean = |f: &dyn Fn(f64) -> bool| {
+            let v: Vec<f64> = (0..b.len()).filter(|&i| f(poses[i].position.z)).map(|i| b.temperature[i]).collect();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        rec.log_scalar("thermal/mean_temperature_k/hot_layer", mean(&|z| z < lay.z_hot))?;
+        rec.log_scalar("thermal/mean_temperature_k/bulk", mean(&|z| z >= lay.z_hot && z <= lay.z_cold))?;
+        rec.log_scalar("thermal/mean_temperature_k/cold_layer", mean(&|z| z > lay.z_cold))?;
+        rec.log_text(
+            thermobed_record::Level::Info,
+            &format!("thermal: ETC {:.5} W/(m K) ({}), paths {:?}", r.etc_w_per_m_k, r.solver, r.path_fractions),
+        )
+    });
 }
