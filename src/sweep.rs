@@ -132,8 +132,13 @@ pub struct SweepOutcome {
 
 /// The scenario file's text (without a byte-order mark).
 fn file_text(ls: &LoadedScenario) -> Result<String, ScenarioError> {
-    let t = std::fs::read_to_string(&ls.path)
-        .map_err(|e| ScenarioError(format!("{}: cannot read the scenario file: {e}", ls.path.display())))?;
+    let t = std::fs::read_to_string(&ls.path).map_err(|e| {
+        ScenarioError::new(
+            scenario::ErrorKind::Read,
+            ls.path.display().to_string(),
+            format!("cannot read the scenario file: {e}"),
+        )
+    })?;
     Ok(t.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(t))
 }
 
@@ -267,9 +272,9 @@ pub fn plan_text(ls: &LoadedScenario, text: &str) -> Result<SweepPlan, ScenarioE
         let mut s = match scenario::parse(&case_text, MARK) {
             Ok(s) => s,
             Err(e) => {
-                let (pos, msg) = strip_position(&e.0, MARK);
-                let k = pos.and_then(|(line, col)| {
-                    let off = byte_offset(&case_text, line, col);
+                let msg = e.what();
+                let k = e.position.and_then(|p| {
+                    let off = byte_offset(&case_text, p.line, p.col);
                     regions.iter().find(|r| off >= r.0 && off <= r.1).map(|r| r.2)
                 });
                 return Err(ls.error_at(
@@ -300,18 +305,6 @@ pub fn plan_text(ls: &LoadedScenario, text: &str) -> Result<SweepPlan, ScenarioE
     }
     let (bed, note) = bed_reuse(&ls.scenario, &paths, &cases);
     Ok(SweepPlan { paths, cases, bed, note })
-}
-
-/// `file:line:col: msg` → ((line, col), msg) for a message of `scenario::parse` on file `mark`.
-fn strip_position(msg: &str, mark: &str) -> (Option<(usize, usize)>, String) {
-    let Some(rest) = msg.strip_prefix(mark).and_then(|r| r.strip_prefix(':')) else {
-        return (None, msg.to_string());
-    };
-    let mut it = rest.splitn(3, ':');
-    match (it.next().and_then(|a| a.parse().ok()), it.next().and_then(|b| b.parse().ok()), it.next()) {
-        (Some(l), Some(c), Some(m)) => (Some((l, c)), m.trim_start().to_string()),
-        _ => (None, rest.trim_start().to_string()),
-    }
 }
 
 /// Byte offset of a 1-based line and (character) column.
@@ -699,7 +692,7 @@ fn run_case(
         &RunOptions { out_dir: folder.to_path_buf(), timings: opts.timings, bed_only: false },
         registry,
     )
-    .map_err(|e| fail(ls.annotate(&format!("{e:#}")).0))?;
+    .map_err(|e| fail(ls.annotate(&format!("{e:#}")).to_string()))?;
     let mut r = o.results;
     let values: Map<String, Value> =
         plan.paths.iter().zip(&case.values).map(|(p, v)| (p.clone(), Value::String(v.clone()))).collect();

@@ -481,3 +481,25 @@ fn closed_stdout_is_not_a_panic() {
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+/// The error of a scenario is typed: file, position, field path and kind, for programs that place
+/// it themselves (an editor, the sweep); its text is the one the binary prints.
+#[test]
+fn scenario_errors_are_typed() {
+    use thermobed::scenario::{from_text, ErrorKind};
+    let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quickstart.ron")).unwrap();
+    assert!(from_text(&good, "q.ron").is_ok());
+    let bad = good.replacen("friction: ", "friction: -", 1);
+    let e = from_text(&bad, "q.ron").unwrap_err();
+    assert_eq!(e.kind, ErrorKind::Invalid);
+    assert_eq!(e.field.as_deref(), Some("contact.friction"));
+    let p = e.position.expect("a position");
+    let line = bad.lines().nth(p.line - 1).unwrap();
+    assert!(line.contains("friction"), "line {}: {line}", p.line);
+    assert_eq!(e.to_string(), format!("q.ron:{}:{}: contact.friction: {}", p.line, p.col, e.message));
+    let syntax = from_text(&good.replacen("friction:", "fricton:", 1), "q.ron").unwrap_err();
+    assert_eq!(syntax.kind, ErrorKind::Syntax);
+    assert!(syntax.position.is_some() && syntax.to_string().contains("fricton"), "{syntax}");
+    let missing = thermobed::scenario::load(std::path::Path::new("no/such/file.ron")).unwrap_err();
+    assert_eq!((missing.kind, missing.position), (ErrorKind::Read, None));
+}

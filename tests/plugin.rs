@@ -64,8 +64,9 @@ fn unknown_plug_in_is_an_error_before_anything_runs() {
         Ok(_) => panic!("an unregistered model must be rejected"),
     };
     assert!(e.contains("unknown heat model `volumetric_heating`"), "{e}");
-    let located = ls.annotate(&e).0;
-    assert!(located.contains("volumetric_heating.ron:16:17:"), "{located}");
+    let located = ls.annotate(&e);
+    assert_eq!(located.position.map(|p| (p.line, p.col)), Some((16, 17)), "{located}");
+    assert!(located.to_string().contains("volumetric_heating.ron:16:17:"), "{located}");
     // Bad parameters are reported by the model's own parser.
     let mut s = ls.scenario.clone();
     let raw = ron::value::RawValue::from_boxed_ron("(power_densty: 1.0)".into()).unwrap();
