@@ -137,24 +137,7 @@ fn real_main(cli: Cli) -> Result<()> {
             let n: usize = s.particles.iter().map(|p| p.count).sum();
             say!("particle sets: {} ({} particles)", s.particles.len(), n);
             for (k, p) in s.phases.iter().enumerate() {
-                let d = match p {
-                    Phase::Pack { settle, .. } => {
-                        format!("Pack: insert {n} particles, settle (at most {} steps)", settle.max_steps)
-                    }
-                    Phase::Import { file, .. } => format!("Import {}", ls.resolve(file).display()),
-                    Phase::Run { steps } => format!("Run {steps} steps"),
-                    Phase::Export { file } => format!("Export {}", file.display()),
-                    Phase::Freeze => "Freeze: all velocities set to zero".to_string(),
-                    Phase::Coupled { steps } => format!("Coupled: {steps} steps of mechanics with heat transfer"),
-                    Phase::Thermal { hot, cold, layers, method, .. } => format!(
-                        "Thermal: frozen bed, hot layer {hot} K, cold layer {cold} K ({layers} diameters each), {}",
-                        match method {
-                            scenario::ThermalMethod::Steady => "steady-state network solve".to_string(),
-                            scenario::ThermalMethod::Transient { steps, .. } =>
-                                format!("explicit integration (at most {steps} thermal steps)"),
-                        }
-                    ),
-                };
+                let d = crate::phases::of(p).describe(&ls);
                 say!("phase {k}: {d}");
             }
             if let Some(h) = &s.heat {
@@ -231,13 +214,19 @@ fn real_main(cli: Cli) -> Result<()> {
                 o.results["wall_time_s"].as_f64().unwrap_or(0.0)
             );
             if let Some(k) = o.results.get("etc_w_per_m_k").and_then(|v| v.as_f64()) {
-                let pf = &o.results["path_fractions"];
+                // Every path the run had, plug-ins included, as results.json names them.
+                let shares = o.results["path_fractions"]
+                    .as_object()
+                    .map(|m| {
+                        m.iter()
+                            .map(|(p, x)| format!("{} {:.1}%", p.replace('_', " "), 100.0 * x.as_f64().unwrap_or(0.0)))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    })
+                    .unwrap_or_default();
                 say!(
-                    "effective thermal conductivity {k:.4} W/(m K) ({:.2} × k_fluid); heat carried by contact {:.1}%, gas gap {:.1}%, radiation {:.1}%",
+                    "effective thermal conductivity {k:.4} W/(m K) ({:.2} × k_fluid); heat carried by {shares}",
                     o.results["etc_over_k_fluid"].as_f64().unwrap_or(f64::NAN),
-                    100.0 * pf["contact"].as_f64().unwrap_or(0.0),
-                    100.0 * pf["gas_gap"].as_f64().unwrap_or(0.0),
-                    100.0 * pf["radiation"].as_f64().unwrap_or(0.0)
                 );
             }
             say!("wrote {}", path.display());

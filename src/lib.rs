@@ -7,6 +7,7 @@ pub mod cli;
 pub mod memory;
 pub mod models;
 pub mod packing;
+pub mod phases;
 pub mod plot;
 pub mod record;
 pub mod run;

@@ -1,4 +1,5 @@
-//! The process's memory, as Linux reports it: resident and peak sizes, and returning free pages.
+//! The process's memory: resident and peak sizes as Linux reports them, returning free pages, and a
+//! counting allocator for the heap.
 
 /// Peak resident set size of this process [bytes] (Linux: VmHWM), if known.
 pub fn peak_rss_bytes() -> Option<u64> {
@@ -52,4 +53,77 @@ fn status_bytes(key: &str) -> Option<u64> {
     let line = s.lines().find(|l| l.starts_with(key))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+/// A global allocator that counts the live heap bytes (and their high-water mark) on top of the
+/// system allocator. The `thermobed` binary installs it so that `bench` can report heap use next
+/// to RSS (RSS also holds freed-but-kept allocator pages, touched code pages and thread stacks).
+pub struct CountingAlloc;
+
+static HEAP_LIVE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static HEAP_PEAK: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static HEAP_COUNTING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+impl CountingAlloc {
+    #[inline]
+    fn grew(by: usize) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let now = HEAP_LIVE.fetch_add(by, Relaxed) + by;
+        if now > HEAP_PEAK.load(Relaxed) {
+            HEAP_PEAK.fetch_max(now, Relaxed);
+        }
+    }
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; only counters are updated.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        let p = unsafe { std::alloc::System.alloc(l) };
+        if !p.is_null() {
+            Self::grew(l.size());
+        }
+        p
+    }
+    unsafe fn alloc_zeroed(&self, l: std::alloc::Layout) -> *mut u8 {
+        let p = unsafe { std::alloc::System.alloc_zeroed(l) };
+        if !p.is_null() {
+            Self::grew(l.size());
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) };
+        HEAP_LIVE.fetch_sub(l.size(), std::sync::atomic::Ordering::Relaxed);
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, new: usize) -> *mut u8 {
+        let q = unsafe { std::alloc::System.realloc(p, l, new) };
+        if !q.is_null() {
+            if new >= l.size() {
+                Self::grew(new - l.size());
+            } else {
+                HEAP_LIVE.fetch_sub(l.size() - new, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+        q
+    }
+}
+
+impl CountingAlloc {
+    /// Mark the counters as meaningful (call once from `main` of a binary that installs it).
+    pub fn enable() {
+        HEAP_COUNTING.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+/// Live heap bytes and their high-water mark since the last [`reset_heap_peak`], if the binary
+/// installed [`CountingAlloc`].
+pub fn heap_bytes() -> Option<(usize, usize)> {
+    use std::sync::atomic::Ordering::Relaxed;
+    HEAP_COUNTING.load(Relaxed).then(|| (HEAP_LIVE.load(Relaxed), HEAP_PEAK.load(Relaxed)))
+}
+
+/// Restart the heap high-water mark from the live bytes now.
+pub fn reset_heap_peak() {
+    use std::sync::atomic::Ordering::Relaxed;
+    HEAP_PEAK.store(HEAP_LIVE.load(Relaxed), Relaxed);
 }

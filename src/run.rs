@@ -7,11 +7,10 @@ use anyhow::{Context, Result};
 use serde_json::{json, Map, Value};
 
 use thermobed_systems::broadphase::NeighborList;
-use thermobed_systems::prelude::DVec3;
 use thermobed_systems::timings::StageTimings;
 
-use crate::packing::{export_packing, import_packing, insert_random, packing_stats, read_packing, PackingStats};
-use crate::scenario::{LoadedScenario, Phase, Region};
+use crate::packing::{packing_stats, PackingStats};
+use crate::scenario::LoadedScenario;
 use crate::sim::Simulation;
 
 /// Options of a run.
@@ -65,187 +64,14 @@ pub fn run_scenario_recorded(
     let mut results = Map::new();
     let mut phases_out: Vec<Value> = Vec::new();
     for (k, phase) in s.phases.iter().enumerate() {
-        crate::record::log(&mut sim.world, &format!("phase {k}: {}", phase_name(phase)));
-        match phase {
-            Phase::Pack { region, velocity, settle } => {
-                let region = region.clone().unwrap_or(Region { min: [0.0; 3], max: s.domain.size });
-                let v0 = DVec3::from_array(*velocity);
-                let n = insert_random(&mut sim.world, s, &s.particles, &region, v0, s.seed)
-                    .map_err(|e| anyhow::anyhow!("phases[{k}].{e:#}"))?;
-                let g = DVec3::from_array(s.gravity).length();
-                let v_ref = v0.length() + (2.0 * g * region.max[2]).sqrt();
-                sim.set_time_step(s, v_ref)?;
-                // Settled when the mean translational kinetic energy per particle is below
-                // ratio · m̄ |g| d̄. Rotation is left out: the Hertz–Mindlin law has no twisting
-                // resistance, so a sphere resting in a hole can spin about the vertical for ever
-                // in a bed that is otherwise at rest.
-                let (mut m_sum, mut d_sum) = (0.0, 0.0);
-                {
-                    let mut q = sim
-                        .world
-                        .query::<(&thermobed_systems::components::MassProps, &thermobed_systems::components::Shape)>();
-                    for (m, sh) in q.iter(&sim.world) {
-                        m_sum += m.mass;
-                        d_sum += 2.0 * sh.equivalent_radius();
-                    }
-                }
-                let g_ref = if g > 0.0 { g } else { 9.81 };
-                let threshold = settle.kinetic_energy_ratio * (m_sum / n as f64) * g_ref * (d_sum / n as f64);
-                let mut settled = false;
-                let mut last_ke = f64::NAN;
-                let mut last_rot = f64::NAN;
-                let min_steps = settle.min_steps;
-                if min_steps > settle.max_steps {
-                    eprintln!(
-                        "warning: phases[{k}].Pack.settle: min_steps ({min_steps}) is above max_steps ({}); the pour runs max_steps and cannot count as settled",
-                        settle.max_steps
-                    );
-                }
-                let steps_before = sim.steps;
-                let done = sim.run("pack", settle.max_steps, settle.check_every, |sim| {
-                    let (ke, rot) = sim.mean_kinetic_energy();
-                    last_ke = ke;
-                    last_rot = rot;
-                    if sim.steps - steps_before >= min_steps && ke < threshold {
-                        settled = true;
-                        return true;
-                    }
-                    false
-                })?;
-                if !settled && done % settle.check_every.max(1) != 0 {
-                    // The last steps were not checked (max_steps is not a multiple of check_every).
-                    let (ke, rot) = sim.mean_kinetic_energy();
-                    last_ke = ke;
-                    last_rot = rot;
-                    settled = done >= min_steps && ke < threshold;
-                }
-                if !settled {
-                    eprintln!(
-                        "warning: phases[{k}] Pack: not settled after {done} steps (mean translational kinetic energy {last_ke:.3e} J per particle, threshold {threshold:.3e} J); results describe the bed as it is"
-                    );
-                }
-                phases_out.push(json!({"phase": "Pack", "inserted": n, "steps": done, "settled": settled,
-                    "mean_translational_kinetic_energy_j": last_ke, "mean_rotational_kinetic_energy_j": last_rot, "kinetic_energy_threshold_j": threshold}));
-            }
-            Phase::Import { file, material, temperature } => {
-                let path = ls.resolve(file);
-                let rows = read_packing(&path).with_context(|| format!("phases[{k}].Import.file"))?;
-                let mat = s.materials.iter().position(|m| &m.name == material).unwrap_or(0);
-                import_packing(&mut sim.world, &rows, mat as u16, s.materials[mat].density, *temperature, &path)?;
-                sim.set_time_step(s, 0.0)?;
-                phases_out
-                    .push(json!({"phase": "Import", "file": path.display().to_string(), "particles": rows.len()}));
-            }
-            Phase::Run { steps } => {
-                let done = sim.run("run", *steps, 100, |_| false)?;
-                phases_out.push(json!({"phase": "Run", "steps": done}));
-            }
-            Phase::Thermal { hot, cold, layers, method, heat, label, .. } => {
-                // Porosity of the frozen bed (central region) for the Voronoi cone.
-                refresh_contacts(&mut sim.world);
-                let st = packing_stats(&mut sim.world);
-                // A variant's heat settings, its own profile file.
-                let variant = heat.as_ref().map(|h| {
-                    let mut v = s.clone();
-                    v.heat = Some(h.clone());
-                    (v, label.clone().unwrap_or_default())
-                });
-                let profile = match &variant {
-                    Some((_, l)) => opts.out_dir.join(format!("profile_{l}.csv")),
-                    None => opts.out_dir.join("profile.csv"),
-                };
-                let r = crate::thermal::run_thermal_with(
-                    &mut sim,
-                    variant.as_ref().map(|v| &v.0).unwrap_or(s),
-                    *hot,
-                    *cold,
-                    *layers,
-                    method,
-                    1.0 - st.packing_fraction,
-                    Some(&profile),
-                    registry,
-                )
-                .map_err(|e| anyhow::anyhow!("phases[{k}].{e:#}"))?;
-                let v = serde_json::to_value(&r)?;
-                if let Some((_, l)) = &variant {
-                    let entry = results.entry("variants").or_insert_with(|| Value::Object(Map::new()));
-                    if let Value::Object(m) = entry {
-                        m.insert(format!("{l}_etc_w_per_m_k"), json!(r.etc_w_per_m_k));
-                        m.insert(format!("{l}_etc_gradient_w_per_m_k"), json!(r.etc_gradient_w_per_m_k));
-                        for (p, x) in &r.path_fractions {
-                            m.insert(format!("{l}_{p}_share"), x.clone());
-                        }
-                    }
-                    let mut ph = json!({"phase": "Thermal", "label": l});
-                    if let (Value::Object(p), Value::Object(m)) = (&mut ph, &v) {
-                        for (key, x) in m {
-                            if key != "layers" {
-                                p.insert(key.clone(), x.clone());
-                            }
-                        }
-                    }
-                    phases_out.push(ph);
-                    continue;
-                }
-                crate::thermal::record_state(&mut sim.world, &r);
-                if let Value::Object(m) = &v {
-                    for key in [
-                        "etc_w_per_m_k",
-                        "etc_gradient_w_per_m_k",
-                        "etc_over_k_fluid",
-                        "path_fractions",
-                        "energy_imbalance",
-                    ] {
-                        if let Some(x) = m.get(key) {
-                            results.insert(key.into(), x.clone());
-                        }
-                    }
-                    results.insert("solver".into(), json!(r.solver));
-                    results.insert("solver_iterations".into(), json!(r.iterations));
-                }
-                results.insert("thermal".into(), v.clone());
-                let mut ph = json!({"phase": "Thermal"});
-                if let (Value::Object(p), Value::Object(m)) = (&mut ph, &v) {
-                    for (key, x) in m {
-                        if key != "layers" {
-                            p.insert(key.clone(), x.clone());
-                        }
-                    }
-                }
-                phases_out.push(ph);
-            }
-            Phase::Freeze => {
-                let mut q = sim.world.query::<&mut thermobed_systems::components::Velocity>();
-                for mut v in q.iter_mut(&mut sim.world) {
-                    *v = Default::default();
-                }
-                phases_out.push(json!({"phase": "Freeze"}));
-            }
-            Phase::Coupled { steps } => {
-                refresh_contacts(&mut sim.world);
-                let st = packing_stats(&mut sim.world);
-                crate::thermal::install_coupled(&mut sim, s, 1.0 - st.packing_fraction, registry)
-                    .map_err(|e| anyhow::anyhow!("phases[{k}].Coupled: {e:#}"))?;
-                let done = sim.run("coupled", *steps, 100, |_| false)?;
-                let b = sim.world.resource::<thermobed_systems::bodies::Bodies>();
-                let n = b.len().max(1) as f64;
-                let mean_t = b.temperature.iter().sum::<f64>() / n;
-                let (lo, hi) =
-                    b.temperature.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &t| (a.min(t), c.max(t)));
-                phases_out.push(json!({"phase": "Coupled", "steps": done, "mean_temperature_k": mean_t,
-                    "min_temperature_k": lo, "max_temperature_k": hi,
-                    "thermal_time_step_s": sim.world.resource::<thermobed_systems::thermal::ThermalClock>().dt}));
-            }
-            Phase::Export { file } => {
-                let path = if file.is_absolute() { file.clone() } else { opts.out_dir.join(file) };
-                export_packing(&mut sim.world, &path)?;
-                phases_out.push(json!({"phase": "Export", "file": path.display().to_string()}));
-            }
-        }
+        let phase = crate::phases::of(phase);
+        crate::record::log(&mut sim.world, &format!("phase {k}: {}", phase.name()));
+        let mut cx = crate::phases::Context { ls, index: k, out_dir: &opts.out_dir, registry, results: &mut results };
+        phases_out.push(phase.run(&mut sim, &mut cx)?);
         // A phase's transient buffers (a pour's wide neighbour list, its collision contacts) are
         // freed by now; hand their pages back so a long run holds what the next phase needs.
         release_free_memory();
-        if opts.bed_only && matches!(phase, Phase::Pack { .. } | Phase::Import { .. }) {
+        if opts.bed_only && phase.builds_bed() {
             break;
         }
     }
@@ -323,90 +149,6 @@ pub fn write_results(dir: &Path, results: &Map<String, Value>) -> Result<PathBuf
 }
 
 pub use crate::memory::{
-    peak_rss_bytes, release_free_memory, reset_peak_rss, rss_anon_bytes, rss_bytes, rss_file_bytes,
+    heap_bytes, peak_rss_bytes, release_free_memory, reset_heap_peak, reset_peak_rss, rss_anon_bytes, rss_bytes,
+    rss_file_bytes, CountingAlloc,
 };
-
-fn phase_name(p: &Phase) -> &'static str {
-    match p {
-        Phase::Pack { .. } => "Pack",
-        Phase::Import { .. } => "Import",
-        Phase::Run { .. } => "Run",
-        Phase::Export { .. } => "Export",
-        Phase::Thermal { .. } => "Thermal",
-        Phase::Freeze => "Freeze",
-        Phase::Coupled { .. } => "Coupled",
-    }
-}
-
-/// A global allocator that counts the live heap bytes (and their high-water mark) on top of the
-/// system allocator. The `thermobed` binary installs it so that `bench` can report heap use next
-/// to RSS (RSS also holds freed-but-kept allocator pages, touched code pages and thread stacks).
-pub struct CountingAlloc;
-
-static HEAP_LIVE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-static HEAP_PEAK: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-static HEAP_COUNTING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-impl CountingAlloc {
-    #[inline]
-    fn grew(by: usize) {
-        use std::sync::atomic::Ordering::Relaxed;
-        let now = HEAP_LIVE.fetch_add(by, Relaxed) + by;
-        if now > HEAP_PEAK.load(Relaxed) {
-            HEAP_PEAK.fetch_max(now, Relaxed);
-        }
-    }
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged; only counters are updated.
-unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
-        let p = unsafe { std::alloc::System.alloc(l) };
-        if !p.is_null() {
-            Self::grew(l.size());
-        }
-        p
-    }
-    unsafe fn alloc_zeroed(&self, l: std::alloc::Layout) -> *mut u8 {
-        let p = unsafe { std::alloc::System.alloc_zeroed(l) };
-        if !p.is_null() {
-            Self::grew(l.size());
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
-        unsafe { std::alloc::System.dealloc(p, l) };
-        HEAP_LIVE.fetch_sub(l.size(), std::sync::atomic::Ordering::Relaxed);
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, new: usize) -> *mut u8 {
-        let q = unsafe { std::alloc::System.realloc(p, l, new) };
-        if !q.is_null() {
-            if new >= l.size() {
-                Self::grew(new - l.size());
-            } else {
-                HEAP_LIVE.fetch_sub(l.size() - new, std::sync::atomic::Ordering::Relaxed);
-            }
-        }
-        q
-    }
-}
-
-impl CountingAlloc {
-    /// Mark the counters as meaningful (call once from `main` of a binary that installs it).
-    pub fn enable() {
-        HEAP_COUNTING.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-/// Live heap bytes and their high-water mark since the last [`reset_heap_peak`], if the binary
-/// installed [`CountingAlloc`].
-pub fn heap_bytes() -> Option<(usize, usize)> {
-    use std::sync::atomic::Ordering::Relaxed;
-    HEAP_COUNTING.load(Relaxed).then(|| (HEAP_LIVE.load(Relaxed), HEAP_PEAK.load(Relaxed)))
-}
-
-/// Restart the heap high-water mark from the live bytes now.
-pub fn reset_heap_peak() {
-    use std::sync::atomic::Ordering::Relaxed;
-    HEAP_PEAK.store(HEAP_LIVE.load(Relaxed), Relaxed);
-}

@@ -1,0 +1,109 @@
+//! The `Thermal` phase as a phase of a run: the measurement itself is [`crate::thermal`]; this
+//! puts its results into `results.json` (the main phase at the top level, a labelled variant under
+//! `variants`) and its state into the recording.
+
+use anyhow::Result;
+use serde_json::{json, Map, Value};
+
+use super::{Context, PhaseRun};
+use crate::packing::packing_stats;
+use crate::scenario::{HeatSpec, LoadedScenario, ThermalMethod};
+use crate::sim::{refresh_contacts, Simulation};
+
+/// Hold a hot and a cold layer and measure the ETC of the frozen bed between them.
+pub struct Thermal<'a> {
+    pub hot: f64,
+    pub cold: f64,
+    pub layers: f64,
+    pub method: &'a ThermalMethod,
+    /// A variant's own heat settings.
+    pub heat: &'a Option<HeatSpec>,
+    pub label: &'a Option<String>,
+}
+
+impl PhaseRun for Thermal<'_> {
+    fn name(&self) -> &'static str {
+        "Thermal"
+    }
+
+    fn describe(&self, _: &LoadedScenario) -> String {
+        format!(
+            "Thermal: frozen bed, hot layer {} K, cold layer {} K ({} diameters each), {}",
+            self.hot,
+            self.cold,
+            self.layers,
+            match self.method {
+                ThermalMethod::Steady => "steady-state network solve".to_string(),
+                ThermalMethod::Transient { steps, .. } =>
+                    format!("explicit integration (at most {steps} thermal steps)"),
+            }
+        )
+    }
+
+    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<Value> {
+        let s = &cx.ls.scenario;
+        // Porosity of the frozen bed (central region) for the Voronoi cone.
+        refresh_contacts(&mut sim.world);
+        let st = packing_stats(&mut sim.world);
+        // A variant's heat settings, its own profile file.
+        let variant = self.heat.as_ref().map(|h| {
+            let mut v = s.clone();
+            v.heat = Some(h.clone());
+            (v, self.label.clone().unwrap_or_default())
+        });
+        let profile = match &variant {
+            Some((_, l)) => cx.out_dir.join(format!("profile_{l}.csv")),
+            None => cx.out_dir.join("profile.csv"),
+        };
+        let r = crate::thermal::run_thermal_with(
+            sim,
+            variant.as_ref().map(|v| &v.0).unwrap_or(s),
+            self.hot,
+            self.cold,
+            self.layers,
+            self.method,
+            1.0 - st.packing_fraction,
+            Some(&profile),
+            cx.registry,
+        )
+        .map_err(|e| anyhow::anyhow!("phases[{}].{e:#}", cx.index))?;
+        let v = serde_json::to_value(&r)?;
+        // The phase's entry: everything but the layer geometry.
+        let entry = |head: Value| {
+            let mut ph = head;
+            if let (Value::Object(p), Value::Object(m)) = (&mut ph, &v) {
+                for (key, x) in m {
+                    if key != "layers" {
+                        p.insert(key.clone(), x.clone());
+                    }
+                }
+            }
+            ph
+        };
+        if let Some((_, l)) = &variant {
+            let e = cx.results.entry("variants").or_insert_with(|| Value::Object(Map::new()));
+            if let Value::Object(m) = e {
+                m.insert(format!("{l}_etc_w_per_m_k"), json!(r.etc_w_per_m_k));
+                m.insert(format!("{l}_etc_gradient_w_per_m_k"), json!(r.etc_gradient_w_per_m_k));
+                for (p, x) in &r.path_fractions {
+                    m.insert(format!("{l}_{p}_share"), x.clone());
+                }
+            }
+            return Ok(entry(json!({"phase": "Thermal", "label": l})));
+        }
+        crate::thermal::record_state(&mut sim.world, &r);
+        if let Value::Object(m) = &v {
+            for key in
+                ["etc_w_per_m_k", "etc_gradient_w_per_m_k", "etc_over_k_fluid", "path_fractions", "energy_imbalance"]
+            {
+                if let Some(x) = m.get(key) {
+                    cx.results.insert(key.into(), x.clone());
+                }
+            }
+            cx.results.insert("solver".into(), json!(r.solver));
+            cx.results.insert("solver_iterations".into(), json!(r.iterations));
+        }
+        cx.results.insert("thermal".into(), v.clone());
+        Ok(entry(json!({"phase": "Thermal"})))
+    }
+}
