@@ -65,6 +65,28 @@ enum Command {
     Check { scenario: PathBuf },
     /// Compare the ETC of the validation beds with measured data and with ZBS: runs every
     /// scenario of the folder, writes validation.{csv,json,md} and parity.png.
+    /// What each approximation of a scene costs and buys: a ladder of settings per knob against
+    /// its reference, with wall time and ETC error (tradeoffs.csv, .json, .md, .png).
+    Tradeoffs {
+        scenario: PathBuf,
+        /// Output folder (default: out/<scenario name>_tradeoffs).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Relative ETC error acceptable: the cheapest setting within it is picked per knob.
+        #[arg(long, default_value_t = 0.02)]
+        tolerance: f64,
+        /// Only these knobs (comma-separated; default: every one that applies).
+        #[arg(long, value_delimiter = ',')]
+        knobs: Option<Vec<String>>,
+        /// Wall-time budget [s]: pours estimated to exceed it are skipped and listed.
+        #[arg(long, default_value_t = 600.0)]
+        budget: f64,
+        /// Seeds of the reference pour for the seed-to-seed scatter.
+        #[arg(long, default_value_t = 3)]
+        seeds: usize,
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     Validate {
         /// Folder of validation scenarios (with `reference` rows).
         #[arg(long, default_value = "scenarios/validation")]
@@ -233,6 +255,28 @@ fn real_main(cli: Cli) -> Result<()> {
             if timings {
                 say!("{}", o.sim.world.resource::<thermobed_systems::timings::StageTimings>().report().trim_end());
             }
+            Ok(())
+        }
+        Command::Tradeoffs { scenario, out, tolerance, knobs, budget, seeds, threads: t } => {
+            check_threads(t)?;
+            let o = crate::tradeoffs::TradeoffOptions {
+                out_dir: PathBuf::new(),
+                tolerance,
+                knobs,
+                budget_s: budget,
+                seeds,
+            };
+            crate::tradeoffs::check_options(&o)?;
+            let ls = scenario::load(&scenario)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}_tradeoffs", ls.scenario.name)));
+            let o = crate::tradeoffs::TradeoffOptions { out_dir: out.clone(), ..o };
+            let r = in_pool(t, || crate::tradeoffs::tradeoffs(&ls, &o, registry()))?;
+            say!("{}", crate::tradeoffs::markdown(&r).trim_end());
+            say!(
+                "wrote {} (tradeoffs.csv, tradeoffs.json, tradeoffs.md, tradeoffs.png) in {:.0} s",
+                out.display(),
+                r.wall_time_s
+            );
             Ok(())
         }
         Command::Validate { dir, out, quick, gas_gap, threads: t } => {

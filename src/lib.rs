@@ -15,6 +15,7 @@ pub mod scenario;
 pub mod sim;
 pub mod sweep;
 pub mod thermal;
+pub mod tradeoffs;
 pub mod validate;
 
 pub use thermobed_systems as systems;

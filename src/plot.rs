@@ -77,8 +77,14 @@ impl LinePlot {
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|x| e(&x))?;
         let x_log = self.x_log;
-        draw_mesh(&mut chart, &self.x_label, &self.y_label, &|v| fmt_tick(if x_log { 10f64.powf(*v) } else { *v }))
-            .map_err(|x| e(&x))?;
+        draw_mesh(
+            &mut chart,
+            &self.x_label,
+            &self.y_label,
+            &|v| fmt_tick(if x_log { 10f64.powf(*v) } else { *v }),
+            &|v| fmt_tick(*v),
+        )
+        .map_err(|x| e(&x))?;
         for (k, s) in self.series.iter().enumerate() {
             let color = Palette99::pick(k).to_rgba();
             let mut pts: Vec<(f64, f64)> = s.points.iter().map(|p| (fx(p.0), p.1)).collect();
@@ -133,7 +139,7 @@ impl ParityPlot {
             .y_label_area_size(72)
             .build_cartesian_2d(0.0..hi, 0.0..hi)
             .map_err(|x| e(&x))?;
-        draw_mesh(&mut chart, &self.x_label, &self.y_label, &|v| fmt_tick(*v)).map_err(|x| e(&x))?;
+        draw_mesh(&mut chart, &self.x_label, &self.y_label, &|v| fmt_tick(*v), &|v| fmt_tick(*v)).map_err(|x| e(&x))?;
         let grey = RGBColor(120, 120, 120);
         chart.draw_series(LineSeries::new(vec![(0.0, 0.0), (hi, hi)], grey.stroke_width(2))).map_err(|x| e(&x))?;
         for f in [1.0 + self.band, 1.0 - self.band] {
@@ -171,6 +177,95 @@ impl ParityPlot {
     }
 }
 
+/// A scatter plot on logarithmic axes: one marker series per group, the Pareto front of all the
+/// points (no point both cheaper and more accurate) as a black step line, and an optional
+/// horizontal line at `tolerance`. Every value must be positive.
+#[derive(Clone, Debug, Default)]
+pub struct ScatterPlot {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    pub tolerance: Option<f64>,
+}
+
+/// The Pareto front of `points` for minimising both coordinates, in increasing x.
+pub fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for q in p {
+        if front.last().is_none_or(|l| q.1 < l.1) {
+            front.push(q);
+        }
+    }
+    front
+}
+
+impl ScatterPlot {
+    /// Draw into a PNG file at `path`.
+    pub fn write_png(&self, path: &Path) -> Result<()> {
+        register_font()?;
+        let e = |err: &dyn std::fmt::Display| anyhow!("cannot draw {}: {err}", path.display());
+        let lg = |p: &(f64, f64)| (p.0.log10(), p.1.log10());
+        let all: Vec<(f64, f64)> = self.series.iter().flat_map(|s| s.points.iter().map(lg)).collect();
+        let (x0, x1) = range(all.iter().map(|p| p.0));
+        let tol = self.tolerance.map(f64::log10);
+        let (y0, y1) = range(all.iter().map(|p| p.1).chain(tol));
+        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(&self.title, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(84)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|x| e(&x))?;
+        let pow = |v: &f64| fmt_tick(10f64.powf(*v));
+        draw_mesh(&mut chart, &self.x_label, &self.y_label, &pow, &pow).map_err(|x| e(&x))?;
+        if let Some(t) = tol {
+            let red = RGBColor(200, 40, 40);
+            chart
+                .draw_series(LineSeries::new(vec![(x0, t), (x1, t)], red.stroke_width(1)))
+                .map_err(|x| e(&x))?
+                .label("tolerance")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(1)));
+        }
+        let front = pareto_front(&all);
+        let mut steps = Vec::new();
+        for (k, p) in front.iter().enumerate() {
+            if k > 0 {
+                steps.push((p.0, front[k - 1].1));
+            }
+            steps.push(*p);
+        }
+        chart
+            .draw_series(LineSeries::new(steps, BLACK.stroke_width(2)))
+            .map_err(|x| e(&x))?
+            .label("Pareto front")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        for (k, s) in self.series.iter().enumerate() {
+            let color = Palette99::pick(k).to_rgba();
+            let pts: Vec<(f64, f64)> = s.points.iter().map(lg).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 6, color.filled())))
+                .map_err(|x| e(&x))?
+                .label(s.label.as_str())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, color.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
+        Ok(())
+    }
+}
+
 /// The charts of this module: f64 axes on a PNG bitmap.
 type Chart<'a, 'b> = ChartContext<
     'a,
@@ -184,6 +279,7 @@ fn draw_mesh<'a, 'b: 'a>(
     x_label: &str,
     y_label: &str,
     x_tick: &dyn Fn(&f64) -> String,
+    y_tick: &dyn Fn(&f64) -> String,
 ) -> Result<(), String> {
     chart
         .configure_mesh()
@@ -192,7 +288,7 @@ fn draw_mesh<'a, 'b: 'a>(
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .x_label_formatter(x_tick)
-        .y_label_formatter(&|v| fmt_tick(*v))
+        .y_label_formatter(y_tick)
         .draw()
         .map_err(|e| e.to_string())
 }

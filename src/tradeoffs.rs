@@ -1,0 +1,1067 @@
+//! `thermobed tradeoffs`: what each approximation of a scene costs and buys. For every knob that
+//! applies to the scenario, a ladder of settings runs against that knob's reference setting, and
+//! each row reports its wall time and the relative change of the ETC (and of φ, Z and the path
+//! shares) against the reference.
+//!
+//! * **Thermal knobs** reuse the reference pour: each setting is one more thermal phase on the same
+//!   bed, timed alone.
+//! * **Pour knobs** pour the bed again with the setting: their time is the pour plus the thermal
+//!   phase. The stiffness ladder keeps the contact correction on (the default) and takes the
+//!   stiffest modulus it can afford as its reference, and says which.
+//! * The reference pour is repeated with other seeds: the seed-to-seed scatter of the ETC is
+//!   printed beside the errors, so that a reader sees which errors stand above noise.
+//! * `tolerance` picks, per knob, the cheapest setting within it, with the scenario field to paste
+//!   and the predicted saving; a path carrying less than half the tolerance is named as one to
+//!   switch off.
+//!
+//! Output in the output folder: `tradeoffs.csv`, `tradeoffs.json`, `tradeoffs.md` (the table) and
+//! `tradeoffs.png` (|error| against wall time, one colour per knob, the Pareto front).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+
+use thermobed_systems::thermal::{EllipsoidGasGap, GasGapModel, VoronoiFaces};
+
+use crate::models::ModelRegistry;
+use crate::run::{prepare_out_dir, run_scenario_with, RunOptions};
+use crate::scenario::{HeatSpec, LoadedScenario, Phase, Scenario, ShapeSpec, ThermalMethod, TimeStepSpec};
+use crate::sim::Simulation;
+
+/// Every knob, in the order they run.
+pub const KNOBS: [&str; 16] = [
+    "gas_gap_model",
+    "ellipsoid_method",
+    "faces",
+    "radiation_neighbourhood",
+    "radiation_solid_resistance",
+    "method",
+    "layers",
+    "paths",
+    "skin",
+    "time_step",
+    "settle",
+    "normal_tolerance",
+    "stiffness",
+    "bed_size",
+    "lateral_size",
+    "seeds",
+];
+
+/// Options of a tradeoffs run.
+#[derive(Clone, Debug)]
+pub struct TradeoffOptions {
+    pub out_dir: PathBuf,
+    /// Largest acceptable relative ETC error (0.02: 2 %).
+    pub tolerance: f64,
+    /// The knobs to run (`None`: every one that applies).
+    pub knobs: Option<Vec<String>>,
+    /// Wall-time budget [s]: a pour case whose estimated time would exceed what is left is skipped
+    /// (and listed).
+    pub budget_s: f64,
+    /// Seeds of the reference pour for the scatter (at least 1; the scenario's seed is the first).
+    pub seeds: usize,
+}
+
+/// One row: a knob at one setting.
+#[derive(Clone, Debug, Serialize)]
+pub struct Case {
+    pub knob: String,
+    pub setting: String,
+    /// Whether this is the knob's reference row.
+    pub reference: bool,
+    /// Whether the setting pours the bed again (else it reuses the reference pour).
+    pub repour: bool,
+    /// The scenario text that selects it.
+    pub paste: String,
+    /// Wall time of what the setting changes [s]: the thermal phase, or pour + thermal phase.
+    pub wall_s: f64,
+    pub etc_w_per_m_k: f64,
+    /// (ETC − reference ETC) / reference ETC.
+    pub etc_error: f64,
+    pub packing_fraction: f64,
+    pub packing_fraction_error: f64,
+    pub coordination_number: f64,
+    pub coordination_error: f64,
+    /// Path shares of the mid-plane heat flow, and their change against the reference (absolute).
+    pub shares: serde_json::Map<String, serde_json::Value>,
+    pub share_changes: serde_json::Map<String, serde_json::Value>,
+    /// For a knob that must not change the result (the neighbour skin): whether ETC, φ and Z are
+    /// bit-identical to the reference's.
+    pub bit_identical: Option<bool>,
+    pub note: String,
+}
+
+/// A knob's pick at the tolerance.
+#[derive(Clone, Debug, Serialize)]
+pub struct Pick {
+    pub knob: String,
+    pub setting: String,
+    pub paste: String,
+    pub etc_error: f64,
+    pub wall_s: f64,
+    pub reference_wall_s: f64,
+    /// 1 − wall / reference wall.
+    pub saving: f64,
+}
+
+/// The whole report.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub scenario: String,
+    pub tolerance: f64,
+    pub budget_s: f64,
+    pub cases: Vec<Case>,
+    /// Seed-to-seed scatter of the reference pour: relative standard deviation of the ETC, φ, Z
+    /// (NaN with fewer than two seeds).
+    pub seed_scatter_etc: f64,
+    pub seed_scatter_packing_fraction: f64,
+    pub seed_scatter_coordination: f64,
+    pub seeds_run: usize,
+    pub picks: Vec<Pick>,
+    /// Paths whose share is below half the tolerance: candidates to switch off.
+    pub paths_to_switch_off: Vec<String>,
+    /// Knobs (or settings) not run, and why.
+    pub skipped: Vec<String>,
+    pub wall_time_s: f64,
+}
+
+/// One setting of a knob: a label, the text to paste, whether it is the reference, and the change.
+struct Setting {
+    label: String,
+    paste: String,
+    reference: bool,
+    apply: Box<dyn Fn(&mut Scenario)>,
+    /// Estimated cost of a pour with it, relative to the scenario's pour.
+    cost: f64,
+    /// The setting is the scenario's own (a pour knob then reuses the reference pour).
+    is_scenario: bool,
+}
+
+fn setting(
+    label: impl Into<String>,
+    paste: impl Into<String>,
+    reference: bool,
+    apply: impl Fn(&mut Scenario) + 'static,
+) -> Setting {
+    Setting {
+        label: label.into(),
+        paste: paste.into(),
+        reference,
+        apply: Box::new(apply),
+        cost: 1.0,
+        is_scenario: false,
+    }
+}
+
+/// The thermal phase the knobs measure: the scenario's first `Thermal` without its own heat
+/// settings.
+#[derive(Clone)]
+struct ThermalSpec {
+    hot: f64,
+    cold: f64,
+    layers: f64,
+    method: ThermalMethod,
+}
+
+fn thermal_spec(s: &Scenario) -> Option<ThermalSpec> {
+    s.phases.iter().find_map(|p| match p {
+        Phase::Thermal { hot, cold, layers, method, heat: None, .. } => {
+            Some(ThermalSpec { hot: *hot, cold: *cold, layers: *layers, method: method.clone() })
+        }
+        _ => None,
+    })
+}
+
+fn has_pack(s: &Scenario) -> bool {
+    s.phases.iter().any(|p| matches!(p, Phase::Pack { .. }))
+}
+
+fn has_ellipsoids(s: &Scenario) -> bool {
+    s.particles.iter().any(|p| !matches!(p.shape, ShapeSpec::Sphere { .. }))
+}
+
+fn heat(s: &mut Scenario) -> &mut HeatSpec {
+    s.heat.as_mut().expect("checked: the scenario has heat")
+}
+
+/// The scenario text of a gas-gap model.
+fn gas_gap_paste(m: &GasGapModel) -> String {
+    format!("heat.gas_gap: Some({})", ron::to_string(m).unwrap_or_default())
+}
+
+/// The ladder of a thermal knob (empty: it does not apply).
+fn thermal_ladder(knob: &str, s: &Scenario) -> Vec<Setting> {
+    let h = s.heat.as_ref().expect("checked");
+    let spheres = !has_ellipsoids(s);
+    match knob {
+        "gas_gap_model" => {
+            let Some(base) = h.gas_gap else { return vec![] };
+            let mut v = vec![setting(format!("{} (scenario)", base.name()), "", true, |_| {})];
+            let mut add = |label: &str, text: &'static str| {
+                let m: GasGapModel = ron::from_str(text).expect("valid");
+                if m != base {
+                    v.push(setting(label, gas_gap_paste(&m), false, move |s| heat(s).gas_gap = Some(m)));
+                }
+            };
+            add("VoronoiCone", "VoronoiCone()");
+            if spheres {
+                add("VoronoiCone, prism tubes", "VoronoiCone(tubes: Prism())");
+            }
+            add("FluidLens", "FluidLens()");
+            v
+        }
+        "ellipsoid_method" => match h.gas_gap {
+            Some(m) if !spheres => {
+                let with = move |e: EllipsoidGasGap| match m {
+                    GasGapModel::VoronoiCone { porosity, cutoff_gap, faces, tubes, .. } => {
+                        GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids: e, faces, tubes }
+                    }
+                    GasGapModel::FluidLens { shell_thickness, min_gap, .. } => {
+                        GasGapModel::FluidLens { shell_thickness, min_gap, ellipsoids: e }
+                    }
+                };
+                vec![
+                    setting("Surface", gas_gap_paste(&with(EllipsoidGasGap::Surface)), true, move |s| {
+                        heat(s).gas_gap = Some(with(EllipsoidGasGap::Surface))
+                    }),
+                    setting(
+                        "EquivalentSpheres",
+                        gas_gap_paste(&with(EllipsoidGasGap::EquivalentSpheres)),
+                        false,
+                        move |s| heat(s).gas_gap = Some(with(EllipsoidGasGap::EquivalentSpheres)),
+                    ),
+                ]
+            }
+            _ => vec![],
+        },
+        "faces" => match h.gas_gap {
+            Some(GasGapModel::VoronoiCone { porosity, ellipsoids, tubes, .. }) if spheres => {
+                let with = move |faces: VoronoiFaces, cutoff_gap: f64| GasGapModel::VoronoiCone {
+                    porosity,
+                    cutoff_gap,
+                    ellipsoids,
+                    faces,
+                    tubes,
+                };
+                let mut v = vec![setting(
+                    "Tessellation",
+                    gas_gap_paste(&with(VoronoiFaces::Tessellation, 1.0)),
+                    true,
+                    move |s| heat(s).gas_gap = Some(with(VoronoiFaces::Tessellation, 1.0)),
+                )];
+                for c in [0.4, 1.0, 2.0] {
+                    v.push(setting(
+                        format!("Mean, cut-off {c} radii"),
+                        gas_gap_paste(&with(VoronoiFaces::Mean, c)),
+                        false,
+                        move |s| heat(s).gas_gap = Some(with(VoronoiFaces::Mean, c)),
+                    ));
+                }
+                v
+            }
+            Some(GasGapModel::VoronoiCone { porosity, ellipsoids, tubes, .. }) => {
+                // Beds with ellipsoids: mean faces; the cut-off is the knob (2 radii the reference).
+                let with = move |cutoff_gap: f64| GasGapModel::VoronoiCone {
+                    porosity,
+                    cutoff_gap,
+                    ellipsoids,
+                    faces: VoronoiFaces::Mean,
+                    tubes,
+                };
+                [2.0, 0.4, 1.0]
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &c)| {
+                        setting(format!("Mean, cut-off {c} radii"), gas_gap_paste(&with(c)), k == 0, move |s| {
+                            heat(s).gas_gap = Some(with(c))
+                        })
+                    })
+                    .collect()
+            }
+            _ => vec![],
+        },
+        "radiation_neighbourhood" => match h.radiation {
+            Some(r) => [3.0, 1.0, 1.5, 2.0]
+                .iter()
+                .enumerate()
+                .map(|(k, &n)| {
+                    setting(
+                        format!("{n} d"),
+                        format!("heat.radiation: Some((neighbourhood: {n:?}))"),
+                        k == 0,
+                        move |s| {
+                            heat(s).radiation = Some(thermobed_systems::thermal::Radiation { neighbourhood: n, ..r })
+                        },
+                    )
+                })
+                .collect(),
+            None => vec![],
+        },
+        "radiation_solid_resistance" => match h.radiation {
+            Some(r) => vec![
+                setting("in series", "solid_resistance: true", true, move |s| {
+                    heat(s).radiation = Some(thermobed_systems::thermal::Radiation { solid_resistance: true, ..r })
+                }),
+                setting("isothermal particles", "solid_resistance: false", false, move |s| {
+                    heat(s).radiation = Some(thermobed_systems::thermal::Radiation { solid_resistance: false, ..r })
+                }),
+            ],
+            None => vec![],
+        },
+        "paths" => {
+            let mut v = vec![setting("all paths", "", true, |_| {})];
+            if h.contact_conduction.is_some() {
+                v.push(setting("without contact", "heat.contact_conduction: None", false, |s| {
+                    heat(s).contact_conduction = None
+                }));
+            }
+            if h.gas_gap.is_some() {
+                v.push(setting("without gas gap", "heat.gas_gap: None", false, |s| heat(s).gas_gap = None));
+            }
+            if h.radiation.is_some() {
+                v.push(setting("without radiation", "heat.radiation: None", false, |s| heat(s).radiation = None));
+            }
+            if v.len() > 2 {
+                v
+            } else {
+                vec![]
+            }
+        }
+        _ => vec![],
+    }
+}
+
+/// A thermal phase setting that is not a scenario field of `heat` (method, layers): (label, paste,
+/// reference, method, layers).
+fn phase_ladder(knob: &str, t: &ThermalSpec) -> Vec<(String, String, bool, ThermalMethod, f64)> {
+    match knob {
+        "method" => {
+            let mut v = vec![(
+                "Steady".to_string(),
+                "Thermal(method: Steady)".to_string(),
+                true,
+                ThermalMethod::Steady,
+                t.layers,
+            )];
+            for tol in [1e-3, 1e-4] {
+                v.push((
+                    format!("Transient, tolerance {tol:e}"),
+                    format!("Thermal(method: Transient(steps: 2000000, tolerance: {tol:e}))"),
+                    false,
+                    ThermalMethod::Transient { steps: 2_000_000, fraction: 0.9, tolerance: tol },
+                    t.layers,
+                ));
+            }
+            v
+        }
+        "layers" => [t.layers, 1.0, 3.0]
+            .iter()
+            .enumerate()
+            .filter(|(k, &l)| *k == 0 || (l - t.layers).abs() > 1e-12)
+            .map(|(k, &l)| {
+                (
+                    format!("{l} diameters{}", if k == 0 { " (scenario)" } else { "" }),
+                    format!("Thermal(layers: {l:?})"),
+                    k == 0,
+                    t.method.clone(),
+                    l,
+                )
+            })
+            .collect(),
+        _ => vec![],
+    }
+}
+
+/// The ladder of a pour knob (empty: it does not apply).
+fn pour_ladder(knob: &str, s: &Scenario) -> Vec<Setting> {
+    if !has_pack(s) {
+        return vec![];
+    }
+    match knob {
+        "skin" => {
+            let base = s.neighbor.skin;
+            let mut v =
+                vec![Setting { is_scenario: true, ..setting(format!("{base} d (scenario)"), "", true, |_| {}) }];
+            for f in [0.1, 0.5] {
+                if (f - base).abs() > 1e-12 {
+                    let mut st = setting(format!("{f} d"), format!("neighbor: (skin: {f:?})"), false, move |s| {
+                        s.neighbor.skin = f;
+                        s.neighbor.min_skin = s.neighbor.min_skin.min(f);
+                    });
+                    st.cost = 1.0;
+                    v.push(st);
+                }
+            }
+            v
+        }
+        "time_step" => match s.time_step {
+            TimeStepSpec::Auto { fraction } => {
+                let mut fr: Vec<f64> = vec![0.1, fraction, 0.3];
+                fr.sort_by(f64::total_cmp);
+                fr.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+                fr.iter()
+                    .enumerate()
+                    .map(|(k, &f)| {
+                        let mut st = setting(
+                            format!("fraction {f}"),
+                            format!("time_step: Auto(fraction: {f:?})"),
+                            k == 0,
+                            move |s| {
+                                s.time_step = TimeStepSpec::Auto { fraction: f };
+                                scale_steps(s, (fraction / f).max(1.0));
+                            },
+                        );
+                        st.cost = fraction / f;
+                        st.is_scenario = (f - fraction).abs() < 1e-12;
+                        st
+                    })
+                    .collect()
+            }
+            TimeStepSpec::Fixed(_) => vec![],
+        },
+        "settle" => {
+            let base = s
+                .phases
+                .iter()
+                .find_map(|p| if let Phase::Pack { settle, .. } = p { Some(settle.kinetic_energy_ratio) } else { None })
+                .unwrap_or(1e-6);
+            let mut r = vec![base * 0.1, base, base * 10.0];
+            r.dedup();
+            r.iter()
+                .enumerate()
+                .map(|(k, &x)| {
+                    let mut st = setting(
+                        format!("kinetic energy ratio {x:.1e}"),
+                        format!("settle: (kinetic_energy_ratio: {x:.1e})"),
+                        k == 0,
+                        move |s| {
+                            for p in &mut s.phases {
+                                if let Phase::Pack { settle, .. } = p {
+                                    settle.kinetic_energy_ratio = x;
+                                }
+                            }
+                        },
+                    );
+                    st.cost = if k == 0 { 1.5 } else { 1.0 };
+                    st.is_scenario = x == base;
+                    st
+                })
+                .collect()
+        }
+        "normal_tolerance" if has_ellipsoids(s) => {
+            let base = s.contact.normal_tolerance;
+            let mut x: Vec<f64> = vec![0.0, base, 1e-4];
+            x.dedup();
+            x.iter()
+                .enumerate()
+                .map(|(k, &x)| {
+                    let st = setting(
+                        format!("{x:e} rad"),
+                        format!("contact: (normal_tolerance: {x:e})"),
+                        k == 0,
+                        move |s| s.contact.normal_tolerance = x,
+                    );
+                    Setting { is_scenario: x == base, ..st }
+                })
+                .collect()
+        }
+        "stiffness" => {
+            // Ladder: the scenario's E, ×10, ×100 (not above each material's real E); the contact
+            // correction on, as by default. The stiffest run is the reference.
+            let e0: Vec<f64> = s.materials.iter().map(|m| m.youngs_modulus).collect();
+            let real: Vec<Option<f64>> = s.materials.iter().map(|m| m.real_modulus().map(|x| x.0)).collect();
+            let mut v: Vec<Setting> = Vec::new();
+            for f in [100.0, 10.0, 1.0] {
+                let e: Vec<f64> =
+                    e0.iter().zip(&real).map(|(&e, r)| (e * f).min(r.unwrap_or(f64::INFINITY)).max(e)).collect();
+                if v.iter().any(|x| x.label == format!("{:.3e} Pa", e[0])) {
+                    continue;
+                }
+                let e2 = e.clone();
+                // The Rayleigh time step ∝ E^(−1/2): the pour needs √(E/E₀) times the steps.
+                let steps = (e[0] / e0[0]).sqrt();
+                let mut st =
+                    setting(format!("{:.3e} Pa", e[0]), format!("youngs_modulus: {:e}", e[0]), false, move |s| {
+                        for (m, &x) in s.materials.iter_mut().zip(&e2) {
+                            m.youngs_modulus = x;
+                        }
+                        scale_steps(s, steps);
+                    });
+                st.cost = steps;
+                st.is_scenario = e == e0;
+                v.push(st);
+            }
+            if v.len() < 2 {
+                return vec![];
+            }
+            v
+        }
+        "bed_size" => size_ladder(s, false),
+        "lateral_size" => size_ladder(s, true),
+        _ => vec![],
+    }
+}
+
+/// Scale every pour's step limits by `f` (a setting that shortens the time step needs more steps
+/// for the same settling).
+fn scale_steps(s: &mut Scenario, f: f64) {
+    for p in &mut s.phases {
+        if let Phase::Pack { settle, .. } = p {
+            settle.max_steps = (settle.max_steps as f64 * f).ceil() as u64;
+            settle.min_steps = (settle.min_steps as f64 * f).ceil() as u64;
+        }
+    }
+}
+
+/// Bed size: the particle count ×2 (reference), ×1, ×½ in a box scaled laterally to keep the bed's
+/// height (`lateral`: false), or the box's lateral size ×1.5 (reference), ×1, ×0.75 with the count
+/// scaled to keep the height (`lateral`: true; same thing seen as box width).
+fn size_ladder(s: &Scenario, lateral: bool) -> Vec<Setting> {
+    if s.domain.periodic != (true, true) && lateral {
+        return vec![];
+    }
+    let factors: &[f64] = if lateral { &[1.5, 1.0, 0.75] } else { &[2.0, 1.0, 0.5] };
+    factors
+        .iter()
+        .enumerate()
+        .map(|(k, &f)| {
+            // f: count factor (bed_size) or width factor (lateral_size).
+            let (count_f, width_f) = if lateral { (f * f, f) } else { (f, f.sqrt()) };
+            let n: usize = s.particles.iter().map(|p| p.count).sum();
+            let label = if lateral {
+                format!("box ×{f} wide ({} particles)", (n as f64 * count_f).round())
+            } else {
+                format!("{} particles", (n as f64 * count_f).round())
+            };
+            let mut st = setting(label, format!("count ×{count_f}, domain x, y ×{width_f:.4}"), k == 0, move |s| {
+                for p in &mut s.particles {
+                    p.count = ((p.count as f64 * count_f).round() as usize).max(1);
+                    p.target_height = None;
+                }
+                for a in 0..2 {
+                    s.domain.size[a] *= width_f;
+                }
+                for ph in &mut s.phases {
+                    if let Phase::Pack { region: Some(r), .. } = ph {
+                        for a in 0..2 {
+                            r.min[a] *= width_f;
+                            r.max[a] *= width_f;
+                        }
+                    }
+                }
+            });
+            st.cost = count_f;
+            st.is_scenario = f == 1.0;
+            st
+        })
+        .collect()
+}
+
+/// What one measurement gave.
+#[derive(Clone)]
+struct Measure {
+    /// The pour settled (thermal-only measures: true).
+    settled: bool,
+    wall_s: f64,
+    etc: f64,
+    phi: f64,
+    z: f64,
+    shares: serde_json::Map<String, serde_json::Value>,
+}
+
+fn porosity_and_z(sim: &mut Simulation) -> (f64, f64) {
+    crate::sim::refresh_contacts(&mut sim.world);
+    let st = crate::packing::packing_stats(&mut sim.world);
+    (st.packing_fraction, st.coordination_number)
+}
+
+fn thermal(
+    sim: &mut Simulation,
+    s: &Scenario,
+    t: &ThermalSpec,
+    method: &ThermalMethod,
+    layers: f64,
+    registry: &ModelRegistry,
+) -> Result<Measure> {
+    let (phi, z) = porosity_and_z(sim);
+    // A short phase is timed as the fastest of up to five runs (a single run of a few
+    // milliseconds is mostly noise); the results of every run are the same.
+    let mut best = f64::INFINITY;
+    let mut spent = 0.0;
+    let mut r = None;
+    for _ in 0..5 {
+        let start = Instant::now();
+        r = Some(crate::thermal::run_thermal_with(sim, s, t.hot, t.cold, layers, method, 1.0 - phi, None, registry)?);
+        let dt = start.elapsed().as_secs_f64();
+        best = best.min(dt);
+        spent += dt;
+        if spent > 0.5 {
+            break;
+        }
+    }
+    let r = r.expect("ran");
+    Ok(Measure { settled: true, wall_s: best, etc: r.etc_w_per_m_k, phi, z, shares: r.path_fractions })
+}
+
+/// Pour `s` (its bed-building phases) and measure it.
+fn pour(
+    ls: &LoadedScenario,
+    s: Scenario,
+    t: &ThermalSpec,
+    dir: PathBuf,
+    registry: &ModelRegistry,
+) -> Result<(Simulation, Measure)> {
+    prepare_out_dir(&dir)?;
+    let case = LoadedScenario { scenario: s, ..ls.clone() };
+    let start = Instant::now();
+    let o = run_scenario_with(&case, &RunOptions { out_dir: dir, timings: false, bed_only: true }, registry)?;
+    let pour_s = start.elapsed().as_secs_f64();
+    let settled = o.results["phases"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .all(|p| p["phase"] != "Pack" || p["settled"].as_bool() == Some(true));
+    let mut sim = o.sim;
+    let mut m = thermal(&mut sim, &case.scenario, t, &t.method, t.layers, registry)?;
+    m.wall_s += pour_s;
+    m.settled = settled;
+    Ok((sim, m))
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    if b == 0.0 {
+        if a == 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        }
+    } else {
+        (a - b) / b
+    }
+}
+
+fn case_of(knob: &str, st: &str, paste: &str, reference: bool, repour: bool, m: &Measure, r: &Measure) -> Case {
+    let mut changes = serde_json::Map::new();
+    for (p, v) in &m.shares {
+        let a = v.as_f64().unwrap_or(0.0);
+        let b = r.shares.get(p).and_then(|x| x.as_f64()).unwrap_or(0.0);
+        changes.insert(p.clone(), serde_json::json!(a - b));
+    }
+    Case {
+        knob: knob.to_string(),
+        setting: st.to_string(),
+        reference,
+        repour,
+        paste: paste.to_string(),
+        wall_s: m.wall_s,
+        etc_w_per_m_k: m.etc,
+        etc_error: rel(m.etc, r.etc),
+        packing_fraction: m.phi,
+        packing_fraction_error: rel(m.phi, r.phi),
+        coordination_number: m.z,
+        coordination_error: rel(m.z, r.z),
+        shares: m.shares.clone(),
+        share_changes: changes,
+        bit_identical: None,
+        note: String::new(),
+    }
+}
+
+/// Check the options and the knob names before anything runs.
+pub fn check_options(o: &TradeoffOptions) -> Result<()> {
+    if !(o.tolerance.is_finite() && o.tolerance > 0.0 && o.tolerance < 1.0) {
+        bail!("--tolerance: the relative ETC error must be in (0, 1), e.g. 0.02 for 2 %; got {}", o.tolerance);
+    }
+    if !(o.budget_s.is_finite() && o.budget_s > 0.0) {
+        bail!("--budget: must be a positive number of seconds; got {}", o.budget_s);
+    }
+    anyhow::ensure!(o.seeds >= 1, "--seeds: at least 1");
+    if let Some(k) = &o.knobs {
+        for (i, name) in k.iter().enumerate() {
+            if !KNOBS.contains(&name.as_str()) {
+                let near = KNOBS.iter().min_by_key(|x| edit_distance(x, name)).copied().unwrap_or("");
+                bail!(
+                    "--knobs: item {} `{name}` is not a knob{}; the knobs: {}",
+                    i + 1,
+                    if edit_distance(near, name) <= 3 { format!(" (did you mean `{near}`?)") } else { String::new() },
+                    KNOBS.join(", ")
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for j in 0..b.len() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != b[j])).min(row[j] + 1).min(row[j + 1] + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// Run the tradeoffs of `ls`.
+pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegistry) -> Result<Report> {
+    check_options(o)?;
+    let s = &ls.scenario;
+    anyhow::ensure!(s.heat.is_some(), "{}: tradeoffs needs `heat` settings and a Thermal phase", ls.path.display());
+    let t = thermal_spec(s)
+        .with_context(|| format!("{}: tradeoffs needs a Thermal phase (without its own `heat`)", ls.path.display()))?;
+    anyhow::ensure!(
+        s.sweep.is_none(),
+        "{}: tradeoffs runs one scene; remove `sweep` (or run it on one case of the sweep)",
+        ls.path.display()
+    );
+    prepare_out_dir(&o.out_dir)?;
+    let start = Instant::now();
+    let wanted = |k: &str| o.knobs.as_ref().is_none_or(|v| v.iter().any(|x| x == k));
+    let mut skipped = Vec::new();
+    let mut cases: Vec<Case> = Vec::new();
+    let progress = |cases: &[Case], c: &Case| {
+        eprintln!(
+            "tradeoffs [{}] {} = {}: ETC {:.5} W/(m K), error {:+.2} %, {:.2} s{}",
+            cases.len() + 1,
+            c.knob,
+            c.setting,
+            c.etc_w_per_m_k,
+            100.0 * c.etc_error,
+            c.wall_s,
+            if c.reference { " (reference)" } else { "" }
+        );
+    };
+
+    eprintln!("tradeoffs: {}: the reference pour", s.name);
+    let (mut sim, base) = pour(ls, s.clone(), &t, o.out_dir.join("cases").join("reference"), registry)?;
+    let pour_s = base.wall_s;
+
+    // Seeds.
+    let mut seed_etc = vec![base.etc];
+    let mut seed_phi = vec![base.phi];
+    let mut seed_z = vec![base.z];
+    if has_pack(s) && wanted("seeds") {
+        for k in 1..o.seeds {
+            if start.elapsed().as_secs_f64() + pour_s > o.budget_s {
+                skipped.push(format!("seeds: seed {} and later (budget)", s.seed + k as u64));
+                break;
+            }
+            let mut v = s.clone();
+            v.seed = s.seed + k as u64;
+            let (_, m) = pour(ls, v, &t, o.out_dir.join("cases").join(format!("seed_{k}")), registry)?;
+            eprintln!("tradeoffs: seed {}: ETC {:.5} W/(m K), φ {:.4}, Z {:.3}", s.seed + k as u64, m.etc, m.phi, m.z);
+            seed_etc.push(m.etc);
+            seed_phi.push(m.phi);
+            seed_z.push(m.z);
+        }
+    }
+    let scatter = |v: &[f64]| {
+        if v.len() < 2 {
+            return f64::NAN;
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        var.sqrt() / mean
+    };
+
+    // Thermal knobs on the reference pour.
+    for knob in KNOBS {
+        if !wanted(knob) {
+            continue;
+        }
+        let ladder = thermal_ladder(knob, s);
+        let phases = phase_ladder(knob, &t);
+        if ladder.is_empty() && phases.is_empty() {
+            continue;
+        }
+        let mut rows: Vec<(String, String, bool, Measure)> = Vec::new();
+        for st in &ladder {
+            let mut v = s.clone();
+            (st.apply)(&mut v);
+            let m = thermal(&mut sim, &v, &t, &t.method, t.layers, registry)
+                .with_context(|| format!("tradeoffs: {knob} = {}", st.label))?;
+            rows.push((st.label.clone(), st.paste.clone(), st.reference, m));
+        }
+        for (label, paste, reference, method, layers) in &phases {
+            let m = thermal(&mut sim, s, &t, method, *layers, registry)
+                .with_context(|| format!("tradeoffs: {knob} = {label}"))?;
+            rows.push((label.clone(), paste.clone(), *reference, m));
+        }
+        let r = rows.iter().find(|x| x.2).map(|x| x.3.clone()).expect("every ladder has a reference");
+        for (label, paste, reference, m) in &rows {
+            let mut c = case_of(knob, label, paste, *reference, false, m, &r);
+            if knob == "paths" && !reference {
+                let off = match label.as_str() {
+                    "without contact" => "contact",
+                    "without gas gap" => "gas_gap",
+                    _ => "radiation",
+                };
+                let share = r.shares.get(off).and_then(|x| x.as_f64()).unwrap_or(0.0);
+                c.note = format!("the path carries {:.2} % of the reference's heat", 100.0 * share);
+            }
+            progress(&cases, &c);
+            cases.push(c);
+        }
+    }
+
+    // Pour knobs.
+    for knob in KNOBS {
+        if !wanted(knob) {
+            continue;
+        }
+        let ladder = pour_ladder(knob, s);
+        if ladder.is_empty() {
+            continue;
+        }
+        let mut rows: Vec<(String, String, bool, Measure, Option<(f64, f64, f64)>, bool)> = Vec::new();
+        for (k, st) in ladder.iter().enumerate() {
+            let m = if st.is_scenario {
+                base.clone()
+            } else {
+                let estimate = pour_s * st.cost;
+                if start.elapsed().as_secs_f64() + estimate > o.budget_s {
+                    skipped.push(format!(
+                        "{knob} = {}: estimated {estimate:.0} s, over the budget of {:.0} s",
+                        st.label, o.budget_s
+                    ));
+                    continue;
+                }
+                let mut v = s.clone();
+                (st.apply)(&mut v);
+                match pour(ls, v, &t, o.out_dir.join("cases").join(format!("{knob}_{k}")), registry) {
+                    Ok((_, m)) => m,
+                    Err(e) => {
+                        eprintln!("tradeoffs: {knob} = {}: cannot run: {e:#}", st.label);
+                        skipped.push(format!("{knob} = {}: cannot run: {e:#}", st.label));
+                        continue;
+                    }
+                }
+            };
+            let exact = (m.etc, m.phi, m.z);
+            rows.push((st.label.clone(), st.paste.clone(), st.reference, m, Some(exact), st.is_scenario));
+        }
+        // The reference: the marked row if it ran, else (a ladder cut by the budget) the first row
+        // that ran, which is the most expensive one left.
+        // A pour that did not settle cannot be a reference.
+        let Some(ri) = rows
+            .iter()
+            .position(|x| x.2 && x.3.settled)
+            .or_else(|| rows.iter().position(|x| x.3.settled))
+            .or(if rows.is_empty() { None } else { Some(0) })
+        else {
+            continue;
+        };
+        let r = rows[ri].3.clone();
+        for (k, (label, paste, _, m, exact, is_scenario)) in rows.iter().enumerate() {
+            let mut c = case_of(knob, label, paste, k == ri, true, m, &r);
+            if knob == "skin" {
+                let e = exact.expect("set");
+                c.bit_identical = Some(e == (r.etc, r.phi, r.z));
+                c.note = if c.bit_identical == Some(false) {
+                    "NOT bit-identical to the reference: the skin must not change results".into()
+                } else {
+                    "bit-identical ETC, φ and Z".into()
+                };
+            }
+            if knob == "stiffness" && k == ri {
+                c.note = "the stiffest modulus run (contact correction on): the reference".into();
+            }
+            let mut add = |x: &str| c.note = format!("{}{}{x}", c.note, if c.note.is_empty() { "" } else { "; " });
+            if *is_scenario {
+                add("the scenario's pour");
+            }
+            if !m.settled {
+                add("NOT settled within its step limit: the bed was still moving");
+            }
+            progress(&cases, &c);
+            cases.push(c);
+        }
+    }
+
+    // Picks at the tolerance.
+    let mut picks = Vec::new();
+    let mut knobs_seen: Vec<String> = cases.iter().map(|c| c.knob.clone()).collect();
+    knobs_seen.dedup();
+    for knob in knobs_seen.iter().filter(|k| *k != "paths") {
+        let rows: Vec<&Case> = cases.iter().filter(|c| &c.knob == knob).collect();
+        let Some(r) = rows.iter().find(|c| c.reference) else { continue };
+        if let Some(best) = rows
+            .iter()
+            .filter(|c| c.etc_error.abs() <= o.tolerance && c.bit_identical != Some(false))
+            .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s))
+        {
+            picks.push(Pick {
+                knob: knob.clone(),
+                setting: best.setting.clone(),
+                paste: if best.paste.is_empty() { "(as the scenario)".into() } else { best.paste.clone() },
+                etc_error: best.etc_error,
+                wall_s: best.wall_s,
+                reference_wall_s: r.wall_s,
+                saving: 1.0 - best.wall_s / r.wall_s,
+            });
+        }
+    }
+    let h = s.heat.as_ref().expect("checked");
+    let enabled = |p: &str| match p {
+        "contact" => h.contact_conduction.is_some(),
+        "gas_gap" => h.gas_gap.is_some(),
+        "radiation" => h.radiation.is_some(),
+        other => h.models.contains_key(other),
+    };
+    let paths_to_switch_off: Vec<String> = base
+        .shares
+        .iter()
+        .filter(|(p, v)| enabled(p) && v.as_f64().unwrap_or(0.0).abs() < 0.5 * o.tolerance)
+        .map(|(p, v)| format!("{p} (carries {:.2} %)", 100.0 * v.as_f64().unwrap_or(0.0)))
+        .collect();
+    let report = Report {
+        scenario: s.name.clone(),
+        tolerance: o.tolerance,
+        budget_s: o.budget_s,
+        cases,
+        seed_scatter_etc: scatter(&seed_etc),
+        seed_scatter_packing_fraction: scatter(&seed_phi),
+        seed_scatter_coordination: scatter(&seed_z),
+        seeds_run: seed_etc.len(),
+        picks,
+        paths_to_switch_off,
+        skipped,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    };
+    write_outputs(&report, o)?;
+    Ok(report)
+}
+
+fn write_outputs(r: &Report, o: &TradeoffOptions) -> Result<()> {
+    let dir = &o.out_dir;
+    std::fs::write(dir.join("tradeoffs.json"), serde_json::to_string_pretty(r)? + "\n")?;
+    let mut csv = String::from(
+        "knob,setting,reference,repour,wall_s,etc_w_per_m_k,etc_error,packing_fraction,packing_fraction_error,coordination_number,coordination_error,bit_identical,paste,note\n",
+    );
+    let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+    for c in &r.cases {
+        writeln!(
+            csv,
+            "{},{},{},{},{:.6},{:.8e},{:.6e},{:.6},{:.6e},{:.6},{:.6e},{},{},{}",
+            q(&c.knob),
+            q(&c.setting),
+            c.reference,
+            c.repour,
+            c.wall_s,
+            c.etc_w_per_m_k,
+            c.etc_error,
+            c.packing_fraction,
+            c.packing_fraction_error,
+            c.coordination_number,
+            c.coordination_error,
+            c.bit_identical.map(|b| b.to_string()).unwrap_or_default(),
+            q(&c.paste),
+            q(&c.note)
+        )?;
+    }
+    std::fs::write(dir.join("tradeoffs.csv"), csv)?;
+    std::fs::write(dir.join("tradeoffs.md"), markdown(r))?;
+    plot(r, &dir.join("tradeoffs.png"))?;
+    Ok(())
+}
+
+/// The table and the picks, as printed on the terminal and written to `tradeoffs.md`.
+pub fn markdown(r: &Report) -> String {
+    let mut s = String::new();
+    let pct = |x: f64| if x.is_finite() { format!("{:+.2} %", 100.0 * x) } else { "—".into() };
+    let _ = writeln!(s, "| knob | setting | ETC [W/(m K)] | ETC error | φ error | Z error | wall [s] | note |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for c in &r.cases {
+        let _ = writeln!(
+            s,
+            "| {} | {}{} | {:.5} | {} | {} | {} | {:.2}{} | {} |",
+            c.knob,
+            c.setting,
+            if c.reference { " **(ref.)**" } else { "" },
+            c.etc_w_per_m_k,
+            pct(c.etc_error),
+            pct(c.packing_fraction_error),
+            pct(c.coordination_error),
+            c.wall_s,
+            if c.repour { " (pour)" } else { "" },
+            c.note
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nSeed-to-seed scatter of the reference pour ({} seeds): ETC {}, φ {}, Z {} (relative standard deviation).",
+        r.seeds_run,
+        if r.seed_scatter_etc.is_finite() { format!("{:.2} %", 100.0 * r.seed_scatter_etc) } else { "—".into() },
+        if r.seed_scatter_packing_fraction.is_finite() {
+            format!("{:.2} %", 100.0 * r.seed_scatter_packing_fraction)
+        } else {
+            "—".into()
+        },
+        if r.seed_scatter_coordination.is_finite() {
+            format!("{:.2} %", 100.0 * r.seed_scatter_coordination)
+        } else {
+            "—".into()
+        },
+    );
+    let _ = writeln!(s, "\nWithin ±{:.1} % of each knob's reference, the cheapest setting:\n", 100.0 * r.tolerance);
+    for p in &r.picks {
+        let _ = writeln!(
+            s,
+            "- {}: {} — paste `{}`; error {}, {:.2} s against {:.2} s ({:.0} % saved)",
+            p.knob,
+            p.setting,
+            p.paste,
+            pct(p.etc_error),
+            p.wall_s,
+            p.reference_wall_s,
+            100.0 * p.saving
+        );
+    }
+    if !r.paths_to_switch_off.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nPaths carrying less than half the tolerance (model only what the scene needs: switch off): {}",
+            r.paths_to_switch_off.join(", ")
+        );
+    }
+    if !r.skipped.is_empty() {
+        let _ = writeln!(s, "\nSkipped: {}", r.skipped.join("; "));
+    }
+    s
+}
+
+fn plot(r: &Report, path: &std::path::Path) -> Result<()> {
+    let mut knobs: Vec<String> = r.cases.iter().map(|c| c.knob.clone()).collect();
+    knobs.dedup();
+    let floor = 1e-6;
+    let series = knobs
+        .iter()
+        .map(|k| crate::plot::Series {
+            label: k.replace('_', " "),
+            points: r
+                .cases
+                .iter()
+                .filter(|c| &c.knob == k && c.etc_error.is_finite())
+                .map(|c| (c.wall_s.max(1e-4), c.etc_error.abs().max(floor)))
+                .collect(),
+        })
+        .collect();
+    crate::plot::ScatterPlot {
+        title: format!("{}: what each setting costs and buys", r.scenario),
+        x_label: "wall time of what the setting changes [s]".into(),
+        y_label: format!("|ETC error| against the knob's reference (references at {floor:e})"),
+        series,
+        tolerance: Some(r.tolerance),
+    }
+    .write_png(path)
+}
