@@ -251,9 +251,16 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
     let mut ell: Option<[usize; 7]> = None;
     let mut headed = false;
     let mut timesteps = 0;
+    // Inside a LAMMPS `ITEM:` section other than ATOMS (timestep, counts, box bounds).
+    let mut other_item = false;
     for (ln, line) in text.lines().enumerate() {
-        if line.trim_start().starts_with('#') {
-            continue; // comment (our own export writes one)
+        if line.trim_start().starts_with('#') || line.trim().is_empty() {
+            continue; // comment (our own export writes one), blank line
+        }
+        if line.trim_start().starts_with("ITEM:") {
+            other_item = !line.trim_start().starts_with("ITEM: ATOMS");
+        } else if other_item {
+            continue;
         }
         let f: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
         if line.trim_start().starts_with("ITEM: TIMESTEP") {
@@ -307,11 +314,34 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
             None => None,
         };
         let need = cols.iter().chain(row_ell.iter().flatten()).copied().max().unwrap_or(4) + 1;
+        let shown = || {
+            let t = line.trim();
+            if t.chars().count() > 60 {
+                format!("{}…", t.chars().take(60).collect::<String>())
+            } else {
+                t.to_string()
+            }
+        };
+        let expected = if row_ell.is_some() { "id x y z a b c qw qx qy qz" } else { "id x y z radius" };
         if f.len() < need.max(5) {
-            continue;
+            bail!(
+                "{}:{}: a particle row needs {} columns (`{expected}`), this one has {}: `{}`",
+                path.display(),
+                ln + 1,
+                need.max(5),
+                f.len(),
+                shown()
+            );
         }
         let nums: Option<Vec<f64>> = cols.iter().map(|&c| f[c].parse::<f64>().ok()).collect();
-        let Some(mut v) = nums else { continue };
+        let Some(mut v) = nums else {
+            bail!(
+                "{}:{}: not a particle row (`{expected}`, numbers) nor a header or comment (`# ...`): `{}`",
+                path.display(),
+                ln + 1,
+                shown()
+            );
+        };
         if !v.iter().all(|x| x.is_finite()) {
             bail!("{}:{}: non-finite value in packing row", path.display(), ln + 1);
         }
@@ -378,6 +408,7 @@ pub fn import_packing(
     };
     let mut order: Vec<&PackingRow> = rows.iter().collect();
     order.sort_by_key(|r| key(r));
+    check_no_deep_overlap(&order, &domain, cell, file)?;
     for r in order {
         for w in &domain.walls {
             if w.distance(r.position) < 0.0 {
@@ -401,6 +432,73 @@ pub fn import_packing(
             density,
             temperature,
         );
+    }
+    Ok(())
+}
+
+/// Two particles whose centres are closer than half the smaller one's radius are not a packing (a
+/// duplicated row, a wrong unit): an error naming both, found on a cell grid of side `cell` (at
+/// least twice the largest radius) in the periodic box.
+fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file: &Path) -> Result<()> {
+    use std::collections::HashMap;
+    if !(cell > 0.0) {
+        return Ok(());
+    }
+    // Periodic axes: a whole number of cells (each at least `cell`) across the box.
+    let n = |l: f64| ((l / cell).floor() as i64).max(1);
+    let (nx, ny) = (n(domain.size.x), n(domain.size.y));
+    let (wx, wy) = (
+        if domain.periodic[0] { domain.size.x / nx as f64 } else { cell },
+        if domain.periodic[1] { domain.size.y / ny as f64 } else { cell },
+    );
+    let key = |p: DVec3| {
+        let (mut i, mut j) = ((p.x / wx).floor() as i64, (p.y / wy).floor() as i64);
+        if domain.periodic[0] {
+            i = i.clamp(0, nx - 1);
+        }
+        if domain.periodic[1] {
+            j = j.clamp(0, ny - 1);
+        }
+        (i, j, (p.z / cell).floor() as i64)
+    };
+    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
+    let pos: Vec<DVec3> = rows.iter().map(|r| domain.wrap(r.position)).collect();
+    for (k, p) in pos.iter().enumerate() {
+        grid.entry(key(*p)).or_default().push(k);
+    }
+    for (k, p) in pos.iter().enumerate() {
+        let (cx, cy, cz) = key(*p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let mut c = (cx + dx, cy + dy, cz + dz);
+                    if domain.periodic[0] {
+                        c.0 = c.0.rem_euclid(nx);
+                    }
+                    if domain.periodic[1] {
+                        c.1 = c.1.rem_euclid(ny);
+                    }
+                    for &j in grid.get(&c).into_iter().flatten() {
+                        if j <= k {
+                            continue;
+                        }
+                        let d = domain.min_image(pos[j] - *p).length();
+                        let r_small = rows[k].radius.min(rows[j].radius);
+                        if d < 0.5 * r_small {
+                            bail!(
+                                "{}: particles {} and {} are {:.3e} m apart, less than half the smaller radius ({:.3e} m): \
+                                 a duplicated row or a unit mismatch?",
+                                file.display(),
+                                rows[k].id,
+                                rows[j].id,
+                                d,
+                                r_small
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
     Ok(())
 }

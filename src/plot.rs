@@ -212,6 +212,8 @@ impl ScatterPlot {
         let (x0, x1) = range(all.iter().map(|p| p.0));
         let tol = self.tolerance.map(f64::log10);
         let (y0, y1) = range(all.iter().map(|p| p.1).chain(tol));
+        // Room above the points for the legend (upper right).
+        let y1 = y1 + 0.8 * (y1 - y0);
         let root = BitMapBackend::new(path, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(&x))?;
         let mut chart = ChartBuilder::on(&root)

@@ -45,9 +45,10 @@ pub const KNOBS: [&str; 16] = [
     "time_step",
     "settle",
     "normal_tolerance",
-    "stiffness",
     "bed_size",
     "lateral_size",
+    // Last: its stiffest pour is the most expensive of all, and the budget picks how stiff.
+    "stiffness",
     "seeds",
 ];
 
@@ -263,8 +264,9 @@ fn thermal_ladder(knob: &str, s: &Scenario) -> Vec<Setting> {
                 }
                 v
             }
-            Some(GasGapModel::VoronoiCone { porosity, ellipsoids, tubes, .. }) => {
-                // Beds with ellipsoids: mean faces; the cut-off is the knob (2 radii the reference).
+            Some(GasGapModel::VoronoiCone { porosity, cutoff_gap: base, ellipsoids, tubes, .. }) => {
+                // Beds with ellipsoids: mean faces; the cut-off is the knob. With no tessellation
+                // to compare with, the scenario's cut-off is the reference.
                 let with = move |cutoff_gap: f64| GasGapModel::VoronoiCone {
                     porosity,
                     cutoff_gap,
@@ -272,33 +274,45 @@ fn thermal_ladder(knob: &str, s: &Scenario) -> Vec<Setting> {
                     faces: VoronoiFaces::Mean,
                     tubes,
                 };
-                [2.0, 0.4, 1.0]
-                    .iter()
+                let mut c = vec![base];
+                c.extend([0.4, 1.0, 2.0].iter().filter(|&&x| (x - base).abs() > 1e-12));
+                c.iter()
                     .enumerate()
                     .map(|(k, &c)| {
-                        setting(format!("Mean, cut-off {c} radii"), gas_gap_paste(&with(c)), k == 0, move |s| {
-                            heat(s).gas_gap = Some(with(c))
-                        })
+                        setting(
+                            format!("Mean, cut-off {c} radii{}", if k == 0 { " (scenario)" } else { "" }),
+                            gas_gap_paste(&with(c)),
+                            k == 0,
+                            move |s| heat(s).gas_gap = Some(with(c)),
+                        )
                     })
                     .collect()
             }
             _ => vec![],
         },
+        // A parameter of the model (the local environment that sets T_local), not a resolution: a
+        // wider neighbourhood exchanges across more particles, not more accurately. The scenario's
+        // value is the reference; the ladder shows how much the ETC hinges on it.
         "radiation_neighbourhood" => match h.radiation {
-            Some(r) => [3.0, 1.0, 1.5, 2.0]
-                .iter()
-                .enumerate()
-                .map(|(k, &n)| {
-                    setting(
-                        format!("{n} d"),
-                        format!("heat.radiation: Some((neighbourhood: {n:?}))"),
-                        k == 0,
-                        move |s| {
-                            heat(s).radiation = Some(thermobed_systems::thermal::Radiation { neighbourhood: n, ..r })
-                        },
-                    )
-                })
-                .collect(),
+            Some(r) => {
+                let base = r.neighbourhood;
+                let mut n = vec![base];
+                n.extend([1.0, 1.5, 2.0].iter().filter(|&&x| (x - base).abs() > 1e-12));
+                n.iter()
+                    .enumerate()
+                    .map(|(k, &n)| {
+                        setting(
+                            format!("{n} d{}", if k == 0 { " (scenario)" } else { "" }),
+                            format!("heat.radiation: Some((neighbourhood: {n:?}))"),
+                            k == 0,
+                            move |s| {
+                                heat(s).radiation =
+                                    Some(thermobed_systems::thermal::Radiation { neighbourhood: n, ..r })
+                            },
+                        )
+                    })
+                    .collect()
+            }
             None => vec![],
         },
         "radiation_solid_resistance" => match h.radiation {

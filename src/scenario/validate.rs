@@ -387,6 +387,18 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
                     &format!("{f}.Export.file"),
                     format_args!("must name a file, got {:?}", file.display().to_string()),
                 )?;
+                // A relative name is written into the output folder, beside the run's own files.
+                let name = file.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+                let own =
+                    RUN_OUTPUTS.contains(&name.as_str()) || (name.starts_with("profile_") && name.ends_with(".csv"));
+                check(
+                    file.is_absolute() || file.components().count() > 1 || !own,
+                    &format!("{f}.Export.file"),
+                    format_args!(
+                        "`{name}` is one of the run's own outputs ({}, profile_<label>.csv); give the packing another name, e.g. \"packing.txt\"",
+                        RUN_OUTPUTS.join(", ")
+                    ),
+                )?;
             }
         }
     }
@@ -400,6 +412,10 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
     }
     Ok(())
 }
+
+/// The files a run writes into its output folder.
+pub const RUN_OUTPUTS: [&str; 6] =
+    ["results.json", "results.json.tmp", "bed.rrd", "bed.rrd.partial", "profile.csv", "sweep.csv"];
 
 pub(super) fn validate_reference(s: &Scenario, r: &ReferenceSpec) -> Checked {
     use thermobed_systems::heat::library;
