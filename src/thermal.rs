@@ -459,6 +459,14 @@ pub fn run_thermal_with(
     if lay.hot_particles == 0 || lay.cold_particles == 0 {
         bail!("Thermal: the hot or the cold layer holds no particle");
     }
+    let free_d = (lay.z_cold - lay.z_hot) / lay.diameter;
+    if free_d < 1.0 {
+        bail!(
+            "Thermal: layers of {layers_d} diameters leave {free_d:.2} diameters of free bed between them (the bed is \
+             {:.2} diameters high); at least 1 is needed: make `layers` thinner or the bed deeper",
+            (lay.z_max - lay.z_min) / lay.diameter
+        );
+    }
     let fixed = lay.fixed_temperatures(&bodies, hot, cold);
     // Initial state: the layers at their temperatures, the rest at the cold temperature (as the
     // LAMMPS protocol); the steady solve does not depend on it.
@@ -614,7 +622,19 @@ pub fn run_thermal_with(
         .map(|i| (b.poses[i].position.z, t[i]))
         .collect();
     let slope = linear_slope(&pts);
-    let etc_grad = if slope != 0.0 { -q_mid / area / slope } else { f64::NAN };
+    // The bulk value needs a free region deep enough for a gradient (hot below: T falls with z).
+    let free_d = (lay.z_cold - lay.z_hot) / lay.diameter;
+    let etc_grad = if slope < 0.0 && free_d >= 2.0 && pts.len() >= 3 {
+        -q_mid / area / slope
+    } else {
+        eprintln!(
+            "warning: Thermal: no bulk ETC (etc_gradient_w_per_m_k is null): the central half of the free region \
+             ({free_d:.2} diameters between the layers, {} free particles in it) gives no falling temperature; \
+             a free region of several diameters is needed",
+            pts.len()
+        );
+        f64::NAN
+    };
     let kf = sim.world.resource::<ThermalTable>().gas.at(0.5 * (hot + cold));
     let mut link_info = serde_json::Map::new();
     let mut link_g = serde_json::Map::new();

@@ -580,3 +580,25 @@ fn packing_stats_simple_cubic() {
     assert!(((st.packing_fraction - phi) / phi).abs() < 0.03, "φ {} vs π/6", st.packing_fraction);
     assert!((st.coordination_number - 6.0).abs() < 1e-12, "Z {} vs 6", st.coordination_number);
 }
+
+/// At rest is not settled: without gravity the inserted particles never fall, their kinetic
+/// energy is below the threshold from the start, and the bed must be reported as not settled
+/// (with its contacts per particle), not as a packing.
+#[test]
+fn a_bed_that_never_fell_is_not_settled() {
+    let o = ScenarioOpts {
+        name: "no-gravity".into(),
+        size: [0.01, 0.01, 0.05],
+        gravity: [0.0; 3],
+        sets: vec![(1e-3, 60)],
+        phases: pack_phase(None, [0.0; 3], 200, 2_000, 1e-6),
+        ..Default::default()
+    };
+    let ls = load(&o);
+    let out = run_scenario(&ls, &RunOptions { out_dir: PathBuf::new(), timings: false, bed_only: false }).unwrap();
+    let phase = &out.results["phases"][0];
+    println!("{phase}");
+    assert_eq!(phase["settled"], false, "{phase}");
+    assert!(phase["contacts_per_particle"].as_f64().unwrap() < 1.0, "{phase}");
+    assert!(out.stats.packing_fraction < 0.2);
+}

@@ -65,14 +65,25 @@ impl PhaseRun for Pack<'_> {
                 settle.max_steps
             );
         }
+        // At rest is not settled: a bed that never fell (no gravity, a vanishing time step, an
+        // absurd stiffness) is also at rest. A settled bed leans on something: at least one contact
+        // (with a particle or a wall) per particle on average.
+        let contacts_per_particle = |sim: &Simulation| {
+            let b = sim.world.resource::<thermobed_systems::observe::BedStats>();
+            (2 * b.touching_pairs + b.touching_walls) as f64 / n.max(1) as f64
+        };
+        let mut at_rest_unsupported = false;
         let steps_before = sim.steps;
         let done = sim.run("pack", settle.max_steps, settle.check_every, |sim| {
             let (ke, rot) = sim.mean_kinetic_energy();
             last_ke = ke;
             last_rot = rot;
             if sim.steps - steps_before >= min_steps && ke < threshold {
-                settled = true;
-                return true;
+                if contacts_per_particle(sim) >= 1.0 {
+                    settled = true;
+                    return true;
+                }
+                at_rest_unsupported = true;
             }
             false
         })?;
@@ -81,7 +92,14 @@ impl PhaseRun for Pack<'_> {
             let (ke, rot) = sim.mean_kinetic_energy();
             last_ke = ke;
             last_rot = rot;
-            settled = done >= min_steps && ke < threshold;
+            settled = done >= min_steps && ke < threshold && contacts_per_particle(sim) >= 1.0;
+        }
+        if !settled && at_rest_unsupported {
+            eprintln!(
+                "warning: phases[{k}] Pack: the particles came to rest with {:.2} contacts each on average: the bed never \
+                 fell (gravity, time step, stiffness?); not settled",
+                contacts_per_particle(sim)
+            );
         }
         if !settled {
             eprintln!(
@@ -89,6 +107,7 @@ impl PhaseRun for Pack<'_> {
             );
         }
         Ok(json!({"phase": "Pack", "inserted": n, "steps": done, "settled": settled,
+            "contacts_per_particle": contacts_per_particle(sim),
             "mean_translational_kinetic_energy_j": last_ke, "mean_rotational_kinetic_energy_j": last_rot,
             "kinetic_energy_threshold_j": threshold}))
     }
