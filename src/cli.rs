@@ -206,10 +206,28 @@ fn real_main(cli: Cli) -> Result<()> {
             if ls.scenario.sweep.is_some() {
                 return crate::sweep::run_sweep_cli(&ls, &out_dir, t, registry());
             }
+            // Ctrl-C or SIGTERM from here on stops at the next step boundary, with the outputs
+            // written and marked incomplete.
+            crate::interrupt::install();
             let created = first_missing_ancestor(&out_dir);
             prepare_out_dir(&out_dir)
                 .map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;
             let o = check_export_folders(&ls, &out_dir)
+                .and_then(|()| {
+                    let removed = crate::run::clear_previous_outputs(&ls, &out_dir)?;
+                    if !removed.is_empty() {
+                        eprintln!(
+                            "note: removed the earlier run's {} from {}",
+                            removed
+                                .iter()
+                                .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().to_string()))
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                            out_dir.display()
+                        );
+                    }
+                    Ok(())
+                })
                 .and_then(|()| {
                     in_pool(t, || {
                         crate::run::run_scenario_recorded(
@@ -226,6 +244,22 @@ fn real_main(cli: Cli) -> Result<()> {
                     remove_if_empty(&out_dir, created.as_deref())
                 })?;
             let path = write_results(&out_dir, &o.results)?;
+            if let Some(i) = o.results.get("interrupted") {
+                eprintln!(
+                    "interrupted: phases[{}] {} at step {} ({}); wrote {} with \"complete\": false{}",
+                    i["phase_index"],
+                    i["phase"].as_str().unwrap_or(""),
+                    i["step"],
+                    i["at"].as_str().unwrap_or(""),
+                    path.display(),
+                    if no_record {
+                        String::new()
+                    } else {
+                        format!(" and the recording {}", out_dir.join(crate::record::RECORDING).display())
+                    }
+                );
+                std::process::exit(130);
+            }
             say!(
                 "{}: {} particles, packing fraction {:.4}, coordination number {:.3}, {} steps in {:.1} s",
                 ls.scenario.name,

@@ -63,11 +63,22 @@ pub fn run_scenario_recorded(
     }
     let mut results = Map::new();
     let mut phases_out: Vec<Value> = Vec::new();
+    let mut interrupted: Option<Value> = None;
     for (k, phase) in s.phases.iter().enumerate() {
+        if crate::interrupt::requested() {
+            interrupted = Some(json!({"phase_index": k, "phase": crate::phases::of(phase).name(), "step": sim.steps,
+                "at": "before the phase"}));
+            break;
+        }
         let phase = crate::phases::of(phase);
         crate::record::log(&mut sim.world, &format!("phase {k}: {}", phase.name()));
         let mut cx = crate::phases::Context { ls, index: k, out_dir: &opts.out_dir, registry, results: &mut results };
         phases_out.push(phase.run(&mut sim, &mut cx)?);
+        if crate::interrupt::requested() {
+            interrupted = Some(json!({"phase_index": k, "phase": phase.name(), "step": sim.steps,
+                "at": "during the phase (stopped at the step boundary)"}));
+            break;
+        }
         // A phase's transient buffers (a pour's wide neighbour list, its collision contacts) are
         // freed by now; hand their pages back so a long run holds what the next phase needs.
         release_free_memory();
@@ -105,6 +116,10 @@ pub fn run_scenario_recorded(
         results.insert("contact_stiffness".into(), crate::thermal::contact_stiffness_report(s));
     }
     results.insert("phases".into(), Value::Array(phases_out));
+    results.insert("complete".into(), json!(interrupted.is_none()));
+    if let Some(i) = interrupted {
+        results.insert("interrupted".into(), i);
+    }
     results.insert("wall_time_s".into(), json!(wall));
     if opts.timings {
         results.insert("stage_timings".into(), stage_timings_json(sim.world.resource::<StageTimings>()));
@@ -136,6 +151,40 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     std::fs::write(&probe, b"").with_context(|| format!("output folder {} is not writable", dir.display()))?;
     let _ = std::fs::remove_file(probe);
     Ok(())
+}
+
+/// Remove what an earlier run left in `dir` that this run writes again — `results.json`, the
+/// recording (complete or partial), the profiles, the scenario's own exports — so that a folder
+/// never mixes two runs' files (a failed rerun, or one with other options such as `--no-record`).
+/// Returns the files removed.
+pub fn clear_previous_outputs(ls: &LoadedScenario, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    let mut remove = |p: PathBuf| -> Result<()> {
+        if p.is_file() {
+            std::fs::remove_file(&p).with_context(|| format!("cannot remove the earlier run's {}", p.display()))?;
+            removed.push(p);
+        }
+        Ok(())
+    };
+    for name in ["results.json", "results.json.tmp", crate::record::RECORDING, crate::record::PARTIAL, "profile.csv"] {
+        remove(dir.join(name))?;
+    }
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            if name.starts_with("profile_") && name.ends_with(".csv") {
+                remove(e.path())?;
+            }
+        }
+    }
+    for ph in &ls.scenario.phases {
+        if let crate::scenario::Phase::Export { file } = ph {
+            if file.is_relative() {
+                remove(dir.join(file))?;
+            }
+        }
+    }
+    Ok(removed)
 }
 
 /// Write `results.json` atomically (a temporary file renamed into place).

@@ -390,6 +390,9 @@ impl Simulation {
         let check_every = check_every.max(1);
         let mut done = 0;
         while done < steps {
+            if crate::interrupt::requested() {
+                break;
+            }
             self.step()?;
             done += 1;
             if done % check_every == 0 {

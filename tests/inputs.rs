@@ -503,3 +503,45 @@ fn scenario_errors_are_typed() {
     let missing = thermobed::scenario::load(std::path::Path::new("no/such/file.ron")).unwrap_err();
     assert_eq!((missing.kind, missing.position), (ErrorKind::Read, None));
 }
+
+/// A rerun into a folder that holds an earlier run's files removes those first: a rerun without the
+/// recording leaves no old `bed.rrd`, and a rerun that fails leaves no old `results.json`.
+#[test]
+fn a_rerun_never_mixes_two_runs() {
+    let dir = scratch("rerun");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/quickstart.ron"))
+        .unwrap()
+        .replace("count: 600", "count: 120")
+        .replace("size: (0.012, 0.012, 0.06)", "size: (0.006, 0.006, 0.06)")
+        .replace("max: (0.012, 0.012, 0.06)", "max: (0.006, 0.006, 0.06)");
+    let good = dir.join("rerun.ron");
+    std::fs::write(&good, &text).unwrap();
+    let out = dir.join("out");
+    let run = |scenario: &std::path::Path, extra: &[&str]| {
+        Command::new(BIN).arg("run").arg(scenario).arg("--out").arg(&out).args(extra).output().unwrap()
+    };
+    let o = run(&good, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["results.json", "bed.rrd", "profile.csv", "packing.txt"] {
+        assert!(out.join(f).is_file(), "{f} after the first run");
+    }
+    let o = run(&good, &["--no-record"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("note: removed the earlier run's results.json, bed.rrd"), "{stderr}");
+    assert!(!out.join("bed.rrd").exists(), "the earlier recording must not stay beside the new results");
+    assert!(out.join("results.json").is_file());
+    // A rerun that fails after the pour (layers of 10 diameters in a bed about 9 high).
+    let bad = dir.join("rerun_bad.ron");
+    std::fs::write(
+        &bad,
+        text.replace("Thermal(hot: 310.0, cold: 300.0)", "Thermal(hot: 310.0, cold: 300.0, layers: 10.0)"),
+    )
+    .unwrap();
+    let o = run(&bad, &[]);
+    assert!(!o.status.success());
+    assert!(!out.join("results.json").exists(), "a failed rerun must not leave the earlier results.json");
+    assert!(!out.join("bed.rrd").exists() && !out.join("bed.rrd.partial").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -106,3 +106,68 @@ fn run_records_a_verified_rrd() {
     let _ = Path::new(&dir);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// SIGINT during a pour that would not end by itself: the run stops at a step boundary, exits with
+/// 130, and leaves a closed, readable recording and a `results.json` that says it is incomplete and
+/// where it stopped.
+#[test]
+fn an_interrupted_run_leaves_readable_outputs() {
+    let dir = std::env::temp_dir().join(format!("thermobed-interrupt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/quickstart.ron"))
+        .unwrap()
+        .replace("min_steps: 2000, max_steps: 60000", "min_steps: 100000000, max_steps: 100000000");
+    assert!(text.contains("max_steps: 100000000"));
+    let file = dir.join("endless.ron");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_thermobed"))
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Until the recording has started and the pour is under way.
+    let start = std::time::Instant::now();
+    while !out.join("bed.rrd.partial").exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed().as_secs() > 120 {
+            let _ = child.kill();
+            panic!("the run did not stop after SIGINT");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted: phases[0] Pack at step"), "{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(r["complete"], false);
+    assert_eq!(r["interrupted"]["phase"], "Pack");
+    let steps = r["interrupted"]["step"].as_u64().unwrap();
+    assert!(steps > 0 && steps < 100_000_000 && r["steps"].as_u64() == Some(steps), "{}", r["interrupted"]);
+    assert!(r.get("etc_w_per_m_k").is_none(), "no Thermal phase ran");
+    let rrd = out.join("bed.rrd");
+    assert!(rrd.is_file() && !out.join("bed.rrd.partial").exists());
+    let sum = thermobed_record::summarize(&rrd).unwrap();
+    assert!(!sum.entities.is_empty());
+    if let Some(cli) = rerun_cli() {
+        let v = Command::new(cli).args(["rrd", "verify"]).arg(&rrd).output().unwrap();
+        assert!(v.status.success(), "rerun rrd verify: {}", String::from_utf8_lossy(&v.stderr));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -32,7 +32,7 @@ Scenario(
             region: Some((min: (0.0, 0.0, 0.0), max: (0.006, 0.006, 0.015))),
             settle: (kinetic_energy_ratio: 1e-5, min_steps: 2000, max_steps: 60000),
         ),
-        Thermal(hot: 310.0, cold: 300.0),
+        Thermal(hot: 310.0, cold: 300.0, layers: 1.0),
     ],
     sweep: Some((parameters: [
         (path: "materials[0].conductivity", values: [1.0, 10.0]), // slowest
