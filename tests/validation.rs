@@ -97,12 +97,12 @@ fn thermal_variant_phase() {
     heat: Some((gas: "air")),
     phases: [
         Pack(settle: (kinetic_energy_ratio: 1e-5, min_steps: 2000, max_steps: 60000)),
-        Thermal(),
+        Thermal(layers: 1.0),
         {}
     ],
 )"#,
             if variant {
-                r#"Thermal(label: Some("lens"), heat: Some((gas: "air", gas_gap: Some(FluidLens())))),"#
+                r#"Thermal(layers: 1.0, label: Some("lens"), heat: Some((gas: "air", gas_gap: Some(FluidLens())))),"#
             } else {
                 ""
             }
@@ -134,7 +134,7 @@ fn thermal_variant_phase() {
     let e = scenario::from_text(&bad, "bad.ron").unwrap_err().to_string();
     assert!(e.contains("phases[2].Thermal.label") && e.contains("needs a `label`"), "{e}");
     let bad = text(true).replace(
-        r#"Thermal(label: Some("lens"), heat: Some((gas: "air", gas_gap: Some(FluidLens())))),"#,
+        r#"Thermal(layers: 1.0, label: Some("lens"), heat: Some((gas: "air", gas_gap: Some(FluidLens())))),"#,
         r#"Thermal(label: Some("x")),"#,
     );
     let e = scenario::from_text(&bad, "bad.ron").unwrap_err().to_string();
