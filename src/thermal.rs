@@ -840,7 +840,10 @@ fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64
         }
         out.push('\n');
     }
-    std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))?;
+    // Written beside and renamed into place: an interrupted write never leaves half a profile.
+    let tmp = path.with_extension("csv.tmp");
+    std::fs::write(&tmp, out).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
 
