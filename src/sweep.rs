@@ -816,7 +816,7 @@ fn write_csv(path: &Path, plan: &SweepPlan, cases: &[CaseOutcome], bed_reused: b
         }
         out += &(row.iter().map(|f| csv_field(f)).collect::<Vec<_>>().join(",") + "\n");
     }
-    std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
+    crate::files::write_atomic(path, out)
 }
 
 /// The number a swept value stands for, if it is one (`38.0`, `Some(38.0)`).

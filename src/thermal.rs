@@ -840,10 +840,7 @@ fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64
         }
         out.push('\n');
     }
-    // Written beside and renamed into place: an interrupted write never leaves half a profile.
-    let tmp = path.with_extension("csv.tmp");
-    std::fs::write(&tmp, out).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    crate::files::write_atomic(path, out)?;
     Ok(())
 }
 

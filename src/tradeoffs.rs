@@ -958,7 +958,7 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
 
 fn write_outputs(r: &Report, o: &TradeoffOptions) -> Result<()> {
     let dir = &o.out_dir;
-    std::fs::write(dir.join("tradeoffs.json"), serde_json::to_string_pretty(r)? + "\n")?;
+    crate::files::write_atomic(&dir.join("tradeoffs.json"), serde_json::to_string_pretty(r)? + "\n")?;
     let mut csv = String::from(
         "knob,setting,reference,repour,wall_s,etc_w_per_m_k,etc_error,packing_fraction,packing_fraction_error,coordination_number,coordination_error,bit_identical,paste,note\n",
     );
@@ -983,8 +983,8 @@ fn write_outputs(r: &Report, o: &TradeoffOptions) -> Result<()> {
             q(&c.note)
         )?;
     }
-    std::fs::write(dir.join("tradeoffs.csv"), csv)?;
-    std::fs::write(dir.join("tradeoffs.md"), markdown(r))?;
+    crate::files::write_atomic(&dir.join("tradeoffs.csv"), csv)?;
+    crate::files::write_atomic(&dir.join("tradeoffs.md"), markdown(r))?;
     plot(r, &dir.join("tradeoffs.png"))?;
     Ok(())
 }

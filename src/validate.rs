@@ -321,11 +321,10 @@ fn write_outputs(r: &Report, dir: &Path) -> Result<()> {
             q(&x.note)
         )?;
     }
-    std::fs::write(&csv_path, csv).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    crate::files::write_atomic(&csv_path, csv)?;
     let json_path = dir.join("validation.json");
-    std::fs::write(&json_path, serde_json::to_string_pretty(r)?)
-        .with_context(|| format!("cannot write {}", json_path.display()))?;
-    std::fs::write(dir.join("validation.md"), markdown(r))?;
+    crate::files::write_atomic(&json_path, serde_json::to_string_pretty(r)?)?;
+    crate::files::write_atomic(&dir.join("validation.md"), markdown(r))?;
     let pts = |f: &dyn Fn(&Row) -> f64| -> Vec<(f64, f64)> {
         r.rows.iter().map(|x| (x.measured_over_k_fluid, f(x) / x.k_fluid_w_per_m_k)).collect()
     };
