@@ -28,7 +28,9 @@ use thermobed_systems::thermal::{EllipsoidGasGap, GasGapModel, VoronoiFaces};
 
 use crate::models::ModelRegistry;
 use crate::run::{prepare_out_dir, run_scenario_with, RunOptions};
-use crate::scenario::{HeatSpec, LoadedScenario, Phase, Scenario, ShapeSpec, ThermalMethod, TimeStepSpec};
+use crate::scenario::{
+    edit_distance, HeatSpec, LoadedScenario, Phase, Scenario, ShapeSpec, ThermalMethod, TimeStepSpec,
+};
 use crate::sim::Simulation;
 
 /// Every knob, in the order they run.
@@ -402,12 +404,10 @@ fn pour_ladder(knob: &str, s: &Scenario) -> Vec<Setting> {
                 vec![Setting { is_scenario: true, ..setting(format!("{base} d (scenario)"), "", true, |_| {}) }];
             for f in [0.1, 0.5] {
                 if (f - base).abs() > 1e-12 {
-                    let mut st = setting(format!("{f} d"), format!("neighbor: (skin: {f:?})"), false, move |s| {
+                    v.push(setting(format!("{f} d"), format!("neighbor: (skin: {f:?})"), false, move |s| {
                         s.neighbor.skin = f;
                         s.neighbor.min_skin = s.neighbor.min_skin.min(f);
-                    });
-                    st.cost = 1.0;
-                    v.push(st);
+                    }));
                 }
             }
             v
@@ -710,21 +710,6 @@ pub fn check_options(o: &TradeoffOptions) -> Result<()> {
     Ok(())
 }
 
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for j in 0..b.len() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != b[j])).min(row[j] + 1).min(row[j + 1] + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
-}
-
 /// Run the tradeoffs of `ls`.
 pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegistry) -> Result<Report> {
     check_options(o)?;
@@ -837,7 +822,7 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
         if ladder.is_empty() {
             continue;
         }
-        let mut rows: Vec<(String, String, bool, Measure, Option<(f64, f64, f64)>, bool)> = Vec::new();
+        let mut rows: Vec<(String, String, bool, Measure, bool)> = Vec::new();
         for (k, st) in ladder.iter().enumerate() {
             let m = if st.is_scenario {
                 base.clone()
@@ -861,8 +846,7 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
                     }
                 }
             };
-            let exact = (m.etc, m.phi, m.z);
-            rows.push((st.label.clone(), st.paste.clone(), st.reference, m, Some(exact), st.is_scenario));
+            rows.push((st.label.clone(), st.paste.clone(), st.reference, m, st.is_scenario));
         }
         // The reference: the marked row if it ran, else (a ladder cut by the budget) the first row
         // that ran, which is the most expensive one left.
@@ -876,11 +860,10 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
             continue;
         };
         let r = rows[ri].3.clone();
-        for (k, (label, paste, _, m, exact, is_scenario)) in rows.iter().enumerate() {
+        for (k, (label, paste, _, m, is_scenario)) in rows.iter().enumerate() {
             let mut c = case_of(knob, label, paste, k == ri, true, m, &r);
             if knob == "skin" {
-                let e = exact.expect("set");
-                c.bit_identical = Some(e == (r.etc, r.phi, r.z));
+                c.bit_identical = Some((m.etc, m.phi, m.z) == (r.etc, r.phi, r.z));
                 c.note = if c.bit_identical == Some(false) {
                     "NOT bit-identical to the reference: the skin must not change results".into()
                 } else {

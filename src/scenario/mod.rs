@@ -17,6 +17,7 @@ pub use load::*;
 #[allow(unused_imports)]
 use locate::*;
 pub use locate::{locate, locate_exact, TextPos};
+pub(crate) use validate::edit_distance;
 #[allow(unused_imports)]
 use validate::*;
 pub use validate::{physics_warnings, validate, MAX_ASPECT};
