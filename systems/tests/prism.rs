@@ -121,4 +121,18 @@ fn spreading_follows_the_exact_simple_cubic_cell() {
         // Plain tubes miss a large part of the heat near the point contact.
         assert!(without < 0.86 * ke);
     }
+    // A wide contact disc (r_c = 0.05 R, the spheres flattened to it; the Batchelor–O'Brien
+    // contact 2 k_s r_c beside the gas): the spreading limit then over-predicts the cell, as
+    // documented (the disc's own constriction also feeds the gas beside it).
+    let exact_disc = [(10.0, 3.509), (38.0, 6.651), (100.0, 10.678), (1000.0, 54.478)];
+    let rc = 0.05 * r;
+    let d = (r * r - rc * rc).sqrt();
+    let disc = SpherePair::new(r, r, 2.0 * d, rc);
+    let f = 2.0 * d / PI.sqrt();
+    for (kappa, ke) in exact_disc {
+        let g = voronoi_prism(&disc, kappa, kappa, 1.0, f, Some(DEFAULT_SPREADING)) + 2.0 * kappa * rc;
+        let model = g / (2.0 * d);
+        println!("r_c 0.05 R, kappa {kappa}: exact {ke}, prism + contact {model:.3} ({:.3})", model / ke);
+        assert!(model > ke && model < 1.25 * ke, "kappa {kappa}: {model} against {ke}");
+    }
 }
