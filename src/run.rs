@@ -166,7 +166,7 @@ pub fn clear_previous_outputs(ls: &LoadedScenario, dir: &Path) -> Result<Vec<Pat
         }
         Ok(())
     };
-    for name in ["results.json", "results.json.tmp", crate::record::RECORDING, crate::record::PARTIAL, "profile.csv"] {
+    for name in crate::scenario::RUN_OUTPUTS.iter().filter(|n| **n != "sweep.csv") {
         remove(dir.join(name))?;
     }
     if let Ok(entries) = std::fs::read_dir(dir) {

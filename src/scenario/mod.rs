@@ -20,7 +20,7 @@ pub use locate::{locate, locate_exact, TextPos};
 pub(crate) use validate::edit_distance;
 #[allow(unused_imports)]
 use validate::*;
-pub use validate::{physics_warnings, validate, MAX_ASPECT};
+pub use validate::{physics_warnings, validate, MAX_ASPECT, RUN_OUTPUTS};
 
 use std::path::PathBuf;
 
