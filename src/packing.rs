@@ -257,12 +257,6 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         if line.trim_start().starts_with('#') || line.trim().is_empty() {
             continue; // comment (our own export writes one), blank line
         }
-        if line.trim_start().starts_with("ITEM:") {
-            other_item = !line.trim_start().starts_with("ITEM: ATOMS");
-        } else if other_item {
-            continue;
-        }
-        let f: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
         if line.trim_start().starts_with("ITEM: TIMESTEP") {
             timesteps += 1;
             if timesteps > 1 {
@@ -272,8 +266,16 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
                     ln + 1
                 );
             }
+        }
+        if line.trim_start().starts_with("ITEM:") {
+            other_item = !line.trim_start().starts_with("ITEM: ATOMS");
+            if other_item {
+                continue; // the item's own line (TIMESTEP, NUMBER OF ATOMS, BOX BOUNDS …)
+            }
+        } else if other_item {
             continue;
         }
+        let f: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
         let names: Vec<String> = if line.trim_start().starts_with("ITEM: ATOMS") {
             f[2..].iter().map(|t| t.to_ascii_lowercase()).collect()
         } else if !f.is_empty()

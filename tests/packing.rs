@@ -602,3 +602,16 @@ fn a_bed_that_never_fell_is_not_settled() {
     assert!(phase["contacts_per_particle"].as_f64().unwrap() < 1.0, "{phase}");
     assert!(out.stats.packing_fraction < 0.2);
 }
+
+/// A LAMMPS/LIGGGHTS dump imports as the rows of its ATOMS section, by the columns its header
+/// names: the TIMESTEP, NUMBER OF ATOMS and BOX BOUNDS items are not particle rows.
+#[test]
+fn a_lammps_dump_imports_its_atoms_section() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/inputs/good/import_dump.txt");
+    let rows = thermobed::packing::read_packing(&path).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(rows.len(), 4);
+    assert_eq!(rows[1].position.x, 0.009);
+    assert_eq!(rows[1].position.y, 0.003);
+    assert_eq!(rows[1].position.z, 0.0015);
+    assert!(rows.iter().all(|r| r.radius == 0.001));
+}
