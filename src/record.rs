@@ -113,8 +113,58 @@ pub fn frame(world: &mut World) {
     }
     with(world, |rec, w| {
         let poses = thermobed_systems::bodies::poses_of(w);
-        record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), &poses, w.resource::<SimClock>())
+        let contacts = w.get_resource::<thermobed_systems::contacts::ContactList>();
+        record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), &poses, w.resource::<SimClock>(), contacts)
     });
+}
+
+/// The run's results as a short markdown document (the viewer's "results" panel): the bed, and
+/// per thermal phase the effective conductivity and the heat path shares.
+pub fn results_markdown(results: &serde_json::Map<String, serde_json::Value>) -> String {
+    let f = |k: &str| results.get(k).and_then(|v| v.as_f64());
+    let mut md = format!("## {}\n\n", results.get("scenario").and_then(|v| v.as_str()).unwrap_or("thermobed run"));
+    if results.get("complete").and_then(|v| v.as_bool()) == Some(false) {
+        md.push_str("**Interrupted**: the run did not finish.\n\n");
+    }
+    let phases = results.get("phases").and_then(|v| v.as_array()).cloned().unwrap_or_default();
+    for (k, ph) in phases.iter().enumerate() {
+        let Some(etc) = ph.get("etc_w_per_m_k").and_then(|v| v.as_f64()) else { continue };
+        md.push_str(&format!("**ETC {etc:.4} W/(m K)**"));
+        if let Some(r) = ph.get("etc_over_k_fluid").and_then(|v| v.as_f64()) {
+            md.push_str(&format!(" = {r:.2} k_fluid"));
+        }
+        md.push_str(&format!(" (phase {k})\n\n"));
+        if let Some(paths) = ph.get("path_fractions").and_then(|v| v.as_object()) {
+            let parts: Vec<String> = paths
+                .iter()
+                .map(|(name, v)| format!("{} {:.1} %", name.replace('_', " "), 100.0 * v.as_f64().unwrap_or(0.0)))
+                .collect();
+            md.push_str(&format!("heat by path: {}\n\n", parts.join(", ")));
+        }
+    }
+    let mut bed = Vec::new();
+    if let Some(n) = results.get("particles").and_then(|v| v.as_u64()) {
+        bed.push(format!("{n} particles"));
+    }
+    if let Some(p) = f("packing_fraction") {
+        bed.push(format!("packing fraction {p:.4}"));
+    }
+    if let Some(z) = f("coordination_number") {
+        bed.push(format!("{z:.2} contacts per particle"));
+    }
+    if let Some(n) = results.get("steps").and_then(|v| v.as_u64()) {
+        bed.push(format!("{n} steps"));
+    }
+    if !bed.is_empty() {
+        md.push_str(&format!("bed: {}\n", bed.join(", ")));
+    }
+    md
+}
+
+/// Log the run's results document (see [`results_markdown`]) at the recording's current time.
+pub fn results_document(world: &mut World, results: &serde_json::Map<String, serde_json::Value>) {
+    let md = results_markdown(results);
+    with(world, |rec, _| rec.log_document(thermobed_record::RESULTS_ENTITY, &md));
 }
 
 /// Close the recording (flush and footer) and give it its final name; errors of any logging call

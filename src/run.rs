@@ -125,6 +125,7 @@ pub fn run_scenario_recorded(
         results.insert("stage_timings".into(), stage_timings_json(sim.world.resource::<StageTimings>()));
     }
     crate::record::frame(&mut sim.world);
+    crate::record::results_document(&mut sim.world, &results);
     crate::record::log(
         &mut sim.world,
         &format!("end: {} steps, packing fraction {:.4}", sim.steps, stats.packing_fraction),

@@ -85,6 +85,13 @@ fn run_records_a_verified_rrd() {
     );
     let temps = &particles.components["temperature"];
     assert!(temps.instances.iter().all(|&n| n == 150), "temperature values {:?}", temps.instances);
+    // The pour is at one temperature: those frames are coloured by contacts per particle, which are
+    // logged with them; the layout (blueprint) and the results document go with the recording.
+    let contacts = particles.components.get("contacts").expect("contacts per particle in the isothermal frames");
+    assert!(!contacts.instances.is_empty() && contacts.instances.iter().all(|&n| n == 150), "{:?}", contacts.instances);
+    assert!(contacts.instances.len() < temps.instances.len(), "thermal frames are coloured by temperature");
+    assert!(sum.blueprint_chunks > 0, "no viewer layout in the recording");
+    assert!(sum.entity("results").is_some(), "no results document");
     // Frames on both timelines: the step numbers of the frames are distinct.
     assert!(particles.times.get("step").is_some_and(|t| t.len() >= 3), "{:?}", particles.times);
     for e in ["bed/layers", "bed/heat_network", "thermal/etc_w_per_m_k", "stats/kinetic_energy_j", "log"] {

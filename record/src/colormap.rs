@@ -16,13 +16,36 @@ const INFERNO: [[u8; 3]; 9] = [
 
 /// Opaque sRGBA colour of `t` on the inferno map; `t` is clamped to [0, 1], NaN maps to 0.
 pub fn inferno(t: f64) -> [u8; 4] {
+    sample(&INFERNO, t)
+}
+
+/// `viridis` (matplotlib, perceptually uniform, dark blue → yellow) at 9 equally spaced knots: the
+/// map of values other than temperature (contacts per particle), so that it is not read as one.
+const VIRIDIS: [[u8; 3]; 9] = [
+    [68, 1, 84],
+    [71, 44, 122],
+    [59, 81, 139],
+    [44, 113, 142],
+    [33, 144, 141],
+    [39, 173, 129],
+    [92, 200, 99],
+    [170, 220, 50],
+    [253, 231, 37],
+];
+
+fn sample(map: &[[u8; 3]], t: f64) -> [u8; 4] {
     let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) };
-    let x = t * (INFERNO.len() - 1) as f64;
-    let i = (x.floor() as usize).min(INFERNO.len() - 2);
+    let x = t * (map.len() - 1) as f64;
+    let i = (x.floor() as usize).min(map.len() - 2);
     let f = x - i as f64;
-    let (a, b) = (INFERNO[i], INFERNO[i + 1]);
+    let (a, b) = (map[i], map[i + 1]);
     let mix = |k: usize| (a[k] as f64 + (b[k] as f64 - a[k] as f64) * f).round() as u8;
     [mix(0), mix(1), mix(2), 255]
+}
+
+/// Opaque sRGBA colour of `t` on the viridis map; `t` is clamped to [0, 1], NaN maps to 0.
+pub fn viridis(t: f64) -> [u8; 4] {
+    sample(&VIRIDIS, t)
 }
 
 /// Linear value range mapped onto the colormap: `min` is the darkest colour, `max` the brightest.
@@ -94,6 +117,13 @@ mod tests {
             assert!(l >= prev, "luma not monotone at {k}");
             prev = l;
         }
+    }
+
+    #[test]
+    fn viridis_ends() {
+        assert_eq!(viridis(0.0), [68, 1, 84, 255]);
+        assert_eq!(viridis(1.0), [253, 231, 37, 255]);
+        assert_eq!(viridis(0.5), [33, 144, 141, 255]);
     }
 
     #[test]

@@ -32,13 +32,15 @@ pub struct EntitySummary {
     pub times: BTreeMap<String, BTreeSet<i64>>,
 }
 
-/// Contents of a recording (the data store only; blueprints are skipped).
+/// Contents of a recording (the data store; of the blueprint only its size).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RrdSummary {
     /// Application ids of the recordings in the file.
     pub application_ids: BTreeSet<String>,
     /// Number of data chunks.
     pub chunks: usize,
+    /// Number of chunks of the viewer layout (blueprint) sent with the recording.
+    pub blueprint_chunks: usize,
     /// Timeline name → kind (`Sequence`, `DurationNs`, `TimestampNs`).
     pub timelines: BTreeMap<String, String>,
     pub entities: BTreeMap<String, EntitySummary>,
@@ -63,6 +65,7 @@ pub fn summarize(path: &Path) -> Result<RrdSummary> {
             continue;
         };
         if store_id.kind() != rerun::StoreKind::Recording {
+            out.blueprint_chunks += 1;
             continue;
         }
         out.application_ids.insert(store_id.application_id().to_string());

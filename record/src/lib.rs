@@ -21,15 +21,18 @@
 
 mod colormap;
 pub mod inspect;
+mod layout;
 mod recorder;
 mod system;
 
-pub use colormap::{inferno, ColorScale, TemperatureScale};
+pub use colormap::{inferno, viridis, ColorScale, TemperatureScale};
+pub use layout::thermobed_layout;
 pub use inspect::{summarize, RrdSummary};
 pub use recorder::{
-    half_size, Level, Recorder, SIM_TIME_TIMELINE, STEP_TIMELINE, TEMPERATURE_FIELD, TEXT_ENTITY, VALUE_FIELD,
+    half_size, Colouring, Level, Recorder, CONTACTS_FIELD, CONTACTS_SCALE_MAX, RESULTS_ENTITY, SIM_TIME_TIMELINE,
+    STEP_TIMELINE, TEMPERATURE_FIELD, TEXT_ENTITY, VALUE_FIELD,
 };
-pub use system::{record_bodies, record_frame, RecordSettings};
+pub use system::{contacts_per_particle, record_bodies, record_frame, RecordSettings};
 
 /// The rerun SDK this crate is built on (for logging other archetypes via [`Recorder::stream`]).
 pub use rerun;

@@ -26,6 +26,23 @@ pub const TEXT_ENTITY: &str = "log";
 pub const VALUE_FIELD: &str = "value";
 /// Field of the per-particle temperatures [K] on the particles' entity.
 pub const TEMPERATURE_FIELD: &str = "temperature";
+/// Field of the per-particle number of touching contacts on the particles' entity (logged when the
+/// particles are coloured by it, see [`Colouring`]).
+pub const CONTACTS_FIELD: &str = "contacts";
+/// Entity of the run's results document ([`Recorder::log_document`]).
+pub const RESULTS_ENTITY: &str = "results";
+/// Contacts per particle at the bright end of the [`Colouring::Contacts`] scale.
+pub const CONTACTS_SCALE_MAX: f64 = 10.0;
+
+/// What the particles' colours show in a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Colouring {
+    /// Temperature on the run's fixed scale (inferno: dark = cold, bright = hot).
+    Temperature,
+    /// Touching contacts per particle, 0 to [`CONTACTS_SCALE_MAX`] (viridis: dark blue = none,
+    /// yellow = many): frames in which every particle has the same temperature.
+    Contacts,
+}
 
 /// Severity of a [`Recorder::log_text`] line (rerun's `TextLogLevel`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -67,6 +84,8 @@ pub struct Recorder {
     step: u64,
     sim_time: f64,
     deferred_error: Option<String>,
+    /// What the particles' colours showed in the last frame (a log line says when it changes).
+    colouring: Option<Colouring>,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -105,15 +124,16 @@ impl Recorder {
         let stream = RecordingStreamBuilder::new(app)
             // An explicit file is asked for: ignore the `RERUN=off` environment switch.
             .enabled(true)
+            .with_blueprint(crate::layout::thermobed_layout())
             .save(path)
             .with_context(|| format!("creating rerun recording {}", path.display()))?;
         stream.set_log_time_enabled(false);
-        Ok(Recorder { stream: Some(stream), path: Some(path.to_owned()), step: 0, sim_time: 0.0, deferred_error: None })
+        Ok(Recorder { stream: Some(stream), path: Some(path.to_owned()), step: 0, sim_time: 0.0, deferred_error: None, colouring: None })
     }
 
     /// A recorder that logs nothing (every call is a cheap no-op), e.g. for `--no-record`.
     pub fn disabled() -> Recorder {
-        Recorder { stream: None, path: None, step: 0, sim_time: 0.0, deferred_error: None }
+        Recorder { stream: None, path: None, step: 0, sim_time: 0.0, deferred_error: None, colouring: None }
     }
 
     /// True when logging goes to a file.
@@ -171,38 +191,79 @@ impl Recorder {
         temperatures: &[f64],
         scale: ColorScale,
     ) -> Result<()> {
+        let colors: Vec<[u8; 4]> = temperatures.iter().map(|&t| scale.color(t)).collect();
+        self.log_particles_coloured(entity, centers, half_sizes, rotations, temperatures, &colors, None)
+    }
+
+    /// [`Recorder::log_particles`] with the colours given (sRGBA, one per particle) and, if given,
+    /// one more per-particle field `(name, values)` on the entity.
+    #[allow(clippy::too_many_arguments)]
+    pub fn log_particles_coloured(
+        &self,
+        entity: &str,
+        centers: &[DVec3],
+        half_sizes: &[DVec3],
+        rotations: &[DQuat],
+        temperatures: &[f64],
+        colors: &[[u8; 4]],
+        field: Option<(&'static str, &[f64])>,
+    ) -> Result<()> {
         let Some(rec) = self.timed() else { return Ok(()) };
         let n = centers.len();
-        if half_sizes.len() != n || temperatures.len() != n || !(rotations.is_empty() || rotations.len() == n) {
+        if half_sizes.len() != n
+            || temperatures.len() != n
+            || colors.len() != n
+            || field.is_some_and(|(_, v)| v.len() != n)
+            || !(rotations.is_empty() || rotations.len() == n)
+        {
             bail!(
-                "log_particles({entity}): {n} centres but {} half sizes, {} rotations, {} temperatures",
+                "log_particles({entity}): {n} centres but {} half sizes, {} rotations, {} temperatures, {} colours{}",
                 half_sizes.len(),
                 rotations.len(),
-                temperatures.len()
+                temperatures.len(),
+                colors.len(),
+                field.map(|(f, v)| format!(", {} {f}", v.len())).unwrap_or_default()
             );
         }
         let mut ell = rerun::Ellipsoids3D::from_centers_and_half_sizes(
             centers.iter().map(|&c| f32x3(c)),
             half_sizes.iter().map(|&h| f32x3(h)),
         )
-        .with_colors(temperatures.iter().map(|&t| rerun::Color::from(scale.color(t))))
+        .with_colors(colors.iter().map(|&c| rerun::Color::from(c)))
         .with_fill_mode(rerun::FillMode::Solid);
         if !rotations.is_empty() {
             ell = ell.with_quaternions(rotations.iter().map(|&q| quat_xyzw(q)));
         }
-        let temps = AnyValues::default().with_component_from_data(
+        let mut values = AnyValues::default().with_component_from_data(
             TEMPERATURE_FIELD,
             Arc::new(Float64Array::from(temperatures.to_vec())) as ArrayRef,
         );
-        rec.log(entity, &[&ell as &dyn rerun::AsComponents, &temps])?;
+        if let Some((name, v)) = field {
+            values = values.with_component_from_data(name, Arc::new(Float64Array::from(v.to_vec())) as ArrayRef);
+        }
+        rec.log(entity, &[&ell as &dyn rerun::AsComponents, &values])?;
         Ok(())
     }
 
     /// Log all particles of `bodies` with their `poses` (index order; positions, shapes,
     /// orientations, temperatures) at `entity`, see [`Recorder::log_particles`].
     pub fn log_bodies(&self, entity: &str, bodies: &Bodies, poses: &[Pose], scale: ColorScale) -> Result<()> {
+        self.log_bodies_coloured(entity, bodies, poses, scale, None).map(|_| ())
+    }
+
+    /// [`Recorder::log_bodies`], coloured by the touching contacts per particle `contacts` (one
+    /// count per body) when given and every body has the same temperature, else by temperature.
+    /// Returns the colouring used.
+    pub fn log_bodies_coloured(
+        &self,
+        entity: &str,
+        bodies: &Bodies,
+        poses: &[Pose],
+        scale: ColorScale,
+        contacts: Option<&[f64]>,
+    ) -> Result<Colouring> {
         if !self.is_enabled() {
-            return Ok(());
+            return Ok(Colouring::Temperature);
         }
         let half: Vec<DVec3> = bodies.shape.iter().map(half_size).collect();
         let temps: Vec<f64> = if bodies.temperature.len() == bodies.len() {
@@ -212,7 +273,56 @@ impl Recorder {
         };
         let position: Vec<DVec3> = poses.iter().map(|p| p.position).collect();
         let orientation: Vec<glam::DQuat> = poses.iter().map(|p| p.orientation).collect();
-        self.log_particles(entity, &position, &half, &orientation, &temps, scale)
+        let (lo, hi) = temps.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| (a.min(t), b.max(t)));
+        // One temperature (or none known): the temperature scale would paint every particle alike.
+        let isothermal = !(hi - lo > 1e-9 * (scale.max - scale.min).abs().max(1e-300));
+        match contacts {
+            Some(c) if isothermal && c.len() == bodies.len() => {
+                let colors: Vec<[u8; 4]> = c.iter().map(|&k| crate::colormap::viridis(k / CONTACTS_SCALE_MAX)).collect();
+                self.log_particles_coloured(
+                    entity,
+                    &position,
+                    &half,
+                    &orientation,
+                    &temps,
+                    &colors,
+                    Some((CONTACTS_FIELD, c)),
+                )?;
+                Ok(Colouring::Contacts)
+            }
+            _ => {
+                self.log_particles(entity, &position, &half, &orientation, &temps, scale)?;
+                Ok(Colouring::Temperature)
+            }
+        }
+    }
+
+    /// Note what the frame just logged was coloured by; when it changes, a line in the text log
+    /// says what the colours now mean.
+    pub fn note_colouring(&mut self, c: Colouring, scale: ColorScale) -> Result<()> {
+        if self.colouring == Some(c) {
+            return Ok(());
+        }
+        self.colouring = Some(c);
+        let text = match c {
+            Colouring::Temperature => format!(
+                "particle colour: temperature, {:.1} K (dark) to {:.1} K (bright)",
+                scale.min, scale.max
+            ),
+            Colouring::Contacts => format!(
+                "particle colour: touching contacts per particle, 0 (dark blue) to {CONTACTS_SCALE_MAX:.0} (yellow); \
+                 the bed is at one temperature"
+            ),
+        };
+        self.log_text(Level::Info, &text)
+    }
+
+    /// Log a markdown document at `entity` (rerun `TextDocument`), e.g. the run's results at
+    /// [`RESULTS_ENTITY`].
+    pub fn log_document(&self, entity: &str, markdown: &str) -> Result<()> {
+        let Some(rec) = self.timed() else { return Ok(()) };
+        rec.log(entity, &rerun::TextDocument::from_markdown(markdown))?;
+        Ok(())
     }
 
     /// Log the simulation box of `domain` (static): its outline as a wireframe box at

@@ -4,6 +4,7 @@ use anyhow::Result;
 use bevy_ecs::prelude::{Res, ResMut, Resource};
 use thermobed_systems::bodies::{Bodies, Poses};
 use thermobed_systems::components::Pose;
+use thermobed_systems::contacts::ContactList;
 use thermobed_systems::timestep::SimClock;
 
 use crate::colormap::TemperatureScale;
@@ -42,20 +43,38 @@ impl RecordSettings {
     }
 }
 
+/// Touching contacts per particle (one count per body, as `f64`) of `contacts`.
+pub fn contacts_per_particle(contacts: &ContactList, n: usize) -> Vec<f64> {
+    let mut c = vec![0.0; n];
+    for k in contacts.iter().filter(|k| k.touching()) {
+        for b in [k.i as usize, k.j as usize] {
+            if let Some(x) = c.get_mut(b) {
+                *x += 1.0;
+            }
+        }
+    }
+    c
+}
+
 /// Log one frame of `bodies` at the clock's time: the particles and, if asked, the temperature
-/// statistics. Use it outside the schedule, e.g. for the initial state.
+/// statistics. Use it outside the schedule, e.g. for the initial state. With `contacts`, a frame in
+/// which every particle has the same temperature is coloured by contacts per particle instead
+/// (see [`crate::Colouring`]).
 pub fn record_frame(
     rec: &mut Recorder,
     settings: &RecordSettings,
     bodies: &Bodies,
     poses: &[Pose],
     clock: &SimClock,
+    contacts: Option<&ContactList>,
 ) -> Result<()> {
     if !rec.is_enabled() {
         return Ok(());
     }
     rec.set_time(clock.step, clock.time);
-    rec.log_bodies(&settings.entity, bodies, poses, settings.scale)?;
+    let counts = contacts.map(|c| contacts_per_particle(c, bodies.len()));
+    let colouring = rec.log_bodies_coloured(&settings.entity, bodies, poses, settings.scale, counts.as_deref())?;
+    rec.note_colouring(colouring, settings.scale)?;
     if let Some(prefix) = &settings.stats {
         let (mut sum, mut n, mut lo, mut hi) = (0.0, 0usize, f64::INFINITY, f64::NEG_INFINITY);
         for &t in bodies.temperature.iter().filter(|t| t.is_finite()) {
@@ -82,10 +101,11 @@ pub fn record_bodies(
     bodies: Res<Bodies>,
     poses: Poses,
     clock: Res<SimClock>,
+    contacts: Option<Res<ContactList>>,
 ) {
     if !rec.is_enabled() || !settings.is_due(clock.step) {
         return;
     }
-    let r = record_frame(&mut rec, &settings, &bodies, poses.get(), &clock);
+    let r = record_frame(&mut rec, &settings, &bodies, poses.get(), &clock, contacts.as_deref());
     rec.defer_error(r);
 }

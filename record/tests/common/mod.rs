@@ -78,7 +78,7 @@ pub fn write_reference(name: &str) -> PathBuf {
     for frame in 0..FRAMES {
         clock.step = frame * EVERY;
         clock.time = clock.step as f64 * DT;
-        thermobed_record::record_frame(&mut rec, &settings, &b, &b.poses, &clock).unwrap();
+        thermobed_record::record_frame(&mut rec, &settings, &b, &b.poses, &clock, None).unwrap();
         rec.log_scalar("stats/heat_flux", 10.0 * frame as f64).unwrap();
         rec.log_text(Level::Info, &format!("frame {frame}")).unwrap();
         for t in &mut b.temperature {
