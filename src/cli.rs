@@ -48,6 +48,49 @@ enum Command {
         #[arg(long)]
         no_record: bool,
     },
+    /// Run a sweep's cases on a Slurm cluster: write the case folders, then submit an array job (one
+    /// task per case not complete yet), a job for the shared bed the cases wait for, and a job that
+    /// gathers sweep.csv and the plots after them. Prints the job ids and where the logs go.
+    Submit {
+        /// Scenario file (RON) with a sweep.
+        scenario: PathBuf,
+        /// The sweep's folder [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Slurm partition of the jobs [default: the cluster's default].
+        #[arg(long)]
+        partition: Option<String>,
+        /// Time limit of each job, in Slurm's format (30, 2:00:00, 1-00:00:00) [default: the partition's].
+        #[arg(long)]
+        time: Option<String>,
+        /// CPUs of each case (the case runs on that many threads).
+        #[arg(long, default_value_t = 1)]
+        cpus_per_case: usize,
+        /// Write the case folders and the job scripts (and slurm/submit.sh), submit nothing.
+        #[arg(long)]
+        dry_run: bool,
+    },
+    /// Gather a sweep's folder: sweep.csv and the plots from its case folders (after a Slurm array,
+    /// or a local sweep); lists the failed and missing cases, and exits 2 if there are any.
+    Gather {
+        /// The sweep's folder (the one holding sweep.json).
+        dir: PathBuf,
+    },
+    /// One case of a sweep folder written by `submit` (what a task of its array job runs).
+    #[command(hide = true)]
+    SweepCase {
+        dir: PathBuf,
+        index: usize,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+    },
+    /// The shared bed of a sweep folder written by `submit` (what its bed job runs).
+    #[command(hide = true)]
+    SweepBed {
+        dir: PathBuf,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+    },
     /// Build the scenario's bed (pack and settle, or import), then time steps of the settled bed.
     /// Last line: `particle_steps_per_s=X particles=N threads=T peak_rss_bytes=M`.
     Bench {
@@ -290,6 +333,26 @@ fn real_main(cli: Cli) -> Result<()> {
                 say!("{}", o.sim.world.resource::<thermobed_systems::timings::StageTimings>().report().trim_end());
             }
             Ok(())
+        }
+        Command::Submit { scenario, out, partition, time, cpus_per_case, dry_run } => {
+            let ls = scenario::load(&scenario)?;
+            scenario::preflight(&ls)?;
+            check_models(&ls)?;
+            for w in scenario::physics_warnings(&ls.scenario) {
+                eprintln!("warning: {w}");
+            }
+            let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
+            let o = crate::slurm::SubmitOptions { out_dir, partition, time, cpus_per_case, dry_run };
+            crate::slurm::submit_cli(&ls, &o, registry())
+        }
+        Command::Gather { dir } => crate::sweep::gather_cli(&dir),
+        Command::SweepCase { dir, index, threads } => {
+            check_threads(Some(threads))?;
+            crate::sweep::run_case_task(&dir, index, threads, registry())
+        }
+        Command::SweepBed { dir, threads } => {
+            check_threads(Some(threads))?;
+            crate::sweep::run_bed_task(&dir, threads, registry())
         }
         Command::Tradeoffs { scenario, out, tolerance, knobs, budget, seeds, threads: t } => {
             check_threads(t)?;

@@ -15,6 +15,7 @@ pub mod record;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod slurm;
 pub mod sweep;
 pub mod thermal;
 pub mod tradeoffs;

@@ -29,7 +29,6 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{anyhow, Context, Result};
@@ -556,39 +555,206 @@ pub fn check_cases(ls: &LoadedScenario, plan: &SweepPlan, registry: &ModelRegist
     Ok(())
 }
 
-/// Run a planned sweep: the shared bed (if any), then the cases, `min(threads, cases)` at a time,
-/// each in its own rayon pool (of one thread when there are at least as many cases as threads);
-/// then `sweep.csv` and the plots.
-pub fn run_sweep(
-    ls: &LoadedScenario,
-    plan: SweepPlan,
-    opts: &SweepOptions,
-    registry: &ModelRegistry,
-) -> Result<SweepOutcome> {
-    let start = Instant::now();
-    let threads = opts.threads.unwrap_or_else(rayon::current_num_threads).max(1);
-    let out = &opts.out_dir;
+/// Name of the sweep's description in its output folder: the scenario file, the swept paths, each
+/// case's folder and values, whether the bed is shared. `gather` reads it.
+pub const MANIFEST: &str = "sweep.json";
+
+/// Name of the file a failed case (or a failed shared bed) leaves in its folder: the error.
+pub const ERROR_FILE: &str = "error.txt";
+
+/// One case as `sweep.json` lists it.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct ManifestCase {
+    pub index: usize,
+    /// `case_NNN`, relative to the sweep's folder.
+    pub folder: String,
+    /// Each parameter's value text, as written in the sweep.
+    pub values: Vec<String>,
+    /// Index into each parameter's values.
+    pub choice: Vec<usize>,
+}
+
+/// The contents of `sweep.json`.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Manifest {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The scenario file, absolute.
+    pub scenario_file: PathBuf,
+    /// The swept paths, in the order written.
+    pub paths: Vec<String>,
+    /// Whether the cases start from the shared bed in `bed/`.
+    pub bed_shared: bool,
+    pub cases: Vec<ManifestCase>,
+}
+
+impl Manifest {
+    fn of(ls: &LoadedScenario, plan: &SweepPlan) -> Manifest {
+        Manifest {
+            scenario: ls.scenario.name.clone(),
+            scenario_file: std::path::absolute(&ls.path).unwrap_or_else(|_| ls.path.clone()),
+            paths: plan.paths.clone(),
+            bed_shared: plan.bed.is_some(),
+            cases: plan
+                .cases
+                .iter()
+                .map(|c| ManifestCase {
+                    index: c.index,
+                    folder: c.folder_name(),
+                    values: c.values.clone(),
+                    choice: c.choice.clone(),
+                })
+                .collect(),
+        }
+    }
+
+    /// `path = value, ...` of case `index`.
+    pub fn describe(&self, index: usize) -> String {
+        self.paths
+            .iter()
+            .zip(&self.cases[index].values)
+            .map(|(p, v)| format!("{p} = {}", one_line(v)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Read `<dir>/sweep.json`.
+    pub fn read(dir: &Path) -> Result<Manifest> {
+        let path = dir.join(MANIFEST);
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(anyhow!(
+                "{} is not a sweep's folder: it has no {MANIFEST} (written by `thermobed run` or `thermobed submit` \
+                     of a scenario with a sweep)",
+                dir.display()
+            )),
+            Err(e) => return Err(anyhow!("cannot read {}: {e}", path.display())),
+        };
+        serde_json::from_str(&text).map_err(|e| anyhow!("{}: not a sweep description: {e}", path.display()))
+    }
+}
+
+/// The first line of a case's `case.ron` (a comment), then the case's text.
+fn case_file_text(ls: &LoadedScenario, plan: &SweepPlan, case: &SweepCase) -> String {
+    format!("// Sweep case {} of {}: {}\n", case.index, ls.path.display(), one_line(&case.describe(&plan.paths)))
+        + &case.text
+}
+
+/// The case text of a `case.ron` (without its first line).
+fn case_file_body(text: &str) -> &str {
+    text.split_once('\n').map(|x| x.1).unwrap_or("")
+}
+
+/// Write the sweep's folder: `sweep.json` and each case's folder with its `case.ron`. A case whose
+/// `case.ron` held another text (the scenario was edited) loses its earlier `results.json` and
+/// `error.txt`, so that nothing of the earlier case is taken for this one. Returns the folder,
+/// absolute.
+pub fn write_cases(ls: &LoadedScenario, plan: &SweepPlan, out: &Path) -> Result<PathBuf> {
     prepare_out_dir(out)?;
-    let mut bed_dir = None;
-    let mut bed_file = None;
-    if let Some(b) = &plan.bed {
-        let dir = out.join("bed");
-        prepare_out_dir(&dir)?;
-        let dir = std::fs::canonicalize(&dir).with_context(|| format!("cannot resolve {}", dir.display()))?;
-        let mut bed = ls.clone();
-        bed.scenario.sweep = None;
-        bed.scenario.phases.truncate(b.phases);
-        bed.scenario.phases.push(Phase::Export { file: PathBuf::from(BED_PACKING) });
+    let out = std::fs::canonicalize(out).with_context(|| format!("cannot resolve {}", out.display()))?;
+    let manifest = Manifest::of(ls, plan);
+    crate::files::write_atomic(&out.join(MANIFEST), serde_json::to_string_pretty(&manifest)? + "\n")?;
+    for case in &plan.cases {
+        let folder = out.join(case.folder_name());
+        prepare_out_dir(&folder)?;
+        let file = folder.join("case.ron");
+        let text = case_file_text(ls, plan, case);
+        let before = std::fs::read_to_string(&file).ok();
+        if before.as_deref().map(case_file_body) != Some(case.text.as_str()) {
+            for f in ["results.json", ERROR_FILE] {
+                let p = folder.join(f);
+                if p.is_file() {
+                    std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+                }
+            }
+        }
+        if before.as_deref() != Some(text.as_str()) {
+            crate::files::write_atomic(&file, text)?;
+        }
+    }
+    Ok(out)
+}
+
+/// The state of a folder's run: its `results.json` if complete, else why not.
+pub fn run_state(folder: &Path) -> Result<Map<String, Value>, String> {
+    let name = folder.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    if let Ok(e) = std::fs::read_to_string(folder.join(ERROR_FILE)) {
+        return Err(e.trim_end().to_string());
+    }
+    let path = folder.join("results.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(format!("missing: {name} has no results.json (not run yet, still running, or killed)"))
+        }
+        Err(e) => return Err(format!("cannot read {}: {e}", path.display())),
+    };
+    let r: Map<String, Value> =
+        serde_json::from_str(&text).map_err(|e| format!("{}: not a results file: {e}", path.display()))?;
+    if r.get("complete") == Some(&Value::Bool(true)) {
+        return Ok(r);
+    }
+    Err(match r.get("interrupted") {
+        Some(i) => format!(
+            "incomplete: stopped in phases[{}] {} at step {} ({})",
+            i["phase_index"],
+            i["phase"].as_str().unwrap_or(""),
+            i["step"],
+            i["at"].as_str().unwrap_or("")
+        ),
+        None => format!("incomplete: {} does not say \"complete\": true", path.display()),
+    })
+}
+
+/// Whether a run's state is "never ran to the end" (as opposed to a failure with an error).
+pub fn is_missing(state: &Result<Map<String, Value>, String>) -> bool {
+    state.as_ref().err().is_some_and(|e| e.starts_with("missing: "))
+}
+
+/// The shared bed's folder and packing, in a sweep's folder `out`.
+pub fn bed_packing(out: &Path) -> PathBuf {
+    out.join("bed").join(BED_PACKING)
+}
+
+/// Whether the shared bed of `out` is built: its `results.json` complete and its packing there.
+pub fn bed_is_complete(out: &Path) -> bool {
+    run_state(&out.join("bed")).is_ok() && bed_packing(out).is_file()
+}
+
+/// Build the bed shared by the cases into `<out>/bed/` (phases before the first `Thermal`, then an
+/// `Export` of the packing) on `threads` threads. On failure the error is also written to
+/// `<out>/bed/error.txt`. Returns the packing.
+pub fn run_bed(
+    ls: &LoadedScenario,
+    plan: &SweepPlan,
+    out: &Path,
+    threads: usize,
+    timings: bool,
+    registry: &ModelRegistry,
+) -> Result<PathBuf> {
+    let Some(b) = &plan.bed else {
+        return Err(anyhow!("the sweep of {} does not share a bed", ls.path.display()));
+    };
+    let dir = out.join("bed");
+    prepare_out_dir(&dir)?;
+    let dir = std::fs::canonicalize(&dir).with_context(|| format!("cannot resolve {}", dir.display()))?;
+    let mut bed = ls.clone();
+    bed.scenario.sweep = None;
+    bed.scenario.phases.truncate(b.phases);
+    bed.scenario.phases.push(Phase::Export { file: PathBuf::from(BED_PACKING) });
+    for f in [ERROR_FILE, "results.json", BED_PACKING] {
+        let p = dir.join(f);
+        if p.is_file() {
+            std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+        }
+    }
+    let run = || -> Result<PathBuf> {
         let o = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
+            .num_threads(threads.max(1))
             .build()
             .context("cannot start the thread pool")?
             .install(|| {
-                run_scenario_with(
-                    &bed,
-                    &RunOptions { out_dir: dir.clone(), timings: opts.timings, bed_only: false },
-                    registry,
-                )
+                run_scenario_with(&bed, &RunOptions { out_dir: dir.clone(), timings, bed_only: false }, registry)
             })
             .map_err(|e| {
                 anyhow!("{} (building the bed shared by the sweep's cases)", ls.annotate(&format!("{e:#}")))
@@ -599,6 +765,12 @@ pub fn run_sweep(
             json!({"phases": b.phases, "packing": dir.join(BED_PACKING).display().to_string()}),
         );
         write_results(&dir, &r)?;
+        if r.get("complete") != Some(&Value::Bool(true)) {
+            return Err(anyhow!(
+                "the bed shared by the sweep's cases was interrupted ({}); its cases cannot run",
+                dir.join("results.json").display()
+            ));
+        }
         eprintln!(
             "sweep: bed built once ({} particles, packing fraction {:.4}, {:.1} s) in {}",
             o.sim.particle_count(),
@@ -606,15 +778,35 @@ pub fn run_sweep(
             r["wall_time_s"].as_f64().unwrap_or(0.0),
             dir.display()
         );
-        bed_file = Some(dir.join(BED_PACKING));
-        bed_dir = Some(dir);
+        Ok(dir.join(BED_PACKING))
+    };
+    run().inspect_err(|e| {
+        let _ = crate::files::write_atomic(&dir.join(ERROR_FILE), format!("{e:#}\n"));
+    })
+}
+
+/// Run a planned sweep: write the case folders, build the shared bed (if any), run the cases,
+/// `min(threads, cases)` at a time, each in its own rayon pool (of one thread when there are at
+/// least as many cases as threads); then gather `sweep.csv` and the plots from the case folders.
+pub fn run_sweep(
+    ls: &LoadedScenario,
+    plan: SweepPlan,
+    opts: &SweepOptions,
+    registry: &ModelRegistry,
+) -> Result<SweepOutcome> {
+    let start = Instant::now();
+    let threads = opts.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let out = write_cases(ls, &plan, &opts.out_dir)?;
+    let mut bed_dir = None;
+    if plan.bed.is_some() {
+        run_bed(ls, &plan, &out, threads, opts.timings, registry)?;
+        bed_dir = Some(out.join("bed"));
     }
     let n = plan.cases.len();
     let workers = threads.min(n).max(1);
     let per_pool = (threads / workers).max(1);
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<CaseOutcome>>> = Mutex::new(vec![None; n]);
     std::thread::scope(|sc| {
         for _ in 0..workers {
             sc.spawn(|| {
@@ -625,10 +817,9 @@ pub fn run_sweep(
                         break;
                     }
                     let case = &plan.cases[i];
-                    let folder = out.join(case.folder_name());
                     let t0 = Instant::now();
                     let results = match &pool {
-                        Ok(p) => p.install(|| run_case(ls, &plan, case, &folder, bed_file.as_deref(), opts, registry)),
+                        Ok(p) => p.install(|| run_case(ls, &plan, case, &out, opts.timings, registry)),
                         Err(e) => Err(format!("cannot start the thread pool: {e}")),
                     };
                     let k = done.fetch_add(1, Ordering::SeqCst) + 1;
@@ -644,55 +835,97 @@ pub fn run_sweep(
                         ),
                         Err(e) => eprintln!("sweep: case {i} failed ({k}/{n}; {}): {e}", case.describe(&plan.paths)),
                     }
-                    slots.lock().unwrap()[i] = Some(CaseOutcome { index: i, folder, results });
                 }
             });
         }
     });
-    let cases: Vec<CaseOutcome> = slots.into_inner().unwrap().into_iter().flatten().collect();
-    let csv = out.join("sweep.csv");
-    write_csv(&csv, &plan, &cases, bed_dir.is_some())?;
-    let plots = write_plots(&out.join("plots"), &plan, &cases)?;
-    Ok(SweepOutcome { plan, cases, bed_dir, csv, plots, wall_time_s: start.elapsed().as_secs_f64() })
+    let g = gather(&out)?;
+    Ok(SweepOutcome {
+        plan,
+        cases: g.cases,
+        bed_dir,
+        csv: g.csv,
+        plots: g.plots,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
 }
 
-/// Run one case into `folder`; its results (also written to `folder/results.json`).
-fn run_case(
+/// Run one case into `<out>/case_NNN/` (written by [`write_cases`]), from the shared bed
+/// `<out>/bed/` when the plan shares it. The earlier run's files in the folder are removed first;
+/// the results are written to `results.json`, or the error to `error.txt`. Returns the results or
+/// the error (the case's description appended).
+pub fn run_case(
     ls: &LoadedScenario,
     plan: &SweepPlan,
     case: &SweepCase,
-    folder: &Path,
-    bed_file: Option<&Path>,
-    opts: &SweepOptions,
+    out: &Path,
+    timings: bool,
     registry: &ModelRegistry,
 ) -> Result<Map<String, Value>, String> {
-    let fail = |e: String| format!("{e} (in sweep case {}: {})", case.index, case.describe(&plan.paths));
-    prepare_out_dir(folder).map_err(|e| fail(format!("{e:#}")))?;
-    let header =
-        format!("// Sweep case {} of {}: {}\n", case.index, ls.path.display(), one_line(&case.describe(&plan.paths)));
-    std::fs::write(folder.join("case.ron"), header + &case.text)
-        .map_err(|e| fail(format!("cannot write {}: {e}", folder.join("case.ron").display())))?;
+    let folder = out.join(case.folder_name());
+    let r = run_case_in(ls, plan, case, out, &folder, timings, registry)
+        .map_err(|e| format!("{e} (in sweep case {}: {})", case.index, case.describe(&plan.paths)));
+    if let Err(e) = &r {
+        let _ = crate::files::write_atomic(&folder.join(ERROR_FILE), format!("{e}\n"));
+    }
+    r
+}
+
+fn run_case_in(
+    ls: &LoadedScenario,
+    plan: &SweepPlan,
+    case: &SweepCase,
+    out: &Path,
+    folder: &Path,
+    timings: bool,
+    registry: &ModelRegistry,
+) -> Result<Map<String, Value>, String> {
+    prepare_out_dir(folder).map_err(|e| format!("{e:#}"))?;
+    let file = folder.join("case.ron");
+    match std::fs::read_to_string(&file) {
+        Ok(t) if case_file_body(&t) == case.text => {}
+        Ok(_) => {
+            return Err(format!(
+                "{} is not this case of {} any more (the scenario was edited after the case folders were written); \
+                 write them again (`thermobed submit` or `thermobed run`)",
+                file.display(),
+                ls.path.display()
+            ))
+        }
+        Err(e) => return Err(format!("cannot read {}: {e}", file.display())),
+    }
     let mut cs = case.scenario.clone();
+    for f in [ERROR_FILE] {
+        let p = folder.join(f);
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| format!("cannot remove {}: {e}", p.display()))?;
+        }
+    }
+    crate::run::clear_previous_outputs(&cs, folder).map_err(|e| format!("{e:#}"))?;
     // Exports into sub-folders of the case folder: the folders are new.
     for p in &cs.scenario.phases {
         if let Phase::Export { file } = p {
             if let Some(parent) = file.parent().filter(|d| file.is_relative() && !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(folder.join(parent))
-                    .map_err(|e| fail(format!("cannot create {}: {e}", parent.display())))?;
+                    .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
             }
         }
     }
-    if let (Some(b), Some(file)) = (&plan.bed, bed_file) {
+    let bed_file = plan.bed.as_ref().map(|_| bed_packing(out));
+    if let (Some(b), Some(file)) = (&plan.bed, &bed_file) {
+        if !file.is_file() {
+            return Err(format!(
+                "the shared bed {} is missing: the bed has not been built (or its run failed: see {})",
+                file.display(),
+                out.join("bed").display()
+            ));
+        }
         let temperature = bed_temperature(&cs.scenario, b.phases).unwrap_or(300.0);
-        let import = Phase::Import { file: file.to_path_buf(), material: b.material.clone(), temperature };
+        let import = Phase::Import { file: file.clone(), material: b.material.clone(), temperature };
         cs.scenario.phases.splice(..b.phases, [import]);
     }
-    let o = run_scenario_with(
-        &cs,
-        &RunOptions { out_dir: folder.to_path_buf(), timings: opts.timings, bed_only: false },
-        registry,
-    )
-    .map_err(|e| fail(ls.annotate(&format!("{e:#}")).to_string()))?;
+    let o = run_scenario_with(&cs, &RunOptions { out_dir: folder.to_path_buf(), timings, bed_only: false }, registry)
+        .map_err(|e| ls.annotate(&format!("{e:#}")).to_string())?;
     let mut r = o.results;
     let values: Map<String, Value> =
         plan.paths.iter().zip(&case.values).map(|(p, v)| (p.clone(), Value::String(v.clone()))).collect();
@@ -703,13 +936,59 @@ fn run_case(
             "values": values,
             "bed_reused": bed_file.is_some(),
             "bed_packing": bed_file.map(|f| f.display().to_string()),
-            "case_scenario": folder.join("case.ron").display().to_string(),
+            "case_scenario": file.display().to_string(),
         }),
     );
-    write_results(folder, &r).map_err(|e| fail(format!("{e:#}")))?;
+    write_results(folder, &r).map_err(|e| format!("{e:#}"))?;
     Ok(r)
 }
 
+/// What `gather` found and wrote.
+#[derive(Clone, Debug)]
+pub struct Gathered {
+    pub manifest: Manifest,
+    /// Every case, in order: its results if complete, else why not (`missing: ...`,
+    /// `incomplete: ...`, or the error it failed with).
+    pub cases: Vec<CaseOutcome>,
+    /// Why the shared bed is not there, when it is shared and not built.
+    pub bed_error: Option<String>,
+    pub csv: PathBuf,
+    pub plots: Vec<PathBuf>,
+}
+
+impl Gathered {
+    /// Cases that never ran to the end (no `results.json`).
+    pub fn missing(&self) -> Vec<&CaseOutcome> {
+        self.cases.iter().filter(|c| is_missing(&c.results)).collect()
+    }
+
+    /// Cases that failed or were interrupted.
+    pub fn failed(&self) -> Vec<&CaseOutcome> {
+        self.cases.iter().filter(|c| c.results.is_err() && !is_missing(&c.results)).collect()
+    }
+}
+
+/// Gather a sweep's folder (after a local sweep, or the cases of a Slurm array): read each case's
+/// `results.json` (or `error.txt`) and write `sweep.csv` and the plots from them.
+pub fn gather(out: &Path) -> Result<Gathered> {
+    let manifest = Manifest::read(out)?;
+    let cases: Vec<CaseOutcome> = manifest
+        .cases
+        .iter()
+        .map(|c| {
+            let folder = out.join(&c.folder);
+            CaseOutcome { index: c.index, results: run_state(&folder), folder }
+        })
+        .collect();
+    let bed_error = (manifest.bed_shared && !bed_is_complete(out)).then(|| match run_state(&out.join("bed")) {
+        Err(e) => e,
+        Ok(_) => format!("{} is missing", bed_packing(out).display()),
+    });
+    let csv = out.join("sweep.csv");
+    write_csv(&csv, &manifest, &cases)?;
+    let plots = write_plots(&out.join("plots"), &manifest, &cases)?;
+    Ok(Gathered { manifest, cases, bed_error, csv, plots })
+}
 /// The scalar results in `sweep.csv`, in order (`path_fractions.*` expands to every path).
 const CSV_RESULTS: [&str; 10] = [
     "etc_w_per_m_k",
@@ -787,7 +1066,8 @@ fn result_columns(cases: &[CaseOutcome]) -> Vec<String> {
     cols
 }
 
-fn write_csv(path: &Path, plan: &SweepPlan, cases: &[CaseOutcome], bed_reused: bool) -> Result<()> {
+fn write_csv(path: &Path, plan: &Manifest, cases: &[CaseOutcome]) -> Result<()> {
+    let bed_reused = plan.bed_shared;
     let cols = result_columns(cases);
     let errors = cases.iter().any(|c| c.results.is_err());
     let mut header: Vec<String> = vec!["case".into(), "folder".into()];
@@ -800,7 +1080,7 @@ fn write_csv(path: &Path, plan: &SweepPlan, cases: &[CaseOutcome], bed_reused: b
     let mut out = header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
     for c in cases {
         let case = &plan.cases[c.index];
-        let mut row: Vec<String> = vec![c.index.to_string(), case.folder_name()];
+        let mut row: Vec<String> = vec![c.index.to_string(), case.folder.clone()];
         row.extend(case.values.iter().map(|v| one_line(v)));
         row.push(bed_reused.to_string());
         for k in &cols {
@@ -889,10 +1169,10 @@ fn legend_entry(path: &str, value: &str) -> String {
 
 /// One PNG per (main result, numeric parameter) into `dir`: the result against the parameter,
 /// one line per combination of the other parameters' values.
-fn write_plots(dir: &Path, plan: &SweepPlan, cases: &[CaseOutcome]) -> Result<Vec<PathBuf>> {
+fn write_plots(dir: &Path, plan: &Manifest, cases: &[CaseOutcome]) -> Result<Vec<PathBuf>> {
     let numeric: Vec<usize> =
         (0..plan.paths.len()).filter(|&k| plan.cases.iter().all(|c| numeric_value(&c.values[k]).is_some())).collect();
-    let ok: Vec<(&SweepCase, &Map<String, Value>)> =
+    let ok: Vec<(&ManifestCase, &Map<String, Value>)> =
         cases.iter().filter_map(|c| c.results.as_ref().ok().map(|r| (&plan.cases[c.index], r))).collect();
     let mut written = Vec::new();
     if numeric.is_empty() || ok.is_empty() {
@@ -996,6 +1276,128 @@ pub fn run_sweep_cli(
             failed.len(),
             o.cases.len(),
             o.csv.display()
+        ));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// The steps of a sweep run one at a time (a Slurm job each), and the gathering by hand.
+
+/// The sweep of a folder written by [`write_cases`]: its description, and the plan made again
+/// from the scenario file it names, checked to be the same sweep.
+fn plan_of_folder(out: &Path, registry: &ModelRegistry) -> Result<(Manifest, LoadedScenario, SweepPlan)> {
+    let m = Manifest::read(out)?;
+    let ls = scenario::load(&m.scenario_file)?;
+    let plan = plan(&ls)?;
+    check_cases(&ls, &plan, registry)?;
+    if plan.paths != m.paths || plan.cases.len() != m.cases.len() || plan.bed.is_some() != m.bed_shared {
+        return Err(anyhow!(
+            "{} no longer has the sweep of {} (its swept fields or cases changed); write the folder again \
+             (`thermobed submit` or `thermobed run`)",
+            m.scenario_file.display(),
+            out.join(MANIFEST).display()
+        ));
+    }
+    Ok((m, ls, plan))
+}
+
+/// Build the shared bed of the sweep folder `out` (what the Slurm bed job runs).
+pub fn run_bed_task(out: &Path, threads: usize, registry: &ModelRegistry) -> Result<()> {
+    let (_, ls, plan) = plan_of_folder(out, registry).inspect_err(|e| {
+        if out.join("bed").is_dir() {
+            let _ = crate::files::write_atomic(&out.join("bed").join(ERROR_FILE), format!("{e:#}\n"));
+        }
+    })?;
+    crate::interrupt::install();
+    let p = run_bed(&ls, &plan, out, threads, false, registry)?;
+    println!("wrote {}", p.display());
+    Ok(())
+}
+
+/// Run case `index` of the sweep folder `out` (what a task of the Slurm array runs). An error is
+/// also written to the case's `error.txt`, so that `gather` lists it.
+pub fn run_case_task(out: &Path, index: usize, threads: usize, registry: &ModelRegistry) -> Result<()> {
+    let m = Manifest::read(out)?;
+    let Some(mc) = m.cases.get(index) else {
+        return Err(anyhow!(
+            "{} has cases 0 to {}; there is no case {index}",
+            out.display(),
+            m.cases.len().saturating_sub(1)
+        ));
+    };
+    let folder = out.join(&mc.folder);
+    let (_, ls, plan) = plan_of_folder(out, registry).inspect_err(|e| {
+        let _ = crate::files::write_atomic(
+            &folder.join(ERROR_FILE),
+            format!("{e:#} (in sweep case {index}: {})\n", m.describe(index)),
+        );
+    })?;
+    crate::interrupt::install();
+    let case = &plan.cases[index];
+    let t0 = Instant::now();
+    let pool =
+        rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().context("cannot start the thread pool")?;
+    let r = pool.install(|| run_case(&ls, &plan, case, out, false, registry)).map_err(|e| anyhow!(e))?;
+    let mut stdout = std::io::stdout();
+    if r.get("complete") != Some(&Value::Bool(true)) {
+        let _ = writeln!(
+            stdout,
+            "case {index} ({}) interrupted; wrote {}",
+            case.describe(&plan.paths),
+            folder.join("results.json").display()
+        );
+        std::process::exit(130);
+    }
+    let _ = writeln!(
+        stdout,
+        "case {index} ({}): {}{:.1} s; wrote {}",
+        case.describe(&plan.paths),
+        r.get("etc_w_per_m_k").and_then(Value::as_f64).map(|x| format!("ETC {x:.5} W/(m K), ")).unwrap_or_default(),
+        t0.elapsed().as_secs_f64(),
+        folder.join("results.json").display()
+    );
+    Ok(())
+}
+
+/// The `gather` command: gather `out`, list the cases that failed or are missing, and fail if any.
+pub fn gather_cli(out: &Path) -> Result<()> {
+    let g = gather(out)?;
+    let mut stdout = std::io::stdout();
+    let (failed, missing) = (g.failed(), g.missing());
+    let n = g.cases.len();
+    let _ = writeln!(
+        stdout,
+        "{}: {n} cases, {} complete, {} failed, {} missing",
+        g.manifest.scenario,
+        n - failed.len() - missing.len(),
+        failed.len(),
+        missing.len()
+    );
+    if let Some(e) = &g.bed_error {
+        let _ = writeln!(stdout, "shared bed {}: {e}", out.join("bed").display());
+    }
+    for c in failed.iter().chain(&missing) {
+        let _ = writeln!(
+            stdout,
+            "case {} ({}): {}",
+            c.index,
+            g.manifest.describe(c.index),
+            c.results.as_ref().err().cloned().unwrap_or_default()
+        );
+    }
+    let _ = writeln!(stdout, "wrote {}", g.csv.display());
+    if !g.plots.is_empty() {
+        let _ = writeln!(stdout, "wrote {} plots in {}", g.plots.len(), out.join("plots").display());
+    }
+    if !failed.is_empty() || !missing.is_empty() {
+        return Err(anyhow!(
+            "{} of {n} cases failed and {} are missing (listed above; each case's log is its folder's error.txt, or \
+             slurm/logs/ after a Slurm run); `thermobed submit {} --out {}` runs them again and skips the complete ones",
+            failed.len(),
+            missing.len(),
+            g.manifest.scenario_file.display(),
+            out.display()
         ));
     }
     Ok(())
