@@ -355,8 +355,9 @@ pub fn submit_cli(ls: &LoadedScenario, o: &SubmitOptions, registry: &ModelRegist
     } else {
         let _ = writeln!(
             w,
-            "array of {} tasks (cases {}), {} CPU{} each{}",
+            "array of {} task{} (cases {}), {} CPU{} each{}",
             s.array.len(),
+            if s.array.len() == 1 { "" } else { "s" },
             array_spec(&s.array),
             o.cpus_per_case,
             if o.cpus_per_case == 1 { "" } else { "s" },

@@ -623,11 +623,13 @@ impl Manifest {
         let path = dir.join(MANIFEST);
         let text = match std::fs::read_to_string(&path) {
             Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(anyhow!(
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(anyhow!(
                 "{} is not a sweep's folder: it has no {MANIFEST} (written by `thermobed run` or `thermobed submit` \
                      of a scenario with a sweep)",
                 dir.display()
-            )),
+            ))
+            }
             Err(e) => return Err(anyhow!("cannot read {}: {e}", path.display())),
         };
         serde_json::from_str(&text).map_err(|e| anyhow!("{}: not a sweep description: {e}", path.display()))
@@ -1392,8 +1394,9 @@ pub fn gather_cli(out: &Path) -> Result<()> {
     }
     if !failed.is_empty() || !missing.is_empty() {
         return Err(anyhow!(
-            "{} of {n} cases failed and {} are missing (listed above; each case's log is its folder's error.txt, or \
-             slurm/logs/ after a Slurm run); `thermobed submit {} --out {}` runs them again and skips the complete ones",
+            "{} of {n} cases failed and {} are missing (listed above; a failed case's error is also in its folder's \
+             error.txt, and the Slurm logs are in slurm/logs/); `thermobed submit {} --out {}` runs them again and \
+             skips the complete ones",
             failed.len(),
             missing.len(),
             g.manifest.scenario_file.display(),
