@@ -364,7 +364,16 @@ pub fn submit_cli(ls: &LoadedScenario, o: &SubmitOptions, registry: &ModelRegist
             if s.bed_job { ", after the job that builds the shared bed" } else { "" }
         );
     }
-    let _ = writeln!(w, "wrote {}", s.scripts.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(
+        w,
+        "wrote {} in {}",
+        s.scripts
+            .iter()
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().to_string()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        dir.display()
+    );
     if o.dry_run {
         let _ = writeln!(w, "dry run: nothing submitted; submit with `bash {}`", path_word(&dir.join("submit.sh")));
         return Ok(());

@@ -109,7 +109,8 @@ fn split_csv(line: &str) -> Vec<String> {
 fn dry_run_writes_the_job_scripts() {
     let dir = scratch(&std::env::temp_dir(), "dry");
     let file = scenario(&dir, CONDUCTIVITY);
-    let out = dir.join("sweep");
+    // A space in the folder: the scripts quote it.
+    let out = dir.join("sweep 1");
     let o = thermobed(&[
         "submit",
         s(&file),
@@ -141,7 +142,7 @@ fn dry_run_writes_the_job_scripts() {
         assert!(t.starts_with("#!/bin/bash\n"), "{name}: {t}");
         assert!(t.contains("#SBATCH --partition=debug\n") && t.contains("#SBATCH --time=0:10:00\n"), "{name}: {t}");
         assert!(t.contains(&format!("#SBATCH --output={}/slurm/logs/", out.display())), "{name}: {t}");
-        assert!(t.contains(&format!("\ncd {}\n", out.display())), "{name}: {t}");
+        assert!(t.contains(&format!("\ncd '{}'\n", out.display())), "{name}: {t}");
         assert!(t.contains(&format!("exec {} ", exe.display())), "{name}: the binary by absolute path: {t}");
     }
     assert!(bed.contains("#SBATCH --cpus-per-task=2\n") && bed.contains("sweep-bed") && bed.contains("--threads 2"));
@@ -151,7 +152,11 @@ fn dry_run_writes_the_job_scripts() {
     assert!(
         cases.contains("#SBATCH --kill-on-invalid-dep=yes\n") && gather.contains("#SBATCH --kill-on-invalid-dep=yes\n")
     );
-    assert!(gather.contains(&format!(" gather {}\n", out.display())), "{gather}");
+    assert!(gather.contains(&format!(" gather '{}'\n", out.display())), "{gather}");
+    for f in ["bed.sbatch", "cases.sbatch", "gather.sbatch", "submit.sh"] {
+        let o = Command::new("bash").arg("-n").arg(out.join("slurm").join(f)).output().unwrap();
+        assert!(o.status.success(), "{f}: {}", stderr(&o));
+    }
     // The chain: the array after the bed, the gather after the array.
     let lines: Vec<&str> = submit.lines().filter(|l| l.contains("sbatch")).collect();
     assert_eq!(lines.len(), 3, "{submit}");
@@ -178,22 +183,22 @@ fn a_rerun_of_submit_skips_complete_cases() {
     assert!(thermobed(&["submit", s(&file), "--out", s(&out), "--dry-run"]).status.success());
     // What the bed job and case 0's task run.
     assert!(thermobed(&["sweep-bed", s(&out)]).status.success());
-    let o = thermobed(&["sweep-case", s(&out), "0"]);
+    let o = thermobed(&["sweep-case", s(&out), "1"]);
     assert!(o.status.success());
     assert!(stdout(&o).contains("ETC"), "{}", stdout(&o));
-    let r0 = read(&out.join("case_000/results.json"));
+    let r1 = read(&out.join("case_001/results.json"));
     let o = thermobed(&["submit", s(&file), "--out", s(&out), "--dry-run"]);
     assert!(o.status.success());
-    assert!(stdout(&o).contains("1 complete already, skipped: 0"), "{}", stdout(&o));
+    assert!(stdout(&o).contains("1 complete already, skipped: 1\n"), "{}", stdout(&o));
     let cases = read(&out.join("slurm/cases.sbatch"));
-    assert!(cases.contains("#SBATCH --array=1-2\n"), "{cases}");
+    assert!(cases.contains("#SBATCH --array=0,2\n"), "{cases}");
     // The bed is built: no bed job, and the array waits for nothing.
     assert!(!out.join("slurm/bed.sbatch").exists());
     let submit = read(&out.join("slurm/submit.sh"));
     assert!(!submit.contains("bed.sbatch") && !submit.contains("afterok:$bed"), "{submit}");
-    assert_eq!(read(&out.join("case_000/results.json")), r0, "the complete case is left as it was");
+    assert_eq!(read(&out.join("case_001/results.json")), r1, "the complete case is left as it was");
     // Once every case is complete, only the gather is left.
-    for c in ["1", "2"] {
+    for c in ["0", "2"] {
         assert!(thermobed(&["sweep-case", s(&out), c]).status.success());
     }
     let o = thermobed(&["submit", s(&file), "--out", s(&out), "--dry-run"]);
