@@ -19,7 +19,13 @@
 //! Output: `<out>/case_NNN/` per case (its `results.json`, `profile.csv`, exports, and `case.ron`,
 //! the case as a scenario of its own), `<out>/sweep.csv` (one row per case: the values as written
 //! and the scalar results) and `<out>/plots/*.png` (each main result against each numeric
-//! parameter, one line per combination of the other parameters).
+//! parameter, one line per combination of the other parameters). `<out>/sweep.json` describes the
+//! sweep (the scenario file, the swept paths, each case's folder and values) for [`gather`], and a
+//! failed case leaves its error in `case_NNN/error.txt`.
+//!
+//! A sweep is three steps, which the local sweep runs one after the other and `thermobed submit`
+//! (crate::slurm) runs as Slurm jobs: [`write_cases`], [`run_bed`] and [`run_case`] for each case,
+//! then [`gather`], which builds `sweep.csv` and the plots from the case folders alone.
 //!
 //! When every swept field is thermal-only (under `heat`, inside a `Thermal` phase, a material's
 //! `conductivity`, `heat_capacity`, `emissivity`, `real_youngs_modulus` or `library`, or an initial
@@ -1307,7 +1313,7 @@ fn plan_of_folder(out: &Path, registry: &ModelRegistry) -> Result<(Manifest, Loa
 /// Build the shared bed of the sweep folder `out` (what the Slurm bed job runs).
 pub fn run_bed_task(out: &Path, threads: usize, registry: &ModelRegistry) -> Result<()> {
     let (_, ls, plan) = plan_of_folder(out, registry).inspect_err(|e| {
-        if out.join("bed").is_dir() {
+        if out.join(MANIFEST).is_file() && std::fs::create_dir_all(out.join("bed")).is_ok() {
             let _ = crate::files::write_atomic(&out.join("bed").join(ERROR_FILE), format!("{e:#}\n"));
         }
     })?;
