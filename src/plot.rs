@@ -26,6 +26,8 @@ fn register_font() -> Result<()> {
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
+    /// Half-heights of vertical error bars, one per point (empty: none), in y units.
+    pub errors: Vec<f64>,
 }
 
 /// A line plot with markers.
@@ -66,7 +68,12 @@ impl LinePlot {
         let fx = |x: f64| if self.x_log { x.log10() } else { x };
         let pts = || self.series.iter().flat_map(|s| s.points.iter().map(|p| (fx(p.0), p.1)));
         let (x0, x1) = range(pts().map(|p| p.0));
-        let (y0, y1) = range(pts().map(|p| p.1));
+        let err = |s: &Series, k: usize| s.errors.get(k).copied().filter(|e| e.is_finite()).unwrap_or(0.0);
+        let (y0, y1) = range(
+            self.series
+                .iter()
+                .flat_map(|s| s.points.iter().enumerate().flat_map(move |(k, p)| [p.1 - err(s, k), p.1 + err(s, k)])),
+        );
         let root = BitMapBackend::new(path, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(&x))?;
         let mut chart = ChartBuilder::on(&root)
@@ -81,7 +88,7 @@ impl LinePlot {
             &mut chart,
             &self.x_label,
             &self.y_label,
-            &|v| fmt_tick(if x_log { 10f64.powf(*v) } else { *v }),
+            &|v| if x_log { fmt_log_tick(*v) } else { fmt_tick(*v) },
             &|v| fmt_tick(*v),
         )
         .map_err(|x| e(&x))?;
@@ -96,6 +103,20 @@ impl LinePlot {
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
             }
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(|x| e(&x))?;
+            let bars: Vec<(f64, f64, f64)> = s
+                .points
+                .iter()
+                .enumerate()
+                .filter(|&(k, p)| err(s, k) > 0.0 && p.0.is_finite() && p.1.is_finite())
+                .map(|(k, p)| (fx(p.0), p.1 - err(s, k), p.1 + err(s, k)))
+                .collect();
+            chart
+                .draw_series(
+                    bars.iter().map(|&(x, lo, hi)| {
+                        ErrorBar::new_vertical(x, lo, 0.5 * (lo + hi), hi, color.stroke_width(2), 10)
+                    }),
+                )
+                .map_err(|x| e(&x))?;
         }
         if self.series.iter().any(|s| !s.label.is_empty()) {
             draw_legend(&mut chart).map_err(|x| e(&x))?;
@@ -326,9 +347,27 @@ fn fmt_tick(v: f64) -> String {
     }
 }
 
+/// Label of a tick at log10 position `e` of a logarithmic axis: 10^e to two significant digits, so
+/// that the evenly spaced ticks read as preferred numbers (1, 1.6, 2.5, 4, 6.3, 10).
+fn fmt_log_tick(e: f64) -> String {
+    let x = 10f64.powf(e);
+    if !x.is_finite() || x <= 0.0 {
+        return fmt_tick(x);
+    }
+    let scale = 10f64.powi(x.log10().floor() as i32 - 1);
+    fmt_tick((x / scale).round() * scale)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_ticks_read_as_preferred_numbers() {
+        let labels: Vec<String> = (0..=10).map(|k| fmt_log_tick(0.2 * k as f64)).collect();
+        assert_eq!(labels, ["1", "1.6", "2.5", "4", "6.3", "10", "16", "25", "40", "63", "100"]);
+        assert_eq!(fmt_log_tick(-0.6), "0.25");
+    }
 
     #[test]
     fn ticks() {

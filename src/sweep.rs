@@ -1175,11 +1175,43 @@ fn legend_entry(path: &str, value: &str) -> String {
     format!("{name} = {v}")
 }
 
+/// Whether a swept path is the scenario's random seed (its cases are repeats, not a parameter).
+pub fn is_seed_path(path: &str) -> bool {
+    path == "seed"
+}
+
+/// Points of repeated runs merged by x: per distinct x (in order of first appearance), the mean of
+/// the y values, their sample standard deviation (0 for a single value) and their count.
+pub fn mean_over_repeats(points: &[(f64, f64)]) -> Vec<(f64, f64, f64, usize)> {
+    let mut xs: Vec<f64> = Vec::new();
+    for p in points {
+        if !xs.contains(&p.0) {
+            xs.push(p.0);
+        }
+    }
+    xs.into_iter()
+        .map(|x| {
+            let ys: Vec<f64> = points.iter().filter(|p| p.0 == x).map(|p| p.1).collect();
+            let n = ys.len();
+            let mean = ys.iter().sum::<f64>() / n as f64;
+            let sd =
+                if n > 1 { (ys.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
+            (x, mean, sd, n)
+        })
+        .collect()
+}
+
 /// One PNG per (main result, numeric parameter) into `dir`: the result against the parameter,
-/// one line per combination of the other parameters' values.
+/// one line per combination of the other parameters' values. When `seed` is swept too, the
+/// repeats are merged: each marker is the mean over the seeds with an error bar of ± one sample
+/// standard deviation (seed-to-seed scatter), and no plot is drawn against the seed itself.
 fn write_plots(dir: &Path, plan: &Manifest, cases: &[CaseOutcome]) -> Result<Vec<PathBuf>> {
-    let numeric: Vec<usize> =
-        (0..plan.paths.len()).filter(|&k| plan.cases.iter().all(|c| numeric_value(&c.values[k]).is_some())).collect();
+    let seed = plan.paths.iter().position(|p| is_seed_path(p));
+    let numeric: Vec<usize> = (0..plan.paths.len())
+        .filter(|&k| Some(k) != seed || plan.paths.len() == 1)
+        .filter(|&k| plan.cases.iter().all(|c| numeric_value(&c.values[k]).is_some()))
+        .collect();
+    let grouped = |j: usize, k: usize| j != k && Some(j) != seed;
     let ok: Vec<(&ManifestCase, &Map<String, Value>)> =
         cases.iter().filter_map(|c| c.results.as_ref().ok().map(|r| (&plan.cases[c.index], r))).collect();
     let mut written = Vec::new();
@@ -1195,20 +1227,31 @@ fn write_plots(dir: &Path, plan: &Manifest, cases: &[CaseOutcome]) -> Result<Vec
             for (c, r) in &ok {
                 let Some(y) = result_value(r, &key).and_then(Value::as_f64) else { continue };
                 let x = numeric_value(&c.values[k]).unwrap_or(f64::NAN);
-                let others: Vec<usize> = (0..plan.paths.len()).filter(|&j| j != k).map(|j| c.choice[j]).collect();
+                let others: Vec<usize> =
+                    (0..plan.paths.len()).filter(|&j| grouped(j, k)).map(|j| c.choice[j]).collect();
                 let idx = match series.iter().position(|s| s.0 == others) {
                     Some(i) => i,
                     None => {
                         let label = (0..plan.paths.len())
-                            .filter(|&j| j != k)
+                            .filter(|&j| grouped(j, k))
                             .map(|j| legend_entry(&plan.paths[j], &c.values[j]))
                             .collect::<Vec<_>>()
                             .join(", ");
-                        series.push((others, crate::plot::Series { label, points: Vec::new() }));
+                        series.push((others, crate::plot::Series { label, ..Default::default() }));
                         series.len() - 1
                     }
                 };
                 series[idx].1.points.push((x, y));
+            }
+            if seed.is_some_and(|s| s != k) {
+                let seeds = plan.cases.iter().map(|c| c.choice[seed.unwrap_or(0)]).max().map_or(0, |m| m + 1);
+                for (_, s) in &mut series {
+                    let merged = mean_over_repeats(&s.points);
+                    s.points = merged.iter().map(|m| (m.0, m.1)).collect();
+                    s.errors = merged.iter().map(|m| m.2).collect();
+                    let what = format!("mean ± s.d. over {seeds} seeds");
+                    s.label = if s.label.is_empty() { what } else { format!("{}; {what}", s.label) };
+                }
             }
             std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
             let mut name = format!("{}_vs_{}", file_stem(&key), file_stem(&plan.paths[k]));
@@ -1463,6 +1506,17 @@ mod tests {
         for p in ["materials[0].density", "phases[0].Pack.settle.max_steps", "seed", "heating", "particles[0].count"] {
             assert!(!is_thermal_only(p), "{p}");
         }
+    }
+
+    #[test]
+    fn repeats_are_merged_into_mean_and_scatter() {
+        let m = mean_over_repeats(&[(1.0, 2.0), (2.0, 5.0), (1.0, 4.0), (2.0, 5.0), (1.0, 3.0), (3.0, 7.0)]);
+        assert_eq!(m.len(), 3);
+        assert_eq!((m[0].0, m[0].1, m[0].3), (1.0, 3.0, 3));
+        assert!((m[0].2 - 1.0).abs() < 1e-15, "sample s.d. of 2, 4, 3 is 1: {}", m[0].2);
+        assert_eq!((m[1].1, m[1].2, m[1].3), (5.0, 0.0, 2));
+        assert_eq!((m[2].1, m[2].2, m[2].3), (7.0, 0.0, 1));
+        assert!(is_seed_path("seed") && !is_seed_path("particles[0].seed_offset"));
     }
 
     #[test]

@@ -1051,6 +1051,7 @@ fn plot(r: &Report, path: &std::path::Path) -> Result<()> {
                 .filter(|c| &c.knob == k && c.etc_error.is_finite())
                 .map(|c| (c.wall_s.max(1e-4), c.etc_error.abs().max(floor)))
                 .collect(),
+            errors: Vec::new(),
         })
         .collect();
     crate::plot::ScatterPlot {

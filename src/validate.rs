@@ -334,8 +334,16 @@ fn write_outputs(r: &Report, dir: &Path) -> Result<()> {
         y_label: "predicted k_e/k_f".into(),
         band: 0.2,
         series: vec![
-            crate::plot::Series { label: "thermobed (bulk)".into(), points: pts(&|x| x.thermobed_bulk_w_per_m_k) },
-            crate::plot::Series { label: "ZBS (VDI D6.3)".into(), points: pts(&|x| x.zbs_w_per_m_k) },
+            crate::plot::Series {
+                label: "thermobed (bulk)".into(),
+                points: pts(&|x| x.thermobed_bulk_w_per_m_k),
+                ..Default::default()
+            },
+            crate::plot::Series {
+                label: "ZBS (VDI D6.3)".into(),
+                points: pts(&|x| x.zbs_w_per_m_k),
+                ..Default::default()
+            },
         ],
     }
     .write_png(&dir.join("parity.png"))?;
