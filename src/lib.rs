@@ -12,6 +12,7 @@ pub mod packing;
 pub mod phases;
 pub mod plot;
 pub mod record;
+pub mod results;
 pub mod run;
 pub mod scenario;
 pub mod sim;

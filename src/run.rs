@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value};
 
 use thermobed_systems::broadphase::NeighborList;
 use thermobed_systems::timings::StageTimings;
@@ -61,22 +61,30 @@ pub fn run_scenario_recorded(
         crate::record::start(&mut sim, s, &opts.out_dir)
             .with_context(|| format!("cannot record into {}", opts.out_dir.join(crate::record::RECORDING).display()))?;
     }
-    let mut results = Map::new();
-    let mut phases_out: Vec<Value> = Vec::new();
-    let mut interrupted: Option<Value> = None;
+    let mut outputs = crate::results::PhaseOutputs::default();
+    let mut phases_out: Vec<crate::results::PhaseResult> = Vec::new();
+    let mut interrupted: Option<crate::results::Interrupted> = None;
     for (k, phase) in s.phases.iter().enumerate() {
         if crate::interrupt::requested() {
-            interrupted = Some(json!({"phase_index": k, "phase": crate::phases::of(phase).name(), "step": sim.steps,
-                "at": "before the phase"}));
+            interrupted = Some(crate::results::Interrupted {
+                phase_index: k,
+                phase: crate::phases::of(phase).name(),
+                step: sim.steps,
+                at: "before the phase",
+            });
             break;
         }
         let phase = crate::phases::of(phase);
         crate::record::log(&mut sim.world, &format!("phase {k}: {}", phase.name()));
-        let mut cx = crate::phases::Context { ls, index: k, out_dir: &opts.out_dir, registry, results: &mut results };
+        let mut cx = crate::phases::Context { ls, index: k, out_dir: &opts.out_dir, registry, results: &mut outputs };
         phases_out.push(phase.run(&mut sim, &mut cx)?);
         if crate::interrupt::requested() {
-            interrupted = Some(json!({"phase_index": k, "phase": phase.name(), "step": sim.steps,
-                "at": "during the phase (stopped at the step boundary)"}));
+            interrupted = Some(crate::results::Interrupted {
+                phase_index: k,
+                phase: phase.name(),
+                step: sim.steps,
+                at: "during the phase (stopped at the step boundary)",
+            });
             break;
         }
         // A phase's transient buffers (a pour's wide neighbour list, its collision contacts) are
@@ -89,60 +97,73 @@ pub fn run_scenario_recorded(
     refresh_contacts(&mut sim.world);
     let stats = packing_stats(&mut sim.world);
     let wall = start.elapsed().as_secs_f64();
-    results.insert("scenario".into(), json!(s.name));
-    results.insert("scenario_file".into(), json!(ls.path.display().to_string()));
-    results.insert("seed".into(), json!(s.seed));
-    results.insert("threads".into(), json!(rayon::current_num_threads()));
-    results.insert("particles".into(), json!(sim.particle_count()));
-    results.insert("packing_fraction".into(), json!(stats.packing_fraction));
-    results.insert("coordination_number".into(), json!(stats.coordination_number));
-    results.insert("packing".into(), serde_json::to_value(&stats)?);
-    results.insert("steps".into(), json!(sim.steps));
-    results.insert("simulated_time_s".into(), json!(sim.steps as f64 * sim.time_step.time_step_s));
-    results.insert("time_step".into(), serde_json::to_value(sim.time_step)?);
-    results.insert("neighbor_rebuilds".into(), json!(sim.world.resource::<NeighborList>().builds));
     let np = *sim.world.resource::<thermobed_systems::narrowphase::NarrowphaseStats>();
-    if np.solves + np.rejected + np.capped + np.skipped > 0 {
-        results.insert(
-            "ellipsoid_contacts".into(),
-            json!({"solves": np.solves, "rejected_by_support_bound": np.rejected,
-                "skipped_by_standing_proof": np.skipped, "fallbacks": np.fallbacks,
-                "fallback_fraction": np.fallbacks as f64 / np.solves.max(1) as f64, "unconverged": np.unconverged,
-                "newton_iterations_per_solve": np.iterations as f64 / np.solves.max(1) as f64, "r_eff_capped": np.capped,
-                "normal_tolerance_rad": sim.world.resource::<thermobed_systems::narrowphase::NarrowphaseSettings>().normal_tolerance}),
-        );
-    }
-    if s.heat.is_some() {
-        results.insert("contact_stiffness".into(), crate::thermal::contact_stiffness_report(s));
-    }
-    results.insert("phases".into(), Value::Array(phases_out));
-    results.insert("complete".into(), json!(interrupted.is_none()));
-    if let Some(i) = interrupted {
-        results.insert("interrupted".into(), i);
-    }
-    results.insert("wall_time_s".into(), json!(wall));
-    if opts.timings {
-        results.insert("stage_timings".into(), stage_timings_json(sim.world.resource::<StageTimings>()));
-    }
+    let ellipsoid_contacts =
+        (np.solves + np.rejected + np.capped + np.skipped > 0).then(|| crate::results::EllipsoidContacts {
+            solves: np.solves as u64,
+            rejected_by_support_bound: np.rejected as u64,
+            skipped_by_standing_proof: np.skipped as u64,
+            fallbacks: np.fallbacks as u64,
+            fallback_fraction: np.fallbacks as f64 / np.solves.max(1) as f64,
+            unconverged: np.unconverged as u64,
+            newton_iterations_per_solve: np.iterations as f64 / np.solves.max(1) as f64,
+            r_eff_capped: np.capped as u64,
+            normal_tolerance_rad: sim
+                .world
+                .resource::<thermobed_systems::narrowphase::NarrowphaseSettings>()
+                .normal_tolerance,
+        });
+    let mut typed = crate::results::RunResults {
+        scenario: s.name.clone(),
+        scenario_file: ls.path.display().to_string(),
+        seed: s.seed,
+        threads: rayon::current_num_threads(),
+        particles: sim.particle_count(),
+        packing_fraction: stats.packing_fraction,
+        coordination_number: stats.coordination_number,
+        packing: stats.clone(),
+        steps: sim.steps,
+        simulated_time_s: sim.steps as f64 * sim.time_step.time_step_s,
+        time_step: sim.time_step,
+        neighbor_rebuilds: sim.world.resource::<NeighborList>().builds as u64,
+        ellipsoid_contacts,
+        contact_stiffness: s.heat.is_some().then(|| crate::thermal::contact_stiffness_report(s)),
+        phases: phases_out,
+        complete: interrupted.is_none(),
+        interrupted,
+        wall_time_s: wall,
+        stage_timings: opts.timings.then(|| stage_timings(sim.world.resource::<StageTimings>())),
+        recording: None,
+        thermal_summary: outputs.thermal_summary,
+        variants: outputs.variants,
+    };
     crate::record::frame(&mut sim.world);
-    crate::record::results_document(&mut sim.world, &results);
+    crate::record::results_document(&mut sim.world, &as_map(&typed)?);
     crate::record::log(
         &mut sim.world,
         &format!("end: {} steps, packing fraction {:.4}", sim.steps, stats.packing_fraction),
     );
     crate::record::finish(&mut sim.world, &opts.out_dir)?;
     if record {
-        results.insert("recording".into(), json!(opts.out_dir.join(crate::record::RECORDING).display().to_string()));
+        typed.recording = Some(opts.out_dir.join(crate::record::RECORDING).display().to_string());
     }
+    let results = as_map(&typed)?;
     Ok(RunOutcome { sim, results, stats })
 }
 
-fn stage_timings_json(t: &StageTimings) -> Value {
-    let mut m = Map::new();
-    for st in thermobed_systems::timings::Stage::ALL {
-        m.insert(st.name().into(), json!(t.total[st as usize].as_secs_f64()));
+fn stage_timings(t: &StageTimings) -> std::collections::BTreeMap<String, f64> {
+    thermobed_systems::timings::Stage::ALL
+        .iter()
+        .map(|&st| (st.name().to_string(), t.total[st as usize].as_secs_f64()))
+        .collect()
+}
+
+/// The results as the JSON object written to `results.json`.
+fn as_map(r: &crate::results::RunResults) -> Result<Map<String, Value>> {
+    match serde_json::to_value(r)? {
+        Value::Object(m) => Ok(m),
+        _ => anyhow::bail!("results are not a JSON object"),
     }
-    Value::Object(m)
 }
 
 /// Create the output folder and check that it is writable, before anything runs.

@@ -1,7 +1,7 @@
 //! `Coupled`: mechanics with the heat paths integrated alongside.
 
+use crate::results::*;
 use anyhow::Result;
-use serde_json::{json, Value};
 
 use super::{Context, PhaseRun};
 use crate::packing::packing_stats;
@@ -22,7 +22,7 @@ impl PhaseRun for Coupled {
         format!("Coupled: {} steps of mechanics with heat transfer", self.steps)
     }
 
-    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<Value> {
+    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<PhaseResult> {
         refresh_contacts(&mut sim.world);
         let st = packing_stats(&mut sim.world);
         crate::thermal::install_coupled(sim, &cx.ls.scenario, 1.0 - st.packing_fraction, cx.registry)
@@ -32,8 +32,12 @@ impl PhaseRun for Coupled {
         let n = b.len().max(1) as f64;
         let mean_t = b.temperature.iter().sum::<f64>() / n;
         let (lo, hi) = b.temperature.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &t| (a.min(t), c.max(t)));
-        Ok(json!({"phase": "Coupled", "steps": done, "mean_temperature_k": mean_t,
-            "min_temperature_k": lo, "max_temperature_k": hi,
-            "thermal_time_step_s": sim.world.resource::<thermobed_systems::thermal::ThermalClock>().dt}))
+        Ok(PhaseResult::Coupled(CoupledResult {
+            steps: done,
+            mean_temperature_k: mean_t,
+            min_temperature_k: lo,
+            max_temperature_k: hi,
+            thermal_time_step_s: sim.world.resource::<thermobed_systems::thermal::ThermalClock>().dt,
+        }))
     }
 }

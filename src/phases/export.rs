@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
+use crate::results::*;
 use anyhow::Result;
-use serde_json::{json, Value};
 
 use super::{Context, PhaseRun};
 use crate::packing::export_packing;
@@ -24,9 +24,9 @@ impl PhaseRun for Export<'_> {
         format!("Export {}", self.file.display())
     }
 
-    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<Value> {
+    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<PhaseResult> {
         let path = if self.file.is_absolute() { self.file.clone() } else { cx.out_dir.join(self.file) };
         export_packing(&mut sim.world, &path)?;
-        Ok(json!({"phase": "Export", "file": path.display().to_string()}))
+        Ok(PhaseResult::Export { file: path.display().to_string() })
     }
 }

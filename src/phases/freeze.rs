@@ -1,7 +1,7 @@
 //! `Freeze`: every velocity set to zero.
 
+use crate::results::*;
 use anyhow::Result;
-use serde_json::{json, Value};
 
 use super::{Context, PhaseRun};
 use crate::scenario::LoadedScenario;
@@ -19,11 +19,11 @@ impl PhaseRun for Freeze {
         "Freeze: all velocities set to zero".to_string()
     }
 
-    fn run(&self, sim: &mut Simulation, _: &mut Context) -> Result<Value> {
+    fn run(&self, sim: &mut Simulation, _: &mut Context) -> Result<PhaseResult> {
         let mut q = sim.world.query::<&mut thermobed_systems::components::Velocity>();
         for mut v in q.iter_mut(&mut sim.world) {
             *v = Default::default();
         }
-        Ok(json!({"phase": "Freeze"}))
+        Ok(PhaseResult::Freeze)
     }
 }

@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
+use crate::results::PhaseResult;
 use anyhow::{Context as _, Result};
-use serde_json::{json, Value};
 
 use super::{Context, PhaseRun};
 use crate::packing::{import_packing, read_packing};
@@ -30,13 +30,13 @@ impl PhaseRun for Import<'_> {
         true
     }
 
-    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<Value> {
+    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<PhaseResult> {
         let s = &cx.ls.scenario;
         let path = cx.ls.resolve(self.file);
         let rows = read_packing(&path).with_context(|| format!("phases[{}].Import.file", cx.index))?;
         let mat = s.materials.iter().position(|m| &m.name == self.material).unwrap_or(0);
         import_packing(&mut sim.world, &rows, mat as u16, s.materials[mat].density, *self.temperature, &path)?;
         sim.set_time_step(s, 0.0)?;
-        Ok(json!({"phase": "Import", "file": path.display().to_string(), "particles": rows.len()}))
+        Ok(PhaseResult::Import { file: path.display().to_string(), particles: rows.len() })
     }
 }

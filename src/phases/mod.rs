@@ -15,9 +15,9 @@ mod thermal;
 use std::path::Path;
 
 use anyhow::Result;
-use serde_json::{Map, Value};
 
 use crate::models::ModelRegistry;
+use crate::results::{PhaseOutputs, PhaseResult};
 use crate::scenario::{LoadedScenario, Phase};
 use crate::sim::Simulation;
 
@@ -39,7 +39,7 @@ pub struct Context<'a> {
     pub registry: &'a ModelRegistry,
     /// Top-level entries of `results.json` a phase sets (the Thermal phase: the ETC, the path
     /// shares; its variants under `variants`).
-    pub results: &'a mut Map<String, Value>,
+    pub results: &'a mut PhaseOutputs,
 }
 
 /// One phase of a run.
@@ -49,7 +49,7 @@ pub trait PhaseRun {
     /// One line for `thermobed check`.
     fn describe(&self, ls: &LoadedScenario) -> String;
     /// Run it on `sim`; returns its entry of `results.json`'s `phases`.
-    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<Value>;
+    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<PhaseResult>;
     /// Whether it builds the bed (Pack, Import): `bench` stops after the first.
     fn builds_bed(&self) -> bool {
         false

@@ -1,7 +1,7 @@
 //! `Pack`: insert the particle sets without overlap, then let them fall and settle.
 
+use crate::results::{PackResult, PhaseResult};
 use anyhow::Result;
-use serde_json::{json, Value};
 
 use thermobed_systems::prelude::DVec3;
 
@@ -31,7 +31,7 @@ impl PhaseRun for Pack<'_> {
         true
     }
 
-    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<Value> {
+    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<PhaseResult> {
         let (s, k, settle) = (&cx.ls.scenario, cx.index, self.settle);
         let region = self.region.clone().unwrap_or(Region { min: [0.0; 3], max: s.domain.size });
         let v0 = DVec3::from_array(*self.velocity);
@@ -106,9 +106,14 @@ impl PhaseRun for Pack<'_> {
                 "warning: phases[{k}] Pack: not settled after {done} steps (mean translational kinetic energy {last_ke:.3e} J per particle, threshold {threshold:.3e} J); results describe the bed as it is"
             );
         }
-        Ok(json!({"phase": "Pack", "inserted": n, "steps": done, "settled": settled,
-            "contacts_per_particle": contacts_per_particle(sim),
-            "mean_translational_kinetic_energy_j": last_ke, "mean_rotational_kinetic_energy_j": last_rot,
-            "kinetic_energy_threshold_j": threshold}))
+        Ok(PhaseResult::Pack(PackResult {
+            inserted: n,
+            steps: done,
+            settled,
+            contacts_per_particle: contacts_per_particle(sim),
+            mean_translational_kinetic_energy_j: last_ke,
+            mean_rotational_kinetic_energy_j: last_rot,
+            kinetic_energy_threshold_j: threshold,
+        }))
     }
 }

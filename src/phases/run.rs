@@ -1,7 +1,7 @@
 //! `Run`: more steps of mechanics.
 
+use crate::results::*;
 use anyhow::Result;
-use serde_json::{json, Value};
 
 use super::{Context, PhaseRun};
 use crate::scenario::LoadedScenario;
@@ -21,8 +21,8 @@ impl PhaseRun for Run {
         format!("Run {} steps", self.steps)
     }
 
-    fn run(&self, sim: &mut Simulation, _: &mut Context) -> Result<Value> {
+    fn run(&self, sim: &mut Simulation, _: &mut Context) -> Result<PhaseResult> {
         let done = sim.run("run", self.steps, 100, |_| false)?;
-        Ok(json!({"phase": "Run", "steps": done}))
+        Ok(PhaseResult::Run { steps: done })
     }
 }

@@ -2,8 +2,8 @@
 //! puts its results into `results.json` (the main phase at the top level, a labelled variant under
 //! `variants`) and its state into the recording.
 
+use crate::results::{PhaseResult, ThermalEntry, ThermalEntryResults, ThermalSummary};
 use anyhow::Result;
-use serde_json::{json, Map, Value};
 
 use super::{Context, PhaseRun};
 use crate::packing::packing_stats;
@@ -40,7 +40,7 @@ impl PhaseRun for Thermal<'_> {
         )
     }
 
-    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<Value> {
+    fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<PhaseResult> {
         let s = &cx.ls.scenario;
         // Porosity of the frozen bed (central region) for the Voronoi cone.
         refresh_contacts(&mut sim.world);
@@ -67,43 +67,18 @@ impl PhaseRun for Thermal<'_> {
             cx.registry,
         )
         .map_err(|e| anyhow::anyhow!("phases[{}].{e:#}", cx.index))?;
-        let v = serde_json::to_value(&r)?;
-        // The phase's entry: everything but the layer geometry.
-        let entry = |head: Value| {
-            let mut ph = head;
-            if let (Value::Object(p), Value::Object(m)) = (&mut ph, &v) {
-                for (key, x) in m {
-                    if key != "layers" {
-                        p.insert(key.clone(), x.clone());
-                    }
-                }
-            }
-            ph
-        };
+        let results = ThermalEntryResults::of(&r)?;
         if let Some((_, l)) = &variant {
-            let e = cx.results.entry("variants").or_insert_with(|| Value::Object(Map::new()));
-            if let Value::Object(m) = e {
-                m.insert(format!("{l}_etc_w_per_m_k"), json!(r.etc_w_per_m_k));
-                m.insert(format!("{l}_etc_gradient_w_per_m_k"), json!(r.etc_gradient_w_per_m_k));
-                for (p, x) in &r.path_fractions {
-                    m.insert(format!("{l}_{p}_share"), x.clone());
-                }
+            let v = &mut cx.results.variants;
+            v.insert(format!("{l}_etc_w_per_m_k"), r.etc_w_per_m_k.into());
+            v.insert(format!("{l}_etc_gradient_w_per_m_k"), r.etc_gradient_w_per_m_k.into());
+            for (p, x) in &r.path_fractions {
+                v.insert(format!("{l}_{p}_share"), x.clone());
             }
-            return Ok(entry(json!({"phase": "Thermal", "label": l})));
+            return Ok(PhaseResult::Thermal(ThermalEntry { label: Some(l.clone()), results }));
         }
         crate::thermal::record_state(&mut sim.world, &r);
-        if let Value::Object(m) = &v {
-            for key in
-                ["etc_w_per_m_k", "etc_gradient_w_per_m_k", "etc_over_k_fluid", "path_fractions", "energy_imbalance"]
-            {
-                if let Some(x) = m.get(key) {
-                    cx.results.insert(key.into(), x.clone());
-                }
-            }
-            cx.results.insert("solver".into(), json!(r.solver));
-            cx.results.insert("solver_iterations".into(), json!(r.iterations));
-        }
-        cx.results.insert("thermal".into(), v.clone());
-        Ok(entry(json!({"phase": "Thermal"})))
+        cx.results.thermal_summary = Some(ThermalSummary::of(&r));
+        Ok(PhaseResult::Thermal(ThermalEntry { label: None, results }))
     }
 }
