@@ -409,7 +409,7 @@ pub fn import_packing(
         ((p.z / cell).floor() as i64, (p.y / cell).floor() as i64, (p.x / cell).floor() as i64)
     };
     let mut order: Vec<&PackingRow> = rows.iter().collect();
-    order.sort_by_key(|r| key(r));
+    order.sort_by_cached_key(|r| key(r));
     check_no_deep_overlap(&order, &domain, cell, file)?;
     for r in order {
         for w in &domain.walls {
@@ -442,7 +442,6 @@ pub fn import_packing(
 /// duplicated row, a wrong unit): an error naming both, found on a cell grid of side `cell` (at
 /// least twice the largest radius) in the periodic box.
 fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file: &Path) -> Result<()> {
-    use std::collections::HashMap;
     if !(cell > 0.0) {
         return Ok(());
     }
@@ -463,11 +462,54 @@ fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file:
         }
         (i, j, (p.z / cell).floor() as i64)
     };
-    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
     let pos: Vec<DVec3> = rows.iter().map(|r| domain.wrap(r.position)).collect();
-    for (k, p) in pos.iter().enumerate() {
-        grid.entry(key(*p)).or_default().push(k);
+    // The particles by cell, on a dense grid over the cells the bed occupies (compressed rows:
+    // `start[c]..start[c + 1]` of `members`); a bed too sparse for one (far-flung rows) is checked
+    // pair by pair within sorted runs instead.
+    let keys: Vec<(i64, i64, i64)> = pos.iter().map(|p| key(*p)).collect();
+    let lo = keys.iter().fold((i64::MAX, i64::MAX, i64::MAX), |a, k| (a.0.min(k.0), a.1.min(k.1), a.2.min(k.2)));
+    let hi = keys.iter().fold((i64::MIN, i64::MIN, i64::MIN), |a, k| (a.0.max(k.0), a.1.max(k.1), a.2.max(k.2)));
+    let dims = [hi.0 - lo.0 + 1, hi.1 - lo.1 + 1, hi.2 - lo.2 + 1];
+    let cells = dims.iter().try_fold(1i64, |a, &d| a.checked_mul(d)).unwrap_or(i64::MAX);
+    let dense = cells <= 8 * pos.len() as i64 + 64;
+    let cell_index = |c: (i64, i64, i64)| -> Option<usize> {
+        let (x, y, z) = (c.0 - lo.0, c.1 - lo.1, c.2 - lo.2);
+        (x >= 0 && y >= 0 && z >= 0 && x < dims[0] && y < dims[1] && z < dims[2])
+            .then(|| ((x * dims[1] + y) * dims[2] + z) as usize)
+    };
+    let mut by_cell: Vec<usize> = (0..pos.len()).collect();
+    let mut start: Vec<usize> = Vec::new();
+    let mut sorted_keys: Vec<(i64, i64, i64)> = Vec::new();
+    if dense {
+        start = vec![0; cells as usize + 1];
+        for k in &keys {
+            start[cell_index(*k).unwrap_or(0) + 1] += 1;
+        }
+        for c in 0..cells as usize {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        for (k, key) in keys.iter().enumerate() {
+            let c = cell_index(*key).unwrap_or(0);
+            by_cell[fill[c]] = k;
+            fill[c] += 1;
+        }
+    } else {
+        by_cell.sort_unstable_by_key(|&k| (keys[k], k));
+        sorted_keys = by_cell.iter().map(|&k| keys[k]).collect();
     }
+    let cell_members = |c: (i64, i64, i64)| -> &[usize] {
+        if dense {
+            match cell_index(c) {
+                Some(i) => &by_cell[start[i]..start[i + 1]],
+                None => &[],
+            }
+        } else {
+            let a = sorted_keys.partition_point(|&x| x < c);
+            let b = a + sorted_keys[a..].partition_point(|&x| x == c);
+            &by_cell[a..b]
+        }
+    };
     for (k, p) in pos.iter().enumerate() {
         let (cx, cy, cz) = key(*p);
         for dx in -1..=1 {
@@ -480,7 +522,7 @@ fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file:
                     if domain.periodic[1] {
                         c.1 = c.1.rem_euclid(ny);
                     }
-                    for &j in grid.get(&c).into_iter().flatten() {
+                    for &j in cell_members(c) {
                         if j <= k {
                             continue;
                         }

@@ -247,40 +247,47 @@ fn glam_z() -> thermobed_systems::prelude::DVec3 {
 
 /// Heat flow upwards [W] through the plane z = `z` by each link set (radiation last).
 fn plane_flows(bodies: &Bodies, links: &HeatLinks, t: &[f64], z: f64) -> Vec<f64> {
+    plane_flows_at(bodies, links, t, &[z]).pop().unwrap_or_default()
+}
+
+/// [`plane_flows`] through each of the planes `zs` (ascending), in one pass over the links: a link
+/// from i to j crosses the planes z with min(z_i, z_j) < z ≤ max(z_i, z_j), counted upward when j is
+/// above. Each plane's sums run over the links in their order, as one plane at a time would.
+fn plane_flows_at(bodies: &Bodies, links: &HeatLinks, t: &[f64], zs: &[f64]) -> Vec<Vec<f64>> {
+    debug_assert!(zs.windows(2).all(|w| w[0] <= w[1]), "planes must be ascending");
     let pz = |i: usize| bodies.poses[i].position.z;
-    let cross = |i: usize, j: usize| -> f64 {
+    let nsets = links.sets.len() + usize::from(links.radiation.is_some());
+    let mut out = vec![vec![0.0; nsets]; zs.len()];
+    // Planes crossed by the link (i, j), and its sign: +1 when i is below.
+    let crossed = |i: usize, j: usize| {
         let (zi, zj) = (pz(i), pz(j));
-        if zi < z && zj >= z {
-            1.0
-        } else if zj < z && zi >= z {
-            -1.0
-        } else {
-            0.0
-        }
+        let (lo, hi, sign) = if zi < zj { (zi, zj, 1.0) } else { (zj, zi, -1.0) };
+        (zs.partition_point(|&z| z <= lo)..zs.partition_point(|&z| z <= hi), sign)
     };
-    let mut out = Vec::new();
-    for s in &links.sets {
-        let mut q = 0.0;
+    for (k_set, s) in links.sets.iter().enumerate() {
         for k in 0..s.len() {
             let (i, j) = (s.i[k] as usize, s.j[k] as usize);
-            let c = cross(i, j);
-            if c != 0.0 {
-                // Heat from i to j, counted upward when j is above.
-                q += c * s.g[k] * (t[i] - t[j]);
+            let (range, sign) = crossed(i, j);
+            if !range.is_empty() {
+                let q = sign * s.g[k] * (t[i] - t[j]);
+                for plane in &mut out[range] {
+                    plane[k_set] += q;
+                }
             }
         }
-        out.push(q);
     }
     if let Some(s) = &links.radiation {
-        let mut q = 0.0;
+        let k_set = nsets - 1;
         for k in 0..s.len() {
             let (i, j) = (s.i[k] as usize, s.j[k] as usize);
-            let c = cross(i, j);
-            if c != 0.0 {
-                q += c * s.g[k] * (t[i].powi(4) - t[j].powi(4));
+            let (range, sign) = crossed(i, j);
+            if !range.is_empty() {
+                let q = sign * s.g[k] * (t[i].powi(4) - t[j].powi(4));
+                for plane in &mut out[range] {
+                    plane[k_set] += q;
+                }
             }
         }
-        out.push(q);
     }
     out
 }
@@ -601,10 +608,8 @@ pub fn run_thermal_with(
     for (name, q) in names.iter().zip(&mid) {
         path_fractions.insert(name.clone(), serde_json::json!(if q_mid != 0.0 { q / q_mid } else { 0.0 }));
     }
-    let planes: Vec<f64> = (0..=20)
-        .map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0)
-        .map(|z| plane_flows(&b, &links, t, z).iter().sum())
-        .collect();
+    let zs: Vec<f64> = (0..=20).map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0).collect();
+    let planes: Vec<f64> = plane_flows_at(&b, &links, t, &zs).iter().map(|f| f.iter().sum()).collect();
     let (qmin, qmax) = planes.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &q| (a.min(q), c.max(q)));
     let qmean = planes.iter().sum::<f64>() / planes.len() as f64;
     let energy_imbalance = if qmean != 0.0 { (qmax - qmin) / qmean.abs() } else { 0.0 };
@@ -822,20 +827,40 @@ fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64
         write!(out, ",heat_flow_{nm}_w").ok();
     }
     out.push('\n');
+    let bounds = |k: usize| (lay.z_min + k as f64 * dz, lay.z_min + (k + 1) as f64 * dz);
+    // Particles by bin, in index order (one pass).
+    let mut bins: Vec<Vec<usize>> = vec![Vec::new(); nb];
+    for i in 0..b.len() {
+        let z = b.poses[i].position.z;
+        let k = ((z - lay.z_min) / dz).floor();
+        if k >= 0.0 && (k as usize) < nb {
+            // The bin by the same comparisons as its bounds (floor may land one off at an edge).
+            let mut k = k as usize;
+            while k > 0 && z < bounds(k).0 {
+                k -= 1;
+            }
+            while k + 1 < nb && z >= bounds(k).1 {
+                k += 1;
+            }
+            if z >= bounds(k).0 && z < bounds(k).1 {
+                bins[k].push(i);
+            }
+        }
+    }
+    let centres: Vec<f64> = (0..nb).map(|k| 0.5 * (bounds(k).0 + bounds(k).1)).collect();
+    let all_flows = plane_flows_at(b, links, &b.temperature, &centres);
     for k in 0..nb {
-        let (z0, z1) = (lay.z_min + k as f64 * dz, lay.z_min + (k + 1) as f64 * dz);
-        let zc = 0.5 * (z0 + z1);
-        let idx: Vec<usize> =
-            (0..b.len()).filter(|&i| b.poses[i].position.z >= z0 && b.poses[i].position.z < z1).collect();
+        let zc = centres[k];
+        let idx = &bins[k];
         let nfix = idx.iter().filter(|&&i| fixed[i].is_some()).count();
         let mean = if idx.is_empty() {
             f64::NAN
         } else {
             idx.iter().map(|&i| b.temperature[i]).sum::<f64>() / idx.len() as f64
         };
-        let flows = plane_flows(b, links, &b.temperature, zc);
+        let flows = &all_flows[k];
         write!(out, "{zc:.6e},{},{nfix},{mean:.10e},{:.10e}", idx.len(), flows.iter().sum::<f64>()).ok();
-        for q in &flows {
+        for q in flows {
             write!(out, ",{q:.10e}").ok();
         }
         out.push('\n');

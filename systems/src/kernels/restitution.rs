@@ -39,9 +39,21 @@ pub fn restitution_of(c_n: f64) -> f64 {
     0.0 // stuck: fully damped
 }
 
-/// Damping coefficient c_n giving restitution `e` in (0, 1]; `e = 1` gives 0.
+/// Damping coefficient c_n giving restitution `e` in (0, 1]; `e = 1` gives 0. The inversion (about
+/// fifty integrations of the collision) is done once per value of `e` in a process and remembered.
 pub fn damping_for_restitution(e: f64) -> f64 {
+    use std::sync::Mutex;
+    static KNOWN: Mutex<Vec<(u64, f64)>> = Mutex::new(Vec::new());
     assert!(e > 0.0 && e <= 1.0, "restitution must be in (0, 1], got {e}");
+    if let Some(&(_, c)) = KNOWN.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|k| k.0 == e.to_bits()) {
+        return c;
+    }
+    let c = invert_restitution(e);
+    KNOWN.lock().unwrap_or_else(|p| p.into_inner()).push((e.to_bits(), c));
+    c
+}
+
+fn invert_restitution(e: f64) -> f64 {
     if e >= 1.0 {
         return 0.0;
     }
