@@ -104,8 +104,15 @@ enum Command {
         #[arg(long)]
         timings: bool,
     },
-    /// Parse and validate a scenario and print its phases; runs nothing.
-    Check { scenario: PathBuf },
+    /// Parse and validate a scenario and print its phases and estimates (memory, steps, time,
+    /// recording); refuses what `run` would refuse before it starts. Runs nothing.
+    Check {
+        scenario: PathBuf,
+        /// Output folder the run would write into, for the disk-space check of the recording
+        /// [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Compare the ETC of the validation beds with measured data and with ZBS: runs every
     /// scenario of the folder, writes validation.{csv,json,md} and parity.png.
     /// What each approximation of a scene costs and buys: a ladder of settings per knob against
@@ -183,56 +190,9 @@ pub fn main_with(registry: ModelRegistry) -> ExitCode {
 
 fn real_main(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Check { scenario } => {
-            let ls = scenario::load(&scenario)?;
-            scenario::preflight(&ls)?;
-            check_models(&ls)?;
-            let s = &ls.scenario;
-            for w in scenario::physics_warnings(s) {
-                say!("warning: {w}");
-            }
-            let sweep = match &s.sweep {
-                Some(_) => Some(crate::sweep::check_sweep(&ls, registry())?),
-                None => None,
-            };
-            say!("scenario {} ({}): valid", s.name, scenario.display());
-            if let Some(d) = sweep {
-                say!("{d}");
-            }
-            let n: usize = s.particles.iter().map(|p| p.count).sum();
-            say!("particle sets: {} ({} particles)", s.particles.len(), n);
-            for (k, p) in s.phases.iter().enumerate() {
-                let d = crate::phases::of(p).describe(&ls);
-                say!("phase {k}: {d}");
-            }
-            if let Some(h) = &s.heat {
-                let report = crate::thermal::contact_stiffness_report(s);
-                for p in report["pairs"].as_array().into_iter().flatten() {
-                    say!(
-                        "contact radius of {} × {:.4} ({} correction: E* {:.3e} Pa simulated, {:.3e} Pa real)",
-                        p["materials"]
-                            .as_array()
-                            .map(|m| m.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("–"))
-                            .unwrap_or_default(),
-                        p["radius_factor"].as_f64().unwrap_or(f64::NAN),
-                        report["correction"].as_str().unwrap_or(""),
-                        p["e_star_sim_pa"].as_f64().unwrap_or(f64::NAN),
-                        p["e_star_real_pa"].as_f64().unwrap_or(f64::NAN)
-                    );
-                }
-                if let Some(g) = h.gas_gap {
-                    let shapes: Vec<_> = s.particles.iter().map(|p| p.shape.shape()).collect();
-                    say!("gas gap as run: {:?}", g.resolved(&shapes));
-                }
-            }
-            let systems = crate::sim::Simulation::new(s, false).scheduled_systems();
-            say!("step systems, in order: {}", systems.join(", "),);
-            if s.phases.iter().any(|p| matches!(p, Phase::Thermal { .. })) {
-                let mut sim = crate::sim::Simulation::new(s, false);
-                let models = crate::thermal::install_heat_with(&mut sim, s, 0.4, registry())?;
-                let mut sch = crate::thermal::thermal_schedule(&models);
-                let names = crate::sim::system_names(&mut sch, &mut sim.world);
-                say!("thermal-phase systems, in order: {}", names.join(", "));
+        Command::Check { scenario, out } => {
+            for line in check(&scenario, out.as_deref(), registry())? {
+                say!("{line}");
             }
             Ok(())
         }
@@ -246,6 +206,11 @@ fn real_main(cli: Cli) -> Result<()> {
                 eprintln!("warning: {w}");
             }
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
+            let est = crate::estimate::estimate(&ls);
+            crate::estimate::check_memory(&ls, &est)?;
+            if !no_record && ls.scenario.sweep.is_none() {
+                crate::estimate::check_recording(&ls, &est, &out_dir)?;
+            }
             if ls.scenario.sweep.is_some() {
                 return crate::sweep::run_sweep_cli(&ls, &out_dir, t, registry());
             }
@@ -414,6 +379,90 @@ fn remove_if_empty(dir: &std::path::Path, created: Option<&std::path::Path>) {
         if std::fs::remove_dir(a).is_err() || a == top {
             break;
         }
+    }
+}
+
+/// What `thermobed check` does: load and validate the scenario, check what the run needs from
+/// outside it (import files, heat models, the sweep's cases), the fixed time step against the
+/// stability bound, the memory and the recording against the machine; returns the lines it prints
+/// (warnings first). Builds no bed.
+pub fn check(
+    path: &std::path::Path,
+    out: Option<&std::path::Path>,
+    registry: &ModelRegistry,
+) -> Result<Vec<String>, scenario::ScenarioError> {
+    let ls = scenario::load(path)?;
+    scenario::preflight(&ls)?;
+    let s = &ls.scenario;
+    let est = crate::estimate::estimate(&ls);
+    crate::estimate::check_memory(&ls, &est)?;
+    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("out").join(&s.name));
+    crate::estimate::check_recording(&ls, &est, &out_dir)?;
+    if s.heat.is_some() {
+        crate::thermal::heat_models(s, registry).map_err(|e| ls.annotate(&format!("{e:#}")))?;
+    }
+    crate::phases::check_time_step(&ls)?;
+    let mut lines = Vec::new();
+    for w in scenario::physics_warnings(s) {
+        lines.push(format!("warning: {w}"));
+    }
+    let sweep = match &s.sweep {
+        Some(_) => Some(crate::sweep::check_sweep(&ls, registry).map_err(|e| scenario_error(&ls, e))?),
+        None => None,
+    };
+    lines.push(format!("scenario {} ({}): valid", s.name, path.display()));
+    if let Some(d) = sweep {
+        lines.push(d);
+    }
+    let n: usize = s.particles.iter().map(|p| p.count).sum();
+    lines.push(format!("particle sets: {} ({} particles)", s.particles.len(), n));
+    for (k, p) in s.phases.iter().enumerate() {
+        let d = crate::phases::of(p).describe(&ls);
+        lines.push(format!("phase {k}: {d}"));
+    }
+    lines.extend(est.lines());
+    if let Some(h) = &s.heat {
+        let report = crate::thermal::contact_stiffness_report(s);
+        for p in report["pairs"].as_array().into_iter().flatten() {
+            lines.push(format!(
+                "contact radius of {} × {:.4} ({} correction: E* {:.3e} Pa simulated, {:.3e} Pa real)",
+                p["materials"]
+                    .as_array()
+                    .map(|m| m.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("–"))
+                    .unwrap_or_default(),
+                p["radius_factor"].as_f64().unwrap_or(f64::NAN),
+                report["correction"].as_str().unwrap_or(""),
+                p["e_star_sim_pa"].as_f64().unwrap_or(f64::NAN),
+                p["e_star_real_pa"].as_f64().unwrap_or(f64::NAN)
+            ));
+        }
+        if let Some(g) = h.gas_gap {
+            let shapes: Vec<_> = s.particles.iter().map(|p| p.shape.shape()).collect();
+            lines.push(format!("gas gap as run: {:?}", g.resolved(&shapes)));
+        }
+    }
+    // A world without the particles (their storage is reserved by count): the schedules only.
+    let mut probe = s.clone();
+    probe.particles.iter_mut().for_each(|p| p.count = 0);
+    let systems = crate::sim::Simulation::new(&probe, false).scheduled_systems();
+    lines.push(format!("step systems, in order: {}", systems.join(", ")));
+    if s.phases.iter().any(|p| matches!(p, Phase::Thermal { .. })) {
+        let mut sim = crate::sim::Simulation::new(&probe, false);
+        let models = crate::thermal::install_heat_with(&mut sim, s, 0.4, registry)
+            .map_err(|e| ls.annotate(&format!("{e:#}")))?;
+        let mut sch = crate::thermal::thermal_schedule(&models);
+        let names = crate::sim::system_names(&mut sch, &mut sim.world);
+        lines.push(format!("thermal-phase systems, in order: {}", names.join(", ")));
+    }
+    Ok(lines)
+}
+
+/// An error of a scenario as a [`scenario::ScenarioError`]: itself when it is one, else placed in
+/// the scenario's file.
+fn scenario_error(ls: &scenario::LoadedScenario, e: anyhow::Error) -> scenario::ScenarioError {
+    match e.downcast::<scenario::ScenarioError>() {
+        Ok(se) => se,
+        Err(e) => ls.annotate(&format!("{e:#}")),
     }
 }
 

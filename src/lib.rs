@@ -4,6 +4,7 @@
 //! kernels) is the crate `thermobed-systems`, re-exported here as [`systems`].
 
 pub mod cli;
+pub mod estimate;
 pub mod files;
 pub mod interrupt;
 pub mod memory;

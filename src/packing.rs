@@ -59,6 +59,49 @@ fn material_index(s: &Scenario, name: &str) -> u16 {
     s.materials.iter().position(|m| m.name == name).unwrap_or(0) as u16
 }
 
+/// Draw every particle's size factor, set by set, as `insert_random` does with `rng`.
+fn draw_sizes(sets: &[ParticleSet], rng: &mut Pcg64Mcg, mut f: impl FnMut(usize, f64)) {
+    for (k, p) in sets.iter().enumerate() {
+        for _ in 0..p.count {
+            // Mono draws nothing, so beds without a distribution keep their random stream.
+            let x = if p.size == crate::scenario::SizeDistribution::Mono {
+                1.0
+            } else {
+                p.size.draw(rng.random(), rng.random())
+            };
+            f(k, x);
+        }
+    }
+}
+
+/// The smallest and the largest size factor `insert_random` draws for each set with `seed`
+/// (`None` for a set of no particles).
+pub fn drawn_size_range(sets: &[ParticleSet], seed: u64) -> Vec<Option<(f64, f64)>> {
+    let mut rng = Pcg64Mcg::seed_from_u64(seed);
+    let mut out = vec![None; sets.len()];
+    draw_sizes(sets, &mut rng, |k, x| {
+        let r: &mut Option<(f64, f64)> = &mut out[k];
+        *r = Some(r.map_or((x, x), |(a, b)| (a.min(x), b.max(x))));
+    });
+    out
+}
+
+/// Spawn one particle of set `k` scaled by `f` at `position` at rest: for probing the time step
+/// of a bed without building it.
+pub fn spawn_probe(world: &mut World, s: &Scenario, k: usize, f: f64, position: DVec3) {
+    let set = &s.particles[k];
+    let mat = material_index(s, &set.material);
+    spawn_particle(
+        world,
+        scaled(shape_of(&set.shape), f),
+        Pose { position, orientation: DQuat::IDENTITY },
+        Velocity { linear: DVec3::ZERO, angular: DVec3::ZERO },
+        mat,
+        s.materials[mat as usize].density,
+        set.temperature,
+    );
+}
+
 /// Insert the scenario's particle sets at random positions in `region` with no overlap (random
 /// sequential addition, largest particles first), every particle entirely inside the region.
 /// Returns the number inserted; an error if the region is too full.
@@ -77,18 +120,7 @@ pub fn insert_random(
         bail!("Pack: {total} particles is more than this build inserts in one phase (10^8)");
     }
     let mut todo: Vec<(usize, Shape)> = Vec::with_capacity(total);
-    for (k, p) in sets.iter().enumerate() {
-        let shape = shape_of(&p.shape);
-        for _ in 0..p.count {
-            // Mono draws nothing, so beds without a distribution keep their random stream.
-            let f = if p.size == crate::scenario::SizeDistribution::Mono {
-                1.0
-            } else {
-                p.size.draw(rng.random(), rng.random())
-            };
-            todo.push((k, scaled(shape, f)));
-        }
-    }
+    draw_sizes(sets, &mut rng, |k, f| todo.push((k, scaled(shape_of(&sets[k].shape), f))));
     let orientation_of = |k: usize, rng: &mut Pcg64Mcg| -> DQuat {
         match sets[k].orientation {
             _ if sets[k].shape.shape().is_sphere() => DQuat::IDENTITY,

@@ -114,7 +114,14 @@ pub fn frame(world: &mut World) {
     with(world, |rec, w| {
         let poses = thermobed_systems::bodies::poses_of(w);
         let contacts = w.get_resource::<thermobed_systems::contacts::ContactList>();
-        record_frame(rec, w.resource::<RecordSettings>(), w.resource::<Bodies>(), &poses, w.resource::<SimClock>(), contacts)
+        record_frame(
+            rec,
+            w.resource::<RecordSettings>(),
+            w.resource::<Bodies>(),
+            &poses,
+            w.resource::<SimClock>(),
+            contacts,
+        )
     });
 }
 

@@ -56,6 +56,12 @@ pub fn run_scenario_recorded(
 ) -> Result<RunOutcome> {
     let s = &ls.scenario;
     let start = Instant::now();
+    // Refused before anything is allocated: a bed beyond the machine's memory (`check` says the same).
+    let est = crate::estimate::estimate(ls);
+    crate::estimate::check_memory(ls, &est).map_err(|e| anyhow::anyhow!("{}", e.what()))?;
+    if record {
+        crate::estimate::check_recording(ls, &est, &opts.out_dir).map_err(|e| anyhow::anyhow!("{}", e.what()))?;
+    }
     let mut sim = Simulation::new(s, opts.timings);
     if record {
         crate::record::start(&mut sim, s, &opts.out_dir)

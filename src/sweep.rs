@@ -550,12 +550,17 @@ fn bed_reuse(s: &Scenario, paths: &[String], cases: &[SweepCase]) -> (Option<Bed
 /// Check what the cases need from outside their text before anything runs: `Import` files, heat
 /// models.
 pub fn check_cases(ls: &LoadedScenario, plan: &SweepPlan, registry: &ModelRegistry) -> Result<()> {
+    let in_case = |mut e: ScenarioError, c: &SweepCase| {
+        e.message += &format!(" (in sweep case {}: {})", c.index, c.describe(&plan.paths));
+        e
+    };
     for c in &plan.cases {
         scenario::preflight(&c.scenario)?;
+        crate::estimate::check_memory(&c.scenario, &crate::estimate::estimate(&c.scenario))
+            .map_err(|e| in_case(e, c))?;
         if c.scenario.scenario.heat.is_some() {
-            crate::thermal::heat_models(&c.scenario.scenario, registry).map_err(|e| {
-                anyhow!("{} (in sweep case {}: {})", ls.annotate(&format!("{e:#}")), c.index, c.describe(&plan.paths))
-            })?;
+            crate::thermal::heat_models(&c.scenario.scenario, registry)
+                .map_err(|e| in_case(ls.annotate(&format!("{e:#}")), c))?;
         }
     }
     Ok(())

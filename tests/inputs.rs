@@ -545,3 +545,36 @@ fn a_rerun_never_mixes_two_runs() {
     assert!(!out.join("bed.rrd").exists() && !out.join("bed.rrd.partial").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn check_estimates_long_phases_and_their_recording() {
+    // A Coupled phase of 10^12 steps, recorded every 10^9 steps: `check` accepts it and gives the
+    // steps, an order of the time and the recording's size, each with its basis.
+    let tmp = scratch("estimates");
+    let file = tmp.join("long.ron");
+    std::fs::write(
+        &file,
+        r#"Scenario(
+    name: "long",
+    domain: (size: (0.03, 0.03, 0.06)),
+    materials: [(name: "glass", density: 2500.0, youngs_modulus: 5e7, poisson_ratio: 0.3)],
+    contact: (damping: Restitution(0.3), friction: 0.5),
+    heat: Some((gas: "air")),
+    particles: [(material: "glass", shape: Sphere(radius: 0.001), count: 1000)],
+    phases: [Pack(settle: (max_steps: 50000)), Coupled(steps: 1000000000000)],
+    output: (record_every: 1000000000),
+)"#,
+    )
+    .unwrap();
+    let out = run_bin(&["check".to_string(), file.display().to_string()], &tmp).unwrap();
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    for want in [
+        "estimate: memory about 12.5 MB (1000 particles from the counts of `particles` × about 2500 B per particle for spheres with heat links, plus 10.0 MB): from measured beds (docs/scenarios.md, Estimates)",
+        "estimate: phases[0] Pack: at most 50000 steps × 1000 particles: of order 10^1 s (seconds) at about 5.0e6 particle-steps/s (sphere mechanics, one thread)",
+        "estimate: phases[1] Coupled: 1000000000000 steps × 1000 particles: of order 10^10 s (about 10^2 years) at about 2.9e5 particle-steps/s (mechanics with the heat links rebuilt every step, one thread)",
+        "estimate: recording bed.rrd about 20.1 MB (1003 frames × 1000 particles × about 20 B; `run --no-record` writes none)",
+    ] {
+        assert!(out.stdout.lines().any(|l| l == want), "no line {want:?} in\n{}", out.stdout);
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}

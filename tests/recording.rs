@@ -178,3 +178,62 @@ fn an_interrupted_run_leaves_readable_outputs() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_recording_and_time_estimates_match_a_recorded_pour() {
+    // The figures `check` uses (thermobed::estimate): bytes of the recording per particle and
+    // frame, and the time of a pour as an order, against a 1,000-sphere pour of 8,000 steps
+    // recorded every 100 steps.
+    let dir = std::env::temp_dir().join(format!("thermobed-estimate-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("pour.ron");
+    std::fs::write(
+        &file,
+        r#"Scenario(
+    name: "pour",
+    domain: (size: (0.02, 0.02, 0.04)),
+    materials: [(name: "glass", density: 2500.0, youngs_modulus: 5e7, poisson_ratio: 0.3)],
+    contact: (damping: Restitution(0.3), friction: 0.5),
+    particles: [(material: "glass", shape: Sphere(radius: 0.001), count: 1000)],
+    phases: [Pack(settle: (min_steps: 8000, max_steps: 8000))],
+    output: (record_every: 100),
+)"#,
+    )
+    .unwrap();
+    let ls = thermobed::scenario::load(&file).unwrap();
+    let est = thermobed::estimate::estimate(&ls);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let t0 = std::time::Instant::now();
+    let o = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| {
+            run_scenario_recorded(
+                &ls,
+                &RunOptions { out_dir: out.clone(), ..Default::default() },
+                &ModelRegistry::builtin(),
+                true,
+            )
+        })
+        .unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    assert_eq!(o.sim.steps, 8000);
+    let size = std::fs::metadata(out.join("bed.rrd")).unwrap().len() as f64;
+    let per = size / (est.frames as f64 * 1000.0);
+    println!(
+        "recording {size} B for {} frames × 1000 particles: {per:.1} B per particle and frame (estimate {} B); \
+         pour {wall:.2} s on one thread (estimate {:.2} s)",
+        est.frames,
+        thermobed::estimate::RECORD_BYTES,
+        est.phases[0].seconds
+    );
+    let ratio = size / est.recording_bytes;
+    assert!((0.7..=1.3).contains(&ratio), "recording {size} B, estimated {} B", est.recording_bytes);
+    // An order of magnitude: within a factor of 10 either way.
+    let r = wall / est.phases[0].seconds;
+    assert!((0.1..=10.0).contains(&r), "pour took {wall:.2} s, estimated {:.2} s", est.phases[0].seconds);
+    let _ = std::fs::remove_dir_all(&dir);
+}

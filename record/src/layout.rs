@@ -2,11 +2,11 @@
 //! run's results (a short document: the bed, the effective conductivity and the heat path shares),
 //! the particle temperatures, the contacts per particle, the kinetic energy and the text log.
 
+use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, TextDocumentView, TextLogView, TimePanel,
     TimeSeriesView, Vertical,
 };
-use rerun::blueprint::components::PanelState;
 
 use crate::recorder::{RESULTS_ENTITY, STEP_TIMELINE, TEXT_ENTITY};
 

@@ -26,8 +26,8 @@ mod recorder;
 mod system;
 
 pub use colormap::{inferno, viridis, ColorScale, TemperatureScale};
-pub use layout::thermobed_layout;
 pub use inspect::{summarize, RrdSummary};
+pub use layout::thermobed_layout;
 pub use recorder::{
     half_size, Colouring, Level, Recorder, CONTACTS_FIELD, CONTACTS_SCALE_MAX, RESULTS_ENTITY, SIM_TIME_TIMELINE,
     STEP_TIMELINE, TEMPERATURE_FIELD, TEXT_ENTITY, VALUE_FIELD,

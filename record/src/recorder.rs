@@ -128,7 +128,14 @@ impl Recorder {
             .save(path)
             .with_context(|| format!("creating rerun recording {}", path.display()))?;
         stream.set_log_time_enabled(false);
-        Ok(Recorder { stream: Some(stream), path: Some(path.to_owned()), step: 0, sim_time: 0.0, deferred_error: None, colouring: None })
+        Ok(Recorder {
+            stream: Some(stream),
+            path: Some(path.to_owned()),
+            step: 0,
+            sim_time: 0.0,
+            deferred_error: None,
+            colouring: None,
+        })
     }
 
     /// A recorder that logs nothing (every call is a cheap no-op), e.g. for `--no-record`.
@@ -278,7 +285,8 @@ impl Recorder {
         let isothermal = !(hi - lo > 1e-9 * (scale.max - scale.min).abs().max(1e-300));
         match contacts {
             Some(c) if isothermal && c.len() == bodies.len() => {
-                let colors: Vec<[u8; 4]> = c.iter().map(|&k| crate::colormap::viridis(k / CONTACTS_SCALE_MAX)).collect();
+                let colors: Vec<[u8; 4]> =
+                    c.iter().map(|&k| crate::colormap::viridis(k / CONTACTS_SCALE_MAX)).collect();
                 self.log_particles_coloured(
                     entity,
                     &position,
@@ -305,10 +313,9 @@ impl Recorder {
         }
         self.colouring = Some(c);
         let text = match c {
-            Colouring::Temperature => format!(
-                "particle colour: temperature, {:.1} K (dark) to {:.1} K (bright)",
-                scale.min, scale.max
-            ),
+            Colouring::Temperature => {
+                format!("particle colour: temperature, {:.1} K (dark) to {:.1} K (bright)", scale.min, scale.max)
+            }
             Colouring::Contacts => format!(
                 "particle colour: touching contacts per particle, 0 (dark blue) to {CONTACTS_SCALE_MAX:.0} (yellow); \
                  the bed is at one temperature"

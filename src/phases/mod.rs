@@ -70,3 +70,56 @@ pub fn of(phase: &Phase) -> Box<dyn PhaseRun + '_> {
         }
     }
 }
+
+/// Check a fixed `time_step` against the stability bound `run` applies once the bed exists,
+/// without building the bed: for a `Pack`, one particle of each set at the smallest and one at
+/// the largest size factor the insertion draws (the bound takes the lightest, the smallest and the
+/// stiffest particle of each material), at the impact speed of the pour; for an `Import`, the
+/// packing itself. The error is the one `run` gives. Auto steps need no check.
+pub fn check_time_step(ls: &LoadedScenario) -> Result<(), crate::scenario::ScenarioError> {
+    use thermobed_systems::prelude::DVec3;
+    let s = &ls.scenario;
+    if !matches!(s.time_step, crate::scenario::TimeStepSpec::Fixed(_)) {
+        return Ok(());
+    }
+    let Some((k, bed)) =
+        s.phases.iter().enumerate().find(|(_, p)| matches!(p, Phase::Pack { .. } | Phase::Import { .. }))
+    else {
+        return Ok(());
+    };
+    let mut probe = s.clone();
+    probe.particles.iter_mut().for_each(|p| p.count = 0);
+    let mut sim = Simulation::new(&probe, false);
+    let centre = DVec3::from_array(s.domain.size) * 0.5;
+    let v_ref = match bed {
+        Phase::Pack { region, velocity, .. } => {
+            for (set, range) in crate::packing::drawn_size_range(&s.particles, s.seed).into_iter().enumerate() {
+                if let Some((lo, hi)) = range {
+                    crate::packing::spawn_probe(&mut sim.world, s, set, lo, centre);
+                    crate::packing::spawn_probe(&mut sim.world, s, set, hi, centre);
+                }
+            }
+            let top = region.as_ref().map_or(s.domain.size[2], |r| r.max[2]);
+            let g = DVec3::from_array(s.gravity).length();
+            DVec3::from_array(*velocity).length() + (2.0 * g * top).sqrt()
+        }
+        Phase::Import { file, material, temperature } => {
+            let path = ls.resolve(file);
+            let rows = crate::packing::read_packing(&path)
+                .map_err(|e| ls.annotate(&format!("phases[{k}].Import.file: {e:#}")))?;
+            let mat = s.materials.iter().position(|m| &m.name == material).unwrap_or(0);
+            crate::packing::import_packing(
+                &mut sim.world,
+                &rows,
+                mat as u16,
+                s.materials[mat].density,
+                *temperature,
+                &path,
+            )
+            .map_err(|e| ls.annotate(&format!("{e:#}")))?;
+            0.0
+        }
+        _ => return Ok(()),
+    };
+    sim.set_time_step(s, v_ref).map_err(|e| ls.annotate(&format!("{e:#}")))
+}
