@@ -444,10 +444,10 @@ pub fn check(
     // A world without the particles (their storage is reserved by count): the schedules only.
     let mut probe = s.clone();
     probe.particles.iter_mut().for_each(|p| p.count = 0);
-    let systems = crate::sim::Simulation::new(&probe, false).scheduled_systems();
+    let mut sim = crate::sim::Simulation::new(&probe, false);
+    let systems = sim.scheduled_systems();
     lines.push(format!("step systems, in order: {}", systems.join(", ")));
     if s.phases.iter().any(|p| matches!(p, Phase::Thermal { .. })) {
-        let mut sim = crate::sim::Simulation::new(&probe, false);
         let models = crate::thermal::install_heat_with(&mut sim, s, 0.4, registry)
             .map_err(|e| ls.annotate(&format!("{e:#}")))?;
         let mut sch = crate::thermal::thermal_schedule(&models);

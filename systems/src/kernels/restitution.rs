@@ -39,8 +39,24 @@ pub fn restitution_of(c_n: f64) -> f64 {
     0.0 // stuck: fully damped
 }
 
-/// Damping coefficient c_n giving restitution `e` in (0, 1]; `e = 1` gives 0.
+/// Damping coefficient c_n giving restitution `e` in (0, 1]; `e = 1` gives 0. The bisection
+/// integrates about fifty collisions (tens of milliseconds), so the values already found are kept
+/// for the process (a world per sweep case or per `check` asks again for the same e).
 pub fn damping_for_restitution(e: f64) -> f64 {
+    static FOUND: std::sync::Mutex<Vec<(u64, f64)>> = std::sync::Mutex::new(Vec::new());
+    if let Some(&(_, c)) = FOUND.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|(k, _)| *k == e.to_bits()) {
+        return c;
+    }
+    let c = solve_damping(e);
+    let mut found = FOUND.lock().unwrap_or_else(|p| p.into_inner());
+    if found.len() >= 64 {
+        found.remove(0);
+    }
+    found.push((e.to_bits(), c));
+    c
+}
+
+fn solve_damping(e: f64) -> f64 {
     assert!(e > 0.0 && e <= 1.0, "restitution must be in (0, 1], got {e}");
     if e >= 1.0 {
         return 0.0;
