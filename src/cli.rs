@@ -332,7 +332,19 @@ fn real_main(cli: Cli) -> Result<()> {
             let ls = scenario::load(&scenario)?;
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}_tradeoffs", ls.scenario.name)));
             let o = crate::tradeoffs::TradeoffOptions { out_dir: out.clone(), ..o };
+            // Ctrl-C or SIGTERM: stop at the next case (a pour at its next step), write what there
+            // is with "complete": false, exit 130.
+            crate::interrupt::install();
             let r = in_pool(t, || crate::tradeoffs::tradeoffs(&ls, &o, registry()))?;
+            if !r.complete {
+                eprintln!(
+                    "interrupted: {} cases done; not run: {}; wrote {} (tradeoffs.json \"complete\": false)",
+                    r.cases.len(),
+                    r.skipped.iter().filter(|x| x.contains("interrupted")).cloned().collect::<Vec<_>>().join("; "),
+                    out.display()
+                );
+                std::process::exit(130);
+            }
             say!("{}", crate::tradeoffs::markdown(&r).trim_end());
             say!(
                 "wrote {} (tradeoffs.csv, tradeoffs.json, tradeoffs.md, tradeoffs.png) in {:.0} s",
@@ -348,7 +360,19 @@ fn real_main(cli: Cli) -> Result<()> {
                 .transpose()
                 .map_err(|e| anyhow!("--gas-gap: {e}"))?;
             let o = crate::validate::ValidateOptions { dir, out_dir: out.clone(), quick, gas_gap };
+            // Ctrl-C or SIGTERM: stop at the next bed or row (a pour at its next step), write what
+            // there is with "complete": false, exit 130.
+            crate::interrupt::install();
             let r = in_pool(t, || crate::validate::validate(&o, registry()))?;
+            if !r.complete {
+                eprintln!(
+                    "interrupted: {} rows done; not run: {}; wrote {} (validation.json \"complete\": false)",
+                    r.rows.len(),
+                    r.not_run.join(", "),
+                    out.display()
+                );
+                std::process::exit(130);
+            }
             say!("{}", crate::validate::markdown(&r).trim_end());
             say!(
                 "wrote {} (validation.csv, validation.json, validation.md, parity.png) in {:.0} s",

@@ -825,6 +825,10 @@ pub fn run_sweep(
             sc.spawn(|| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(per_pool).build();
                 loop {
+                    // SIGINT/SIGTERM: no new case starts (a running one stops at its step boundary).
+                    if crate::interrupt::requested() {
+                        break;
+                    }
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     if i >= n {
                         break;
@@ -1266,7 +1270,38 @@ pub fn run_sweep_cli(
         t.min(n),
         if plan.bed.is_some() { "; only thermal fields vary: the bed is built once and shared" } else { "" }
     );
-    let o = run_sweep(ls, plan, &SweepOptions { out_dir: out_dir.to_path_buf(), threads, timings: false }, registry)?;
+    // Ctrl-C or SIGTERM from here on: the running cases stop at their next step boundary (their
+    // results.json marked "complete": false), no further case starts, sweep.csv is gathered from
+    // what there is, and the command exits 130.
+    crate::interrupt::install();
+    let r = run_sweep(ls, plan, &SweepOptions { out_dir: out_dir.to_path_buf(), threads, timings: false }, registry);
+    if crate::interrupt::requested() {
+        let g = gather(out_dir);
+        let (done, stopped, not_run) = match &g {
+            Ok(g) => (
+                g.cases.iter().filter(|c| c.results.is_ok()).count(),
+                g.cases
+                    .iter()
+                    .filter(|c| c.results.as_ref().is_err_and(|e| e.starts_with("incomplete: ")))
+                    .map(|c| c.index.to_string())
+                    .collect::<Vec<_>>(),
+                g.missing().iter().map(|c| c.index.to_string()).collect::<Vec<_>>(),
+            ),
+            Err(_) => (0, Vec::new(), (0..n).map(|i| i.to_string()).collect()),
+        };
+        eprintln!(
+            "interrupted: {done} of {n} cases complete; stopped during the case (results.json \"complete\": false): {}; \
+             not run: {}; {}",
+            if stopped.is_empty() { "none".to_string() } else { stopped.join(", ") },
+            if not_run.is_empty() { "none".to_string() } else { not_run.join(", ") },
+            match &g {
+                Ok(g) => format!("wrote {} (the cases not complete have their state in its `error` column)", g.csv.display()),
+                Err(e) => format!("no sweep.csv: {e:#}"),
+            }
+        );
+        std::process::exit(130);
+    }
+    let o = r?;
     let failed: Vec<&CaseOutcome> = o.cases.iter().filter(|c| c.results.is_err()).collect();
     let mut stdout = std::io::stdout();
     let _ = writeln!(

@@ -130,6 +130,9 @@ pub struct Report {
     /// Knobs (or settings) not run, and why.
     pub skipped: Vec<String>,
     pub wall_time_s: f64,
+    /// False when SIGINT or SIGTERM stopped it: the cases are those done, the rest are in `skipped`
+    /// as interrupted.
+    pub complete: bool,
 }
 
 /// One setting of a knob: a label, the text to paste, whether it is the reference, and the change.
@@ -633,6 +636,7 @@ fn pour(
     let case = LoadedScenario { scenario: s, ..ls.clone() };
     let start = Instant::now();
     let o = run_scenario_with(&case, &RunOptions { out_dir: dir, timings: false, bed_only: true }, registry)?;
+    anyhow::ensure!(o.results.get("complete") == Some(&serde_json::Value::Bool(true)), "the pour was interrupted");
     let pour_s = start.elapsed().as_secs_f64();
     let settled = o.results["phases"]
         .as_array()
@@ -741,7 +745,28 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
     };
 
     eprintln!("tradeoffs: {}: the reference pour", s.name);
-    let (mut sim, base) = pour(ls, s.clone(), &t, o.out_dir.join("cases").join("reference"), registry)?;
+    let (mut sim, base) = match pour(ls, s.clone(), &t, o.out_dir.join("cases").join("reference"), registry) {
+        Err(_) if crate::interrupt::requested() => {
+            let report = Report {
+                scenario: s.name.clone(),
+                tolerance: o.tolerance,
+                budget_s: o.budget_s,
+                cases: Vec::new(),
+                seed_scatter_etc: f64::NAN,
+                seed_scatter_packing_fraction: f64::NAN,
+                seed_scatter_coordination: f64::NAN,
+                seeds_run: 0,
+                picks: Vec::new(),
+                paths_to_switch_off: Vec::new(),
+                skipped: vec!["every knob: interrupted during the reference pour".into()],
+                wall_time_s: start.elapsed().as_secs_f64(),
+                complete: false,
+            };
+            write_outputs(&report, o)?;
+            return Ok(report);
+        }
+        r => r?,
+    };
     let pour_s = base.wall_s;
 
     // Seeds.
@@ -750,13 +775,23 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
     let mut seed_z = vec![base.z];
     if has_pack(s) && wanted("seeds") {
         for k in 1..o.seeds {
+            if crate::interrupt::requested() {
+                skipped.push(format!("seeds: seed {} and later (interrupted)", s.seed + k as u64));
+                break;
+            }
             if start.elapsed().as_secs_f64() + pour_s > o.budget_s {
                 skipped.push(format!("seeds: seed {} and later (budget)", s.seed + k as u64));
                 break;
             }
             let mut v = s.clone();
             v.seed = s.seed + k as u64;
-            let (_, m) = pour(ls, v, &t, o.out_dir.join("cases").join(format!("seed_{k}")), registry)?;
+            let (_, m) = match pour(ls, v, &t, o.out_dir.join("cases").join(format!("seed_{k}")), registry) {
+                Err(_) if crate::interrupt::requested() => {
+                    skipped.push(format!("seeds: seed {} and later (interrupted)", s.seed + k as u64));
+                    break;
+                }
+                r => r?,
+            };
             eprintln!("tradeoffs: seed {}: ETC {:.5} W/(m K), φ {:.4}, Z {:.3}", s.seed + k as u64, m.etc, m.phi, m.z);
             seed_etc.push(m.etc);
             seed_phi.push(m.phi);
@@ -784,6 +819,10 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
             continue;
         }
         let mut rows: Vec<(String, String, bool, Measure)> = Vec::new();
+        if crate::interrupt::requested() {
+            skipped.push(format!("{knob}: interrupted"));
+            continue;
+        }
         for st in &ladder {
             let mut v = s.clone();
             (st.apply)(&mut v);
@@ -822,6 +861,10 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
         if ladder.is_empty() {
             continue;
         }
+        if crate::interrupt::requested() {
+            skipped.push(format!("{knob} (pours): interrupted"));
+            continue;
+        }
         let mut rows: Vec<(String, String, bool, Measure, bool)> = Vec::new();
         for (k, st) in ladder.iter().enumerate() {
             let m = if st.is_scenario {
@@ -839,6 +882,10 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
                 (st.apply)(&mut v);
                 match pour(ls, v, &t, o.out_dir.join("cases").join(format!("{knob}_{k}")), registry) {
                     Ok((_, m)) => m,
+                    Err(_) if crate::interrupt::requested() => {
+                        skipped.push(format!("{knob} = {} and later: interrupted", st.label));
+                        break;
+                    }
                     Err(e) => {
                         eprintln!("tradeoffs: {knob} = {}: cannot run: {e:#}", st.label);
                         skipped.push(format!("{knob} = {}: cannot run: {e:#}", st.label));
@@ -934,6 +981,7 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
         paths_to_switch_off,
         skipped,
         wall_time_s: start.elapsed().as_secs_f64(),
+        complete: !crate::interrupt::requested(),
     };
     write_outputs(&report, o)?;
     Ok(report)
@@ -967,7 +1015,11 @@ fn write_outputs(r: &Report, o: &TradeoffOptions) -> Result<()> {
         )?;
     }
     crate::files::write_atomic(&dir.join("tradeoffs.csv"), csv)?;
-    crate::files::write_atomic(&dir.join("tradeoffs.md"), markdown(r))?;
+    let mut md = markdown(r);
+    if !r.complete {
+        md += "\n**Incomplete**: interrupted; what was not run is listed as skipped.\n";
+    }
+    crate::files::write_atomic(&dir.join("tradeoffs.md"), md)?;
     plot(r, &dir.join("tradeoffs.png"))?;
     Ok(())
 }

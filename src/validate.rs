@@ -77,6 +77,10 @@ pub struct Report {
     pub measured_rows: usize,
     pub rows_within_30_percent: usize,
     pub wall_time_s: f64,
+    /// False when SIGINT or SIGTERM stopped it: the rows are those done; `not_run` names the rest.
+    pub complete: bool,
+    /// The beds (or rows of a bed, `name row k`) not validated because of the interruption.
+    pub not_run: Vec<String>,
 }
 
 /// Options of a validation run.
@@ -140,8 +144,16 @@ pub fn validate(o: &ValidateOptions, registry: &ModelRegistry) -> Result<Report>
     }
     prepare_out_dir(&o.out_dir)?;
     let mut rows = Vec::new();
+    let mut not_run = Vec::new();
     for ls in &loaded {
-        rows.extend(validate_one(ls, o, registry)?);
+        // SIGINT/SIGTERM: the beds from here on are not run (a running pour stops at a step).
+        if crate::interrupt::requested() {
+            not_run.push(ls.scenario.name.clone());
+            continue;
+        }
+        let (done, left) = validate_one(ls, o, registry)?;
+        rows.extend(done);
+        not_run.extend(left);
     }
     let measured: Vec<&Row> = rows.iter().filter(|r| r.kind != ReferenceKind::Model).collect();
     let mean =
@@ -156,12 +168,15 @@ pub fn validate(o: &ValidateOptions, registry: &ModelRegistry) -> Result<Report>
         rows_within_30_percent: measured.iter().filter(|r| (r.ratio_thermobed - 1.0).abs() <= 0.3).count(),
         wall_time_s: start.elapsed().as_secs_f64(),
         rows,
+        complete: not_run.is_empty(),
+        not_run,
     };
     write_outputs(&report, &o.out_dir)?;
     Ok(report)
 }
 
-fn validate_one(ls: &LoadedScenario, o: &ValidateOptions, registry: &ModelRegistry) -> Result<Vec<Row>> {
+/// The rows of one bed, and what was not run of it when interrupted.
+fn validate_one(ls: &LoadedScenario, o: &ValidateOptions, registry: &ModelRegistry) -> Result<(Vec<Row>, Vec<String>)> {
     let mut ls = ls.clone();
     if o.quick {
         shrink(&mut ls.scenario);
@@ -177,6 +192,9 @@ fn validate_one(ls: &LoadedScenario, o: &ValidateOptions, registry: &ModelRegist
     let run = run_scenario_with(&ls, &RunOptions { out_dir: dir.clone(), timings: false, bed_only: true }, registry)
         .with_context(|| format!("{}", ls.path.display()))?;
     write_results(&dir, &run.results)?;
+    if run.results.get("complete") != Some(&serde_json::Value::Bool(true)) {
+        return Ok((Vec::new(), vec![format!("{} (its pour was interrupted)", s.name)]));
+    }
     let mut sim = run.sim;
     crate::run::refresh_contacts(&mut sim.world);
     let porosity_sim = 1.0 - crate::packing::packing_stats(&mut sim.world).packing_fraction;
@@ -193,6 +211,10 @@ fn validate_one(ls: &LoadedScenario, o: &ValidateOptions, registry: &ModelRegist
     };
     let mut out = Vec::new();
     for (k, row) in reference.rows.iter().enumerate() {
+        if crate::interrupt::requested() {
+            let left: Vec<String> = (k..reference.rows.len()).map(|j| format!("{} row {j}", s.name)).collect();
+            return Ok((out, left));
+        }
         let mut case = s.clone();
         let h = case.heat.as_mut().context("validation scenarios need `heat`")?;
         if let Some(g) = &row.gas {
@@ -273,7 +295,7 @@ fn validate_one(ls: &LoadedScenario, o: &ValidateOptions, registry: &ModelRegist
             note: row.note.clone(),
         });
     }
-    Ok(out)
+    Ok((out, Vec::new()))
 }
 
 fn kind_name(k: ReferenceKind) -> &'static str {
@@ -324,7 +346,11 @@ fn write_outputs(r: &Report, dir: &Path) -> Result<()> {
     crate::files::write_atomic(&csv_path, csv)?;
     let json_path = dir.join("validation.json");
     crate::files::write_atomic(&json_path, serde_json::to_string_pretty(r)?)?;
-    crate::files::write_atomic(&dir.join("validation.md"), markdown(r))?;
+    let mut md = markdown(r);
+    if !r.complete {
+        md += &format!("\n**Incomplete**: interrupted; not run: {}.\n", r.not_run.join(", "));
+    }
+    crate::files::write_atomic(&dir.join("validation.md"), md)?;
     let pts = |f: &dyn Fn(&Row) -> f64| -> Vec<(f64, f64)> {
         r.rows.iter().map(|x| (x.measured_over_k_fluid, f(x) / x.k_fluid_w_per_m_k)).collect()
     };

@@ -317,3 +317,67 @@ fn bad_sweeps_are_rejected_before_anything_runs() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+#[test]
+fn an_interrupted_sweep_writes_the_cases_it_has_and_exits_130() {
+    // Four cases of a pour that never ends, one at a time: SIGINT during the first stops it at a
+    // step boundary, no further case starts, sweep.csv lists every case with its state.
+    let dir = scratch("interrupted-sweep");
+    let file = dir.join("endless_sweep.ron");
+    std::fs::write(
+        &file,
+        r#"Scenario(
+    name: "endless_sweep",
+    domain: (size: (0.02, 0.02, 0.04)),
+    materials: [(name: "glass", density: 2500.0, youngs_modulus: 5e7, poisson_ratio: 0.3)],
+    contact: (damping: Restitution(0.3), friction: 0.5),
+    particles: [(material: "glass", shape: Sphere(radius: 0.001), count: 500)],
+    phases: [Pack(settle: (min_steps: 100000000, max_steps: 100000000))],
+    sweep: Some((parameters: [(path: "contact.friction", values: [0.1, 0.2, 0.3, 0.4])])),
+)"#,
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_thermobed"))
+        .arg("run")
+        .arg(&file)
+        .args(["--threads", "1", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !out.join("case_000").join("case.ron").exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // SAFETY: kill only sends a signal to the child started above.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(start.elapsed().as_secs() < 120, "the sweep took {:?} to stop", start.elapsed());
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains(
+            "interrupted: 0 of 4 cases complete; stopped during the case (results.json \"complete\": false): 0; not run: 1, 2, 3; wrote"
+        ),
+        "{stderr}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("case_000/results.json")).unwrap()).unwrap();
+    assert_eq!(r["complete"], false);
+    assert_eq!(r["interrupted"]["phase"], "Pack");
+    for k in 1..4 {
+        assert!(!out.join(format!("case_{k:03}/results.json")).exists(), "case {k} ran");
+    }
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 5, "{csv}");
+    assert!(lines[0].ends_with(",error"), "{csv}");
+    assert!(lines[1].contains("incomplete: stopped in phases[0] Pack at step"), "{csv}");
+    for l in &lines[2..] {
+        assert!(l.contains("missing: "), "{csv}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
