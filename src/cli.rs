@@ -425,7 +425,7 @@ pub fn check(
     if s.heat.is_some() {
         crate::thermal::heat_models(s, registry).map_err(|e| ls.annotate(&format!("{e:#}")))?;
     }
-    crate::phases::check_time_step(&ls)?;
+    crate::phases::check_bed(&ls)?;
     let mut lines = Vec::new();
     for w in scenario::physics_warnings(s) {
         lines.push(format!("warning: {w}"));

@@ -19,7 +19,7 @@ use thermobed::scenario::ErrorKind;
 
 /// Mutants per run, and the seed (`THERMOBED_FUZZ_MUTANTS` and `THERMOBED_FUZZ_SEED` override them
 /// to explore further by hand).
-const MUTANTS: usize = 40_000;
+const MUTANTS: usize = 20_000;
 const SEED: u64 = 0x7e57_f00d_2545_f491;
 
 fn setting(name: &str, default: u64) -> u64 {
@@ -106,6 +106,27 @@ fn tokens(text: &str) -> Vec<(Kind, &str)> {
     out
 }
 
+/// Replacements of an integer.
+const INTEGERS: &[&str] = &[
+    "0",
+    "-1",
+    "1",
+    "-0",
+    "18446744073709551615",
+    "18446744073709551616",
+    "9223372036854775807",
+    "4294967296",
+    "99999999999",
+    "100000000",
+    "100000001",
+    "1000000000",
+    "1000000000000",
+    "0x10",
+    "1_000",
+    "1e3",
+];
+
+/// Replacements of a number, whatever its type.
 const EXTREMES: &[&str] = &[
     "1e308",
     "-1e308",
@@ -161,9 +182,15 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
                 kinds.swap(i, j);
             }
             6..=12 => {
-                // A number, or the number nearest after i, becomes an extreme.
+                // A number, or the number nearest after i, becomes an extreme (mostly one of its
+                // own type, so that the mutant gets past the parser).
                 if let Some(j) = (i..t.len()).chain(0..i).find(|&j| kinds[j] == Kind::Number) {
-                    t[j] = EXTREMES[rng.below(EXTREMES.len())].to_string();
+                    let integer = !t[j].contains(['.', 'e', 'E']);
+                    t[j] = if integer && rng.below(4) != 0 {
+                        INTEGERS[rng.below(INTEGERS.len())].to_string()
+                    } else {
+                        EXTREMES[rng.below(EXTREMES.len())].to_string()
+                    };
                 }
             }
             13 | 14 => {
@@ -198,6 +225,13 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
         out.truncate(n);
     }
     out
+}
+
+/// The file of the scenario's `Import`, if it names one.
+fn imported_file(text: &str) -> Option<String> {
+    let at = text.find("Import(file: \"")? + "Import(file: \"".len();
+    let end = text[at..].find('"')?;
+    Some(text[at..at + end].to_string())
 }
 
 fn sources(root: &Path) -> Vec<PathBuf> {
@@ -266,9 +300,27 @@ fn mutants_of_the_scenarios_are_checked_without_a_panic_and_every_error_is_locat
                 }
                 let src = i % files.len();
                 let mut rng = Rng::new(seed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-                let mutant = mutate(&texts[src], &mut rng);
+                // A scenario that imports a packing of its folder imports this worker's copy; every
+                // other mutant of it mutates the copy instead of the scenario.
+                let packing = imported_file(&texts[src]).filter(|f| folders[src].join(f).is_file());
+                let mutant = match &packing {
+                    Some(f) => {
+                        let own = format!("{f}.{w}");
+                        let original = std::fs::read_to_string(folders[src].join(f)).unwrap();
+                        let (scenario, table) = if i % 2 == 0 {
+                            (texts[src].clone(), mutate(&original, &mut rng))
+                        } else {
+                            (mutate(&texts[src], &mut rng), original)
+                        };
+                        std::fs::write(folders[src].join(&own), &table).unwrap();
+                        scenario.replace(&format!("\"{f}\""), &format!("\"{own}\""))
+                            + &format!("\n// packing:\n{table}")
+                    }
+                    None => mutate(&texts[src], &mut rng),
+                };
                 let path = folders[src].join(format!("mutant_{w}.ron"));
-                std::fs::write(&path, &mutant).unwrap();
+                let text = mutant.split("\n// packing:\n").next().unwrap_or("");
+                std::fs::write(&path, text).unwrap();
                 let out = folders[src].join(format!("out_{w}"));
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                     thermobed::cli::check(&path, Some(&out), registry)

@@ -35,7 +35,8 @@ impl PhaseRun for Import<'_> {
         let path = cx.ls.resolve(self.file);
         let rows = read_packing(&path).with_context(|| format!("phases[{}].Import.file", cx.index))?;
         let mat = s.materials.iter().position(|m| &m.name == self.material).unwrap_or(0);
-        import_packing(&mut sim.world, &rows, mat as u16, s.materials[mat].density, *self.temperature, &path)?;
+        import_packing(&mut sim.world, &rows, mat as u16, s.materials[mat].density, *self.temperature, &path)
+            .with_context(|| format!("phases[{}].Import.file", cx.index))?;
         sim.set_time_step(s, 0.0)?;
         Ok(json!({"phase": "Import", "file": path.display().to_string(), "particles": rows.len()}))
     }

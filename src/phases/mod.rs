@@ -71,22 +71,24 @@ pub fn of(phase: &Phase) -> Box<dyn PhaseRun + '_> {
     }
 }
 
-/// Check a fixed `time_step` against the stability bound `run` applies once the bed exists,
-/// without building the bed: for a `Pack`, one particle of each set at the smallest and one at
-/// the largest size factor the insertion draws (the bound takes the lightest, the smallest and the
-/// stiffest particle of each material), at the impact speed of the pour; for an `Import`, the
-/// packing itself. The error is the one `run` gives. Auto steps need no check.
-pub fn check_time_step(ls: &LoadedScenario) -> Result<(), crate::scenario::ScenarioError> {
+/// Check the bed-building phase as far as it can go without a pour, as `run` would: an `Import`'s
+/// packing is read and placed (every row, the box, deep overlaps) and the time step chosen for it;
+/// for a `Pack`, a fixed `time_step` is checked against the stability bound `run` applies once the
+/// bed exists, from one particle of each set at the smallest and one at the largest size factor the
+/// insertion draws (the bound takes the lightest, the smallest and the stiffest particle of each
+/// material), at the impact speed of the pour. The errors are the ones `run` gives.
+pub fn check_bed(ls: &LoadedScenario) -> Result<(), crate::scenario::ScenarioError> {
     use thermobed_systems::prelude::DVec3;
     let s = &ls.scenario;
-    if !matches!(s.time_step, crate::scenario::TimeStepSpec::Fixed(_)) {
-        return Ok(());
-    }
     let Some((k, bed)) =
         s.phases.iter().enumerate().find(|(_, p)| matches!(p, Phase::Pack { .. } | Phase::Import { .. }))
     else {
         return Ok(());
     };
+    let fixed = matches!(s.time_step, crate::scenario::TimeStepSpec::Fixed(_));
+    if matches!(bed, Phase::Pack { .. }) && !fixed {
+        return Ok(());
+    }
     let mut probe = s.clone();
     probe.particles.iter_mut().for_each(|p| p.count = 0);
     let mut sim = Simulation::new(&probe, false);
@@ -116,7 +118,7 @@ pub fn check_time_step(ls: &LoadedScenario) -> Result<(), crate::scenario::Scena
                 *temperature,
                 &path,
             )
-            .map_err(|e| ls.annotate(&format!("{e:#}")))?;
+            .map_err(|e| ls.annotate(&format!("phases[{k}].Import.file: {e:#}")))?;
             0.0
         }
         _ => return Ok(()),
