@@ -112,3 +112,52 @@ fn bad_options_are_located_errors() {
     assert!(!PathBuf::from("out/tiny_tradeoffs").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Start `args`, send SIGINT once `ready` exists and two more seconds have passed, and return the
+/// exit code and stderr.
+fn interrupt_when(args: &[&std::ffi::OsStr], ready: &std::path::Path) -> (Option<i32>, String) {
+    let child = Command::new(BIN)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !ready.exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // SAFETY: kill only sends a signal to the child started above.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+    let o = child.wait_with_output().unwrap();
+    assert!(start.elapsed().as_secs() < 120, "took {:?} to stop", start.elapsed());
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).to_string())
+}
+
+#[test]
+fn an_interrupted_tradeoffs_writes_what_it_has_and_exits_130() {
+    // The reference pour never settles: SIGINT stops it; the outputs say that nothing was compared.
+    let dir = scratch("interrupted");
+    let scenario = tiny(&dir);
+    let text = std::fs::read_to_string(&scenario)
+        .unwrap()
+        .replace("min_steps: 2000, max_steps: 60000", "min_steps: 100000000, max_steps: 100000000");
+    assert!(text.contains("max_steps: 100000000"));
+    std::fs::write(&scenario, text).unwrap();
+    let out = dir.join("out");
+    let (code, stderr) = interrupt_when(
+        &["tradeoffs".as_ref(), scenario.as_os_str(), "--out".as_ref(), out.as_os_str()],
+        &out.join("cases").join("reference"),
+    );
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(
+        stderr.contains("interrupted: 0 cases done; not run: every knob: interrupted during the reference pour; wrote"),
+        "{stderr}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tradeoffs.json")).unwrap()).unwrap();
+    assert_eq!(r["complete"], false);
+    assert_eq!(r["cases"].as_array().map(Vec::len), Some(0));
+    assert!(std::fs::read_to_string(out.join("tradeoffs.md")).unwrap().contains("**Incomplete**"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -178,3 +178,52 @@ fn check_warns_about_an_uncorrected_softened_contact() {
     let default = check("default.ron", "");
     assert!(!default.contains("warning"), "{default}");
 }
+
+#[test]
+fn an_interrupted_validation_writes_what_it_has_and_exits_130() {
+    // A folder of one validation bed whose pour never settles: SIGINT stops it; validation.json says
+    // "complete": false and names the bed not validated.
+    let dir = std::env::temp_dir().join(format!("thermobed-validate-interrupted-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let beds = dir.join("beds");
+    std::fs::create_dir_all(&beds).unwrap();
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/validation/zbs_reference.ron"))
+        .unwrap()
+        .replace("min_steps: 2000, max_steps: 600000", "min_steps: 100000000, max_steps: 100000000");
+    assert!(text.contains("max_steps: 100000000"));
+    std::fs::write(beds.join("endless.ron"), text).unwrap();
+    let out = dir.join("out");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_thermobed"))
+        .args(["validate", "--dir"])
+        .arg(&beds)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !out.join("zbs_reference").exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // SAFETY: kill only sends a signal to the child started above.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(start.elapsed().as_secs() < 120, "took {:?} to stop", start.elapsed());
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("interrupted: 0 rows done; not run: zbs_reference (its pour was interrupted); wrote"),
+        "{stderr}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("validation.json")).unwrap()).unwrap();
+    assert_eq!(r["complete"], false);
+    assert_eq!(r["not_run"][0], "zbs_reference (its pour was interrupted)");
+    let bed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("zbs_reference/results.json")).unwrap()).unwrap();
+    assert_eq!(bed["complete"], false);
+    let _ = std::fs::remove_dir_all(&dir);
+}
