@@ -578,3 +578,57 @@ fn check_estimates_long_phases_and_their_recording() {
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+#[test]
+fn check_and_run_agree_on_the_stability_bound_at_its_edge() {
+    // Two materials, size distributions, a spheroid set and an initial velocity: `check` takes the
+    // bound from probe particles, `run` from the poured bed; a step just below it passes both, one
+    // just above is refused by both with the same message.
+    let tmp = scratch("step-edge");
+    let scenario = |dt: &str| {
+        format!(
+            r#"Scenario(
+    name: "edge",
+    seed: 3,
+    time_step: Fixed({dt}),
+    domain: (size: (0.02, 0.02, 0.04)),
+    materials: [
+        (name: "glass", density: 2500.0, youngs_modulus: 5e7, poisson_ratio: 0.3),
+        (name: "steel", density: 7800.0, youngs_modulus: 2e8, poisson_ratio: 0.3),
+    ],
+    contact: (damping: Restitution(0.3), friction: 0.5),
+    particles: [
+        (material: "glass", shape: Sphere(radius: 0.001), count: 200, size: LogNormal(sigma: 0.3)),
+        (material: "steel", shape: Spheroid(diameter: 0.0015, aspect_ratio: 2.0), count: 50, size: Normal(std: 0.2)),
+    ],
+    phases: [Pack(velocity: (0.0, 0.0, -0.5), settle: (min_steps: 10, max_steps: 20, check_every: 10))],
+)"#
+        )
+    };
+    let file = tmp.join("edge.ron");
+    let arg = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let f = file.display().to_string();
+    std::fs::write(&file, scenario("1e-3")).unwrap();
+    let out = run_bin(&arg(&["check", &f]), &tmp).unwrap();
+    let bound: f64 = out
+        .stderr
+        .split("above the stability bound ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no bound in {:?}", out.stderr));
+    let run_out = tmp.join("out").display().to_string();
+    for (factor, ok) in [(1.0 - 1e-3, true), (1.0 + 1e-3, false)] {
+        let dt = format!("{:e}", bound * factor);
+        std::fs::write(&file, scenario(&dt)).unwrap();
+        let c = run_bin(&arg(&["check", &f]), &tmp).unwrap();
+        let r = run_bin(&arg(&["run", &f, "--out", &run_out, "--threads", "1", "--no-record"]), &tmp).unwrap();
+        assert_eq!(c.code == Some(0), ok, "check, dt {dt}: {}", c.stderr);
+        assert_eq!(r.code == Some(0), ok, "run, dt {dt}: {}", r.stderr);
+        if !ok {
+            let line = |s: &str| s.lines().find(|l| l.starts_with("error: ")).unwrap_or("").to_string();
+            assert_eq!(line(&c.stderr), line(&r.stderr));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}

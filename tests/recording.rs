@@ -125,8 +125,10 @@ fn an_interrupted_run_leaves_readable_outputs() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join("scenarios/quickstart.ron"))
         .unwrap()
-        .replace("min_steps: 2000, max_steps: 60000", "min_steps: 100000000, max_steps: 100000000");
-    assert!(text.contains("max_steps: 100000000"));
+        .replace("min_steps: 2000, max_steps: 60000", "min_steps: 10000000, max_steps: 10000000");
+    // 10^7 steps: far more than the test waits for, with a recording estimate (0.6 GB) that a
+    // small disk still has room for (`run` refuses a recording beyond the free space).
+    assert!(text.contains("max_steps: 10000000"));
     let file = dir.join("endless.ron");
     std::fs::write(&file, text).unwrap();
     let out = dir.join("out");
@@ -166,7 +168,7 @@ fn an_interrupted_run_leaves_readable_outputs() {
     assert_eq!(r["complete"], false);
     assert_eq!(r["interrupted"]["phase"], "Pack");
     let steps = r["interrupted"]["step"].as_u64().unwrap();
-    assert!(steps > 0 && steps < 100_000_000 && r["steps"].as_u64() == Some(steps), "{}", r["interrupted"]);
+    assert!(steps > 0 && steps < 10_000_000 && r["steps"].as_u64() == Some(steps), "{}", r["interrupted"]);
     assert!(r.get("etc_w_per_m_k").is_none(), "no Thermal phase ran");
     let rrd = out.join("bed.rrd");
     assert!(rrd.is_file() && !out.join("bed.rrd.partial").exists());
