@@ -550,12 +550,17 @@ fn bed_reuse(s: &Scenario, paths: &[String], cases: &[SweepCase]) -> (Option<Bed
 /// Check what the cases need from outside their text before anything runs: `Import` files, heat
 /// models.
 pub fn check_cases(ls: &LoadedScenario, plan: &SweepPlan, registry: &ModelRegistry) -> Result<()> {
+    let in_case = |mut e: ScenarioError, c: &SweepCase| {
+        e.message += &format!(" (in sweep case {}: {})", c.index, c.describe(&plan.paths));
+        e
+    };
     for c in &plan.cases {
         scenario::preflight(&c.scenario)?;
+        crate::estimate::check_memory(&c.scenario, &crate::estimate::estimate(&c.scenario))
+            .map_err(|e| in_case(e, c))?;
         if c.scenario.scenario.heat.is_some() {
-            crate::thermal::heat_models(&c.scenario.scenario, registry).map_err(|e| {
-                anyhow!("{} (in sweep case {}: {})", ls.annotate(&format!("{e:#}")), c.index, c.describe(&plan.paths))
-            })?;
+            crate::thermal::heat_models(&c.scenario.scenario, registry)
+                .map_err(|e| in_case(ls.annotate(&format!("{e:#}")), c))?;
         }
     }
     Ok(())
@@ -820,6 +825,10 @@ pub fn run_sweep(
             sc.spawn(|| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(per_pool).build();
                 loop {
+                    // SIGINT/SIGTERM: no new case starts (a running one stops at its step boundary).
+                    if crate::interrupt::requested() {
+                        break;
+                    }
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     if i >= n {
                         break;
@@ -1304,7 +1313,38 @@ pub fn run_sweep_cli(
         t.min(n),
         if plan.bed.is_some() { "; only thermal fields vary: the bed is built once and shared" } else { "" }
     );
-    let o = run_sweep(ls, plan, &SweepOptions { out_dir: out_dir.to_path_buf(), threads, timings: false }, registry)?;
+    // Ctrl-C or SIGTERM from here on: the running cases stop at their next step boundary (their
+    // results.json marked "complete": false), no further case starts, sweep.csv is gathered from
+    // what there is, and the command exits 130.
+    crate::interrupt::install();
+    let r = run_sweep(ls, plan, &SweepOptions { out_dir: out_dir.to_path_buf(), threads, timings: false }, registry);
+    if crate::interrupt::requested() {
+        let g = gather(out_dir);
+        let (done, stopped, not_run) = match &g {
+            Ok(g) => (
+                g.cases.iter().filter(|c| c.results.is_ok()).count(),
+                g.cases
+                    .iter()
+                    .filter(|c| c.results.as_ref().is_err_and(|e| e.starts_with("incomplete: ")))
+                    .map(|c| c.index.to_string())
+                    .collect::<Vec<_>>(),
+                g.missing().iter().map(|c| c.index.to_string()).collect::<Vec<_>>(),
+            ),
+            Err(_) => (0, Vec::new(), (0..n).map(|i| i.to_string()).collect()),
+        };
+        eprintln!(
+            "interrupted: {done} of {n} cases complete; stopped during the case (results.json \"complete\": false): {}; \
+             not run: {}; {}",
+            if stopped.is_empty() { "none".to_string() } else { stopped.join(", ") },
+            if not_run.is_empty() { "none".to_string() } else { not_run.join(", ") },
+            match &g {
+                Ok(g) => format!("wrote {} (the cases not complete have their state in its `error` column)", g.csv.display()),
+                Err(e) => format!("no sweep.csv: {e:#}"),
+            }
+        );
+        std::process::exit(130);
+    }
+    let o = r?;
     let failed: Vec<&CaseOutcome> = o.cases.iter().filter(|c| c.results.is_err()).collect();
     let mut stdout = std::io::stdout();
     let _ = writeln!(
