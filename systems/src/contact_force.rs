@@ -14,7 +14,8 @@ use crate::bodies::{Bodies, Poses};
 use crate::broadphase::{NeighborList, PairSlot};
 use crate::components::{Accumulators, ParticleIndex, Velocity};
 use crate::contacts::{ContactList, WallContactList};
-use crate::kernels::hertz_mindlin::{hertz_mindlin, van_der_waals, ContactKinematics, PairParams};
+use crate::kernels::hertz_mindlin::{hertz_mindlin, rolling_torque, van_der_waals, ContactKinematics, PairParams};
+use crate::kernels::hertz_mindlin_batch::{PairBatch, BATCH};
 use crate::material::MaterialTable;
 use crate::timestep::SimClock;
 use crate::walls::Domain;
@@ -223,47 +224,80 @@ pub fn contact_force(
     groups.into_par_iter().zip(dests).zip(offsets.par_iter()).for_each(|((group, buf), &lo)| {
         buf.fill([DVec3::ZERO; 2]);
         let slots = slots;
-        for c in group.iter_mut().flatten() {
-            let (i, j) = (c.i as usize, c.j as usize);
-            let (si, sj) = (i - lo, j - lo);
-            let inv_m = b.inv_mass[i] + b.inv_mass[j];
-            if inv_m == 0.0 {
-                // Two fixed bodies: nothing moves, no force.
-                c.normal_force = 0.0;
-                continue;
+        let mut batch = Box::<PairBatch>::default();
+        // Contact (index in its chunk) of each filled lane.
+        let mut lane_of = [0u32; BATCH];
+        for chunk in group.iter_mut() {
+            for stretch in chunk.chunks_mut(BATCH) {
+                // Gather: one lane per contact with a moving body, in contact order.
+                let mut lanes = 0;
+                for (q, c) in stretch.iter_mut().enumerate() {
+                    let (i, j) = (c.i as usize, c.j as usize);
+                    let inv_m = b.inv_mass[i] + b.inv_mass[j];
+                    if inv_m == 0.0 {
+                        // Two fixed bodies: nothing moves, no force.
+                        c.normal_force = 0.0;
+                        continue;
+                    }
+                    assert!((c.slot as usize) < nslots);
+                    // SAFETY: see `Slots`.
+                    let slot = unsafe { &*slots.0.add(c.slot as usize) };
+                    // History written at the previous step is live; older history means the pair
+                    // separated.
+                    let history = if slot.stamp == stamp_prev { slot.history } else { DVec3::ZERO };
+                    let k = lanes;
+                    lane_of[k] = q as u32;
+                    lanes += 1;
+                    let lever_j = c.lever_j(c.branch(poses, &domain));
+                    let (ui, uj) = (&vel[i], &vel[j]);
+                    let put = |a: &mut [[f64; BATCH]; 3], v: DVec3| {
+                        a[0][k] = v.x;
+                        a[1][k] = v.y;
+                        a[2][k] = v.z;
+                    };
+                    put(&mut batch.n, c.normal);
+                    put(&mut batch.lever_i, c.lever_i);
+                    put(&mut batch.lever_j, lever_j);
+                    put(&mut batch.v_i, ui.linear);
+                    put(&mut batch.w_i, ui.angular);
+                    put(&mut batch.v_j, uj.linear);
+                    put(&mut batch.w_j, uj.angular);
+                    put(&mut batch.history, history);
+                    batch.gap[k] = c.gap;
+                    batch.r_eff[k] = c.r_eff;
+                    batch.inv_m[k] = inv_m;
+                    batch.set_params(k, table.pair(b.material[i], b.material[j]));
+                }
+                batch.run(dt);
+                // Scatter, in contact order.
+                for (k, &q) in lane_of[..lanes].iter().enumerate() {
+                    let c = &mut stretch[q as usize];
+                    let (i, j) = (c.i as usize, c.j as usize);
+                    let (si, sj) = (i - lo, j - lo);
+                    let get = |a: &[[f64; BATCH]; 3]| DVec3::new(a[0][k], a[1][k], a[2][k]);
+                    let f = get(&batch.force);
+                    let t = if rolling && c.gap < 0.0 {
+                        let p = table.pair(b.material[i], b.material[j]);
+                        let inv_i = (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j));
+                        let i_eff = if p.rolling_friction > 0.0 { 1.0 / inv_i } else { 0.0 };
+                        let omega_rel = vel[i].angular - vel[j].angular;
+                        rolling_torque(p, c.normal, c.r_eff, batch.f_n[k], omega_rel, i_eff, dt)
+                    } else {
+                        DVec3::ZERO
+                    };
+                    c.normal_force = -f.dot(c.normal) as f32;
+                    // SAFETY: see `Slots`.
+                    let slot = unsafe { &mut *slots.0.add(c.slot as usize) };
+                    slot.history = get(&batch.history);
+                    slot.stamp = stamp_now;
+                    let bi = &mut buf[si];
+                    bi[0] += f;
+                    bi[1] += get(&batch.torque_i) + t;
+                    let bj = &mut buf[sj];
+                    bj[0] -= f;
+                    bj[1] -= get(&batch.torque_j) + t;
+                }
             }
-            assert!((c.slot as usize) < nslots);
-            // SAFETY: see `Slots`.
-            let slot = unsafe { &mut *slots.0.add(c.slot as usize) };
-            // History written at the previous step is live; older history means the pair separated.
-            let mut history = if slot.stamp == stamp_prev { slot.history } else { DVec3::ZERO };
-            let inv_i = if rolling { (b.inv_inertia[i] + b.inv_inertia[j]) * share(i).max(share(j)) } else { 1.0 };
-            let p = table.pair(b.material[i], b.material[j]);
-            let lever_j = c.lever_j(c.branch(poses, &domain));
-            let (ui, uj) = (&vel[i], &vel[j]);
-            let vi = ui.linear + ui.angular.cross(c.lever_i);
-            let vj = uj.linear + uj.angular.cross(lever_j);
-            let (f, t) = pair_force(
-                p,
-                c.normal,
-                c.gap,
-                c.r_eff,
-                inv_m,
-                inv_i,
-                vj - vi,
-                ui.angular - uj.angular,
-                dt,
-                &mut history,
-            );
-            c.normal_force = -f.dot(c.normal) as f32;
-            slot.history = history;
-            slot.stamp = stamp_now;
-            let bi = &mut buf[si];
-            bi[0] += f;
-            bi[1] += c.lever_i.cross(f) + t;
-            let bj = &mut buf[sj];
-            bj[0] -= f;
-            bj[1] -= lever_j.cross(f) + t;
         }
     });
     // The narrowphase fills each chunk by push (growth by doubling, capacity kept from step to

@@ -142,17 +142,26 @@ pub fn hertz_mindlin(p: &PairParams, k: &ContactKinematics, history: &mut DVec3)
 
     // Rolling friction: constant torque against the relative rolling, limited so that it can at most
     // stop the relative rotation within one step (otherwise it chatters at rest).
-    let mut rolling_torque = DVec3::ZERO;
-    if p.rolling_friction > 0.0 {
-        let w = k.omega_rel - k.omega_rel.dot(n) * n;
-        let wl = w.length();
-        if wl > 0.0 {
-            let m = (p.rolling_friction * k.r_eff * f_n).min(wl * k.i_eff / k.dt);
-            rolling_torque = -m * (w / wl);
-        }
-    }
+    let rolling_torque = rolling_torque(p, n, k.r_eff, f_n, k.omega_rel, k.i_eff, k.dt);
 
     ContactForce { force, rolling_torque, normal_elastic: f_el, sliding }
+}
+
+/// Rolling-friction torque on i [N m] for normal `n`, effective radius `r_eff`, clamped normal force
+/// `f_n`, relative angular velocity ω_i − ω_j `omega_rel` and effective moment of inertia `i_eff`
+/// (zero without rolling friction): μ_r R* f_n against the relative rolling, limited so that it can
+/// at most stop the relative rotation within one step.
+#[inline]
+pub fn rolling_torque(p: &PairParams, n: DVec3, r_eff: f64, f_n: f64, omega_rel: DVec3, i_eff: f64, dt: f64) -> DVec3 {
+    if p.rolling_friction > 0.0 {
+        let w = omega_rel - omega_rel.dot(n) * n;
+        let wl = w.length();
+        if wl > 0.0 {
+            let m = (p.rolling_friction * r_eff * f_n).min(wl * i_eff / dt);
+            return -m * (w / wl);
+        }
+    }
+    DVec3::ZERO
 }
 
 /// Magnitude of the van der Waals attraction [N] at surface gap `gap` (negative when overlapping)

@@ -2,5 +2,6 @@
 //! feed them from the ECS.
 
 pub mod hertz_mindlin;
+pub mod hertz_mindlin_batch;
 pub mod restitution;
 pub mod rotation;
