@@ -147,6 +147,103 @@ pub fn sphere_sphere(ri: f64, rj: f64, branch: DVec3) -> PairGeometry {
     }
 }
 
+/// Pairs per [`SphereBatch`].
+const SPHERE_BATCH: usize = 32;
+
+/// [`sphere_sphere`] for [`SPHERE_BATCH`] candidate pairs at once, one array per quantity: a
+/// branch-free lane loop that compiles to packed arithmetic (AVX2 where the processor has it, checked
+/// at run time; SSE2 otherwise), with the operations of [`sphere_sphere`] in the same order, so the
+/// same bits (no fused multiply-adds; square roots and divisions are correctly rounded).
+#[derive(Clone, Debug)]
+#[repr(C, align(64))]
+struct SphereBatch {
+    /// In: branch vector x_j − x_i (minimum image) and the two radii.
+    branch: [[f64; SPHERE_BATCH]; 3],
+    ri: [f64; SPHERE_BATCH],
+    rj: [f64; SPHERE_BATCH],
+    /// Out: |branch|² and (r_i + r_j + near)²: the pair is recorded if the first is below.
+    d2: [f64; SPHERE_BATCH],
+    reach2: [f64; SPHERE_BATCH],
+    /// Out: the fields of [`sphere_sphere`]'s [`PairGeometry`] (k = 1/R*).
+    normal: [[f64; SPHERE_BATCH]; 3],
+    gap: [f64; SPHERE_BATCH],
+    lever_i: [[f64; SPHERE_BATCH]; 3],
+    r_eff: [f64; SPHERE_BATCH],
+    k: [f64; SPHERE_BATCH],
+    inv_ri: [f64; SPHERE_BATCH],
+    inv_rj: [f64; SPHERE_BATCH],
+}
+
+impl Default for SphereBatch {
+    fn default() -> Self {
+        let z = [0.0; SPHERE_BATCH];
+        SphereBatch {
+            branch: [z; 3],
+            ri: [1.0; SPHERE_BATCH],
+            rj: [1.0; SPHERE_BATCH],
+            d2: z,
+            reach2: z,
+            normal: [z; 3],
+            gap: z,
+            lever_i: [z; 3],
+            r_eff: z,
+            k: z,
+            inv_ri: z,
+            inv_rj: z,
+        }
+    }
+}
+
+impl SphereBatch {
+    fn run(&mut self, near: f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            unsafe { self.run_avx2(near) };
+            return;
+        }
+        self.lanes(near);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(&mut self, near: f64) {
+        self.lanes(near);
+    }
+
+    #[inline(always)]
+    fn lanes(&mut self, near: f64) {
+        for l in 0..SPHERE_BATCH {
+            let branch = DVec3::new(self.branch[0][l], self.branch[1][l], self.branch[2][l]);
+            let (ri, rj) = (self.ri[l], self.rj[l]);
+            let reach = ri + rj + near;
+            self.reach2[l] = reach * reach;
+            let d2 = branch.length_squared();
+            self.d2[l] = d2;
+            let dist = d2.sqrt();
+            let unit = branch / dist;
+            // `if dist > 0.0 { unit } else { DVec3::Z }`, component-wise (a vector select).
+            let normal = DVec3::new(
+                if dist > 0.0 { unit.x } else { 0.0 },
+                if dist > 0.0 { unit.y } else { 0.0 },
+                if dist > 0.0 { unit.z } else { 1.0 },
+            );
+            let gap = dist - ri - rj;
+            let r_eff = ri * rj / (ri + rj);
+            let lever_i = (ri + 0.5 * gap) * normal;
+            for a in 0..3 {
+                self.normal[a][l] = normal[a];
+                self.lever_i[a][l] = lever_i[a];
+            }
+            self.gap[l] = gap;
+            self.r_eff[l] = r_eff;
+            self.k[l] = 1.0 / r_eff;
+            self.inv_ri[l] = 1.0 / ri;
+            self.inv_rj[l] = 1.0 / rj;
+        }
+    }
+}
+
 /// Sphere–plane geometry for a sphere of radius `r` at `x`.
 #[inline]
 pub fn sphere_wall(r: f64, x: DVec3, wall: &Wall) -> PairGeometry {
@@ -702,7 +799,50 @@ pub fn narrowphase(
         }
         st
     };
-    let total = if list.track_normals {
+    // A bed of spheres only: the candidate pairs in batches (the same results as `chunk`).
+    let sphere_chunk = |c: usize, out: &mut Vec<Contact>| {
+        out.clear();
+        let mut g = Box::<SphereBatch>::default();
+        let hi = ((c + 1) * SLOT_CHUNK).min(slots.len());
+        for start in (c * SLOT_CHUNK..hi).step_by(SPHERE_BATCH) {
+            let stretch = &slots[start..(start + SPHERE_BATCH).min(hi)];
+            for (l, s) in stretch.iter().enumerate() {
+                let (i, j) = (s.i as usize, s.j as usize);
+                let branch = domain.min_image(pos[j] - pos[i]);
+                g.branch[0][l] = branch.x;
+                g.branch[1][l] = branch.y;
+                g.branch[2][l] = branch.z;
+                g.ri[l] = radius[i];
+                g.rj[l] = radius[j];
+            }
+            g.run(near);
+            for (l, s) in stretch.iter().enumerate() {
+                if g.d2[l] >= g.reach2[l] {
+                    continue;
+                }
+                let v = |a: &[[f64; SPHERE_BATCH]; 3]| DVec3::new(a[0][l], a[1][l], a[2][l]);
+                let k = g.k[l] as f32;
+                out.push(Contact {
+                    i: s.i,
+                    j: s.j,
+                    slot: (start + l) as u32, // < u32::MAX: the broadphase refuses larger lists
+                    normal: v(&g.normal),
+                    gap: g.gap[l],
+                    lever_i: v(&g.lever_i),
+                    r_eff: g.r_eff[l],
+                    relative_curvature: [k, k],
+                    surface_curvature: [g.inv_ri[l] as f32, g.inv_rj[l] as f32],
+                    normal_force: 0.0,
+                });
+            }
+        }
+    };
+    // (The bounding radius of a sphere is its radius: `radius` serves for both.)
+    let spheres_only = !list.track_normals && shape.iter().all(Shape::is_sphere);
+    let total = if spheres_only {
+        contacts.chunks.par_iter_mut().enumerate().for_each(|(c, out)| sphere_chunk(c, out));
+        NarrowphaseStats::default()
+    } else if list.track_normals {
         contacts
             .chunks
             .par_iter_mut()
