@@ -227,6 +227,8 @@ pub fn contact_force(
         let mut batch = Box::<PairBatch>::default();
         // Contact (index in its chunk) of each filled lane.
         let mut lane_of = [0u32; BATCH];
+        // Materials (i << 16 | j) whose parameters each lane holds.
+        let mut lane_pair = [u32::MAX; BATCH];
         for chunk in group.iter_mut() {
             for stretch in chunk.chunks_mut(BATCH) {
                 // Gather: one lane per contact with a moving body, in contact order.
@@ -266,7 +268,12 @@ pub fn contact_force(
                     batch.gap[k] = c.gap;
                     batch.r_eff[k] = c.r_eff;
                     batch.inv_m[k] = inv_m;
-                    batch.set_params(k, table.pair(b.material[i], b.material[j]));
+                    // Lanes keep their parameters from stretch to stretch: set only on a change.
+                    let pair = (b.material[i] as u32) << 16 | b.material[j] as u32;
+                    if lane_pair[k] != pair {
+                        batch.set_params(k, table.pair(b.material[i], b.material[j]));
+                        lane_pair[k] = pair;
+                    }
                 }
                 batch.run(dt);
                 // Scatter, in contact order.
@@ -288,7 +295,7 @@ pub fn contact_force(
                     c.normal_force = -f.dot(c.normal) as f32;
                     // SAFETY: see `Slots`.
                     let slot = unsafe { &mut *slots.0.add(c.slot as usize) };
-                    slot.history = get(&batch.history);
+                    slot.history = get(&batch.history_out);
                     slot.stamp = stamp_now;
                     let bi = &mut buf[si];
                     bi[0] += f;

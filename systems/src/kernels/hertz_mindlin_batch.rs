@@ -46,7 +46,7 @@ pub struct PairBatch {
     /// Contact point relative to the centre of i and of j [m].
     pub lever_i: [Lanes; 3],
     pub lever_j: [Lanes; 3],
-    /// Tangential history δ_t [m]: in, the stored value (zero if stale); out, the updated value.
+    /// Tangential history δ_t [m] at the start of the step (zero if stale).
     pub history: [Lanes; 3],
     /// Contact parameters of the lane's pair of materials ([`PairParams`]).
     pub e_star: Lanes,
@@ -55,6 +55,8 @@ pub struct PairBatch {
     pub friction: Lanes,
     pub slip_factor: Lanes,
     pub sqrt_slip_factor: Lanes,
+    /// Out: the updated tangential history δ_t [m].
+    pub history_out: [Lanes; 3],
     /// Out: force on i [N] (j gets the opposite).
     pub force: [Lanes; 3],
     /// Out: clamped normal force magnitude f_n ≥ 0 [N] (what rolling friction scales with).
@@ -80,6 +82,7 @@ impl Default for PairBatch {
             lever_i: z3,
             lever_j: z3,
             history: z3,
+            history_out: z3,
             e_star: z,
             c_n: z,
             c_t: z,
@@ -131,20 +134,35 @@ impl PairBatch {
             unsafe { self.run_avx2(dt) };
             return;
         }
-        self.lanes(dt);
+        self.run_portable(dt);
     }
 
-    /// The same loop compiled for AVX2 (4 f64 per instruction).
+    /// The loop compiled for AVX2 (4 f64 per instruction).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn run_avx2(&mut self, dt: f64) {
-        self.lanes(dt);
+        if self.lanes::<false>(dt) {
+            self.lanes::<true>(dt);
+        }
+    }
+
+    /// The loop for the baseline instruction set.
+    fn run_portable(&mut self, dt: f64) {
+        if self.lanes::<false>(dt) {
+            self.lanes::<true>(dt);
+        }
     }
 
     /// The lane loop: [`hertz_mindlin`](super::hertz_mindlin::hertz_mindlin) (without rolling
-    /// friction) and the relative velocity at the contact point, branch-free.
+    /// friction) and the relative velocity at the contact point, branch-free. Two rare branches
+    /// cost a square root and a division each in every lane: the exact length correction of a
+    /// history that is far out of the tangent plane, and the Coulomb cap of a sticking force.
+    /// Without `FULL` they are left out, and the loop returns whether some lane needed one of them
+    /// (its results are then incomplete: run again with `FULL`, which gives every lane in full).
     #[inline(always)]
-    fn lanes(&mut self, dt: f64) {
+    fn lanes<const FULL: bool>(&mut self, dt: f64) -> bool {
+        // 1.0 where a lane needs a left-out branch (a mask the loop stores like its other results).
+        let mut need = [0.0f64; BATCH];
         for k in 0..BATCH {
             let n = get(&self.n, k);
             let gap = self.gap[k];
@@ -175,8 +193,9 @@ impl PairBatch {
             let rotated = hist - dn * n;
             let c2 = dn * dn / old2;
             let series = 1.0 + 0.5 * c2 + 0.375 * c2 * c2;
-            let exact = (1.0 / (1.0 - c2).max(1e-300)).sqrt();
+            let exact = if FULL { (1.0 / (1.0 - c2).max(1e-300)).sqrt() } else { series };
             let mut xi = select(old2 > 0.0, rotated * if c2 < 1e-6 { series } else { exact }, hist);
+            let need_exact = old2 > 0.0 && !(c2 < 1e-6);
 
             let v_t = v_rel - vn * n;
             xi += v_t * dt;
@@ -197,10 +216,12 @@ impl PairBatch {
             let eta_t = 2.0 * c_t * sqrt_m_kn * sqrt_s.sqrt() / sqrt_slip_factor;
             let ft = (elastic * inv_len) * xi + eta_t * v_t;
             let mag2 = ft.length_squared();
-            let ft = select(mag2 > coulomb * coulomb, ft * (coulomb / mag2.sqrt()), ft);
+            let capped = mag2 > coulomb * coulomb;
+            let ft = if FULL { select(capped, ft * (coulomb / mag2.sqrt()), ft) } else { ft };
 
             let tangential = xi2 > 0.0 && xi_max > 0.0;
             let sliding = ratio >= 1.0;
+            need[k] = if touch && (need_exact || (tangential && !sliding && capped)) { 1.0 } else { 0.0 };
             let force = select(tangential, force_n + select(sliding, f_slide, ft), force_n);
             let xi = select(
                 tangential,
@@ -209,12 +230,13 @@ impl PairBatch {
             );
 
             let force = select(touch, force, DVec3::ZERO);
-            put(&mut self.history, k, select(touch, xi, DVec3::ZERO));
+            put(&mut self.history_out, k, select(touch, xi, DVec3::ZERO));
             put(&mut self.force, k, force);
             self.f_n[k] = if touch { f_n } else { 0.0 };
             put(&mut self.torque_i, k, lever_i.cross(force));
             put(&mut self.torque_j, k, lever_j.cross(force));
         }
+        !FULL && need.iter().any(|&x| x != 0.0)
     }
 }
 
@@ -308,13 +330,13 @@ mod tests {
             }
             // The dispatched loop (AVX2 where the processor has it) and the portable one.
             let mut portable = b.clone();
-            portable.lanes(1e-5);
+            portable.run_portable(1e-5);
             b.run(1e-5);
             for out in [&b, &portable] {
                 for (k, (f, h, ti, tj)) in expect.iter().enumerate() {
                     let bits = |v: DVec3| v.to_array().map(f64::to_bits);
                     assert_eq!(bits(get(&out.force, k)), bits(*f), "force, round {round} lane {k}");
-                    assert_eq!(bits(get(&out.history, k)), bits(*h), "history, round {round} lane {k}");
+                    assert_eq!(bits(get(&out.history_out, k)), bits(*h), "history, round {round} lane {k}");
                     assert_eq!(bits(get(&out.torque_i, k)), bits(*ti), "torque i, round {round} lane {k}");
                     assert_eq!(bits(get(&out.torque_j, k)), bits(*tj), "torque j, round {round} lane {k}");
                     checked += 1;
