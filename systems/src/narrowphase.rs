@@ -816,13 +816,15 @@ pub fn narrowphase(
                 g.rj[l] = radius[j];
             }
             g.run(near);
+            // Every lane is written at the end of the list and kept (the length advanced) if in
+            // range: no branch on the outcome, which is as good as random.
+            out.reserve(SPHERE_BATCH);
+            let spare = out.spare_capacity_mut();
+            let mut kept = 0;
             for (l, s) in stretch.iter().enumerate() {
-                if g.d2[l] >= g.reach2[l] {
-                    continue;
-                }
                 let v = |a: &[[f64; SPHERE_BATCH]; 3]| DVec3::new(a[0][l], a[1][l], a[2][l]);
                 let k = g.k[l] as f32;
-                out.push(Contact {
+                spare[kept].write(Contact {
                     i: s.i,
                     j: s.j,
                     slot: (start + l) as u32, // < u32::MAX: the broadphase refuses larger lists
@@ -834,7 +836,11 @@ pub fn narrowphase(
                     surface_curvature: [g.inv_ri[l] as f32, g.inv_rj[l] as f32],
                     normal_force: 0.0,
                 });
+                kept += !(g.d2[l] >= g.reach2[l]) as usize;
             }
+            // SAFETY: the first `kept` spare elements were written just above (`kept` ≤ the stretch
+            // length ≤ the reserved SPHERE_BATCH).
+            unsafe { out.set_len(out.len() + kept) };
         }
     };
     // (The bounding radius of a sphere is its radius: `radius` serves for both.)
