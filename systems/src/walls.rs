@@ -54,20 +54,10 @@ impl Domain {
     #[inline]
     pub fn min_image(&self, mut d: DVec3) -> DVec3 {
         if self.periodic[0] {
-            let l = self.size.x;
-            if d.x > 0.5 * l {
-                d.x -= l;
-            } else if d.x < -0.5 * l {
-                d.x += l;
-            }
+            d.x = nearest_image(d.x, self.size.x);
         }
         if self.periodic[1] {
-            let l = self.size.y;
-            if d.y > 0.5 * l {
-                d.y -= l;
-            } else if d.y < -0.5 * l {
-                d.y += l;
-            }
+            d.y = nearest_image(d.y, self.size.y);
         }
         d
     }
@@ -95,5 +85,20 @@ impl Domain {
     /// Cross-section area A = Lx·Ly [m²].
     pub fn area(&self) -> f64 {
         self.size.x * self.size.y
+    }
+}
+
+/// `x − l` if x > l/2, `x + l` if x < −l/2, else `x`: both shifts computed and one selected, so
+/// that the compiler can use a select instead of a branch (which pairs across the periodic
+/// boundary, scattered through the pair lists, would mispredict).
+#[inline(always)]
+fn nearest_image(x: f64, l: f64) -> f64 {
+    let h = 0.5 * l;
+    let (down, up) = (x - l, x + l);
+    let y = if x < -h { up } else { x };
+    if x > h {
+        down
+    } else {
+        y
     }
 }
