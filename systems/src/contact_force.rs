@@ -411,7 +411,9 @@ pub fn van_der_waals_force(
 
 /// Sum contact forces and gravity into each particle's [`Accumulators`]: the first group's sum
 /// (already in the accumulators when [`ForceBuffers::direct`], else in its buffer), then gravity,
-/// then the other groups' buffers (overwriting what the accumulators held before the step).
+/// then the other groups' buffers (overwriting what the accumulators held before the step). Each
+/// particle's sum is its own, in that fixed order: in parallel over chunks of particles when the
+/// accumulators are in index order, which does not change a bit.
 pub fn gather_forces(
     bodies: Res<Bodies>,
     domain: Res<Domain>,
@@ -421,12 +423,10 @@ pub fn gather_forces(
     let g = domain.gravity;
     let parts = &buffers.parts;
     let offsets = &buffers.offsets;
-    // Sequential: the per-particle work is a few additions, less than collecting the items for rayon.
-    for (idx, mut acc) in q.iter_mut() {
-        let i = idx.0 as usize;
-        let acc = acc.bypass_change_detection();
-        let (mut f, mut t) = if buffers.direct {
-            (acc.force, acc.torque)
+    let direct = buffers.direct;
+    let one = |i: usize, acc: &mut [DVec3; 2]| {
+        let (mut f, mut t) = if direct {
+            (acc[0], acc[1])
         } else {
             parts.first().and_then(|p| p.get(i)).map_or((DVec3::ZERO, DVec3::ZERO), |ft| (ft[0], ft[1]))
         };
@@ -437,7 +437,24 @@ pub fn gather_forces(
                 t += ft[1];
             }
         }
-        acc.force = f;
-        acc.torque = t;
+        *acc = [f, t];
+    };
+    let n = bodies.len();
+    if let Some(rows) = accumulators_by_index(&mut q, n) {
+        rows.par_chunks_mut(GATHER_CHUNK).enumerate().for_each(|(c, rows)| {
+            for (k, row) in rows.iter_mut().enumerate() {
+                one(c * GATHER_CHUNK + k, row);
+            }
+        });
+        return;
+    }
+    for (idx, mut acc) in q.iter_mut() {
+        let acc = acc.bypass_change_detection();
+        let mut row = [acc.force, acc.torque];
+        one(idx.0 as usize, &mut row);
+        [acc.force, acc.torque] = row;
     }
 }
+
+/// Particles per parallel task of [`gather_forces`].
+const GATHER_CHUNK: usize = 2048;
