@@ -145,8 +145,12 @@ fn step_stretch(p: &mut [Pose], v: &mut [Velocity], m: &[MassProps], a: &[Accumu
                 let v3 = |a: &[[f64; LANES]; 3]| DVec3::new(a[0][k], a[1][k], a[2][k]);
                 vel.linear = v3(&b.linear);
                 vel.angular = v3(&b.angular);
-                pose.orientation =
-                    DQuat::from_xyzw(b.orientation[0][k], b.orientation[1][k], b.orientation[2][k], b.orientation[3][k]);
+                pose.orientation = DQuat::from_xyzw(
+                    b.orientation[0][k],
+                    b.orientation[1][k],
+                    b.orientation[2][k],
+                    b.orientation[3][k],
+                );
                 pose.position = domain.wrap(v3(&b.position));
             }
         } else {

@@ -223,11 +223,7 @@ impl PairBatch {
             let sliding = ratio >= 1.0;
             need[k] = if touch && (need_exact || (tangential && !sliding && capped)) { 1.0 } else { 0.0 };
             let force = select(tangential, force_n + select(sliding, f_slide, ft), force_n);
-            let xi = select(
-                tangential,
-                select(sliding, xi_slide, xi),
-                select(xi_max <= 0.0, DVec3::ZERO, xi),
-            );
+            let xi = select(tangential, select(sliding, xi_slide, xi), select(xi_max <= 0.0, DVec3::ZERO, xi));
 
             let force = select(touch, force, DVec3::ZERO);
             put(&mut self.history_out, k, select(touch, xi, DVec3::ZERO));
@@ -319,7 +315,13 @@ mod tests {
                         dt: 1e-5,
                     };
                     let f = hertz_mindlin(&p, &kin, &mut h);
-                    kinds[if f.sliding { 1 } else if h == DVec3::ZERO { 2 } else { 0 }] += 1;
+                    kinds[if f.sliding {
+                        1
+                    } else if h == DVec3::ZERO {
+                        2
+                    } else {
+                        0
+                    }] += 1;
                     f.force
                 } else {
                     kinds[3] += 1;
