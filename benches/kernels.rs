@@ -1,6 +1,7 @@
 //! Micro-benchmarks behind figures quoted in docs/performance.md (a program, not a test):
 //! `cargo bench --bench kernels`
-//! - the Hertz–Mindlin kernel alone, ns per call, on static-contact inputs;
+//! - the Hertz–Mindlin kernel alone, ns per call, on static-contact inputs, and the same contacts in
+//!   the batched kernel (structure of arrays, as the contact force stage runs it), ns per contact;
 //! - the narrowphase pair geometry of touching α = 2 prolate spheroids (random orientations,
 //!   overlap 1 µm, warm-started from last step's normal moved by ~1e-6 rad and stored in f32), ns
 //!   per call (including the per-call shape matrices, which the engine computes once per body);
@@ -13,6 +14,7 @@ use rayon::prelude::*;
 use thermobed::systems::glam::DQuat;
 use thermobed::systems::glam::DVec3;
 use thermobed::systems::kernels::hertz_mindlin::{hertz_mindlin, ContactKinematics, PairParams};
+use thermobed::systems::kernels::hertz_mindlin_batch::{PairBatch, BATCH};
 use thermobed::systems::narrowphase::pair_geometry;
 use thermobed::systems::shape::Shape;
 
@@ -62,6 +64,40 @@ fn main() {
         "hertz_mindlin_ns_per_call={:.1} (checksum {:.3e})",
         t.elapsed().as_nanos() as f64 / (reps * n) as f64,
         acc.x
+    );
+
+    // The same contacts in batches of BATCH lanes (structure of arrays), as the contact force stage
+    // runs them: the bits of each result are those of the scalar kernel.
+    let mut batches: Vec<PairBatch> = Vec::new();
+    for (i, k) in ks.iter().enumerate() {
+        if i % BATCH == 0 {
+            batches.push(PairBatch::default());
+        }
+        let (b, l) = (batches.last_mut().unwrap(), i % BATCH);
+        // The scalar loop's starting history; relative velocity all in v_j (no spin).
+        let h = DVec3::new(1e-9 * (i % 7) as f64, 2e-9, 0.0);
+        for a in 0..3 {
+            b.n[a][l] = k.normal[a];
+            b.v_j[a][l] = k.v_rel[a];
+            b.history[a][l] = h[a];
+        }
+        b.gap[l] = -k.overlap;
+        b.r_eff[l] = k.r_eff;
+        b.inv_m[l] = 1.0 / k.m_eff;
+        b.set_params(l, &p);
+    }
+    let t = Instant::now();
+    let mut acc = 0.0;
+    for _ in 0..reps {
+        for b in batches.iter_mut() {
+            b.run(1e-5);
+            b.history = b.history_out; // carried to the next step, as the contact force stage does
+            acc += b.force[0][0];
+        }
+    }
+    println!(
+        "hertz_mindlin_batch_ns_per_contact={:.1} (batches of {BATCH}; checksum {acc:.3e})",
+        t.elapsed().as_nanos() as f64 / (reps * batches.len() * BATCH) as f64
     );
 
     // Touching spheroid pairs as in a settled bed.
