@@ -18,6 +18,7 @@
 use std::collections::HashMap;
 
 use glam::DVec3;
+use rayon::prelude::*;
 use voro_rs::prelude::*;
 
 use crate::walls::Domain;
@@ -52,6 +53,13 @@ impl Faces {
     }
 }
 
+/// One computed cell: the particle, its volume and its faces (neighbour id, area).
+struct Cell {
+    id: i32,
+    volume: f64,
+    faces: Vec<(i32, f64)>,
+}
+
 /// Radical tessellation of spheres at `centres` [m] with `radii` [m] in `domain` (periodic along
 /// its periodic axes; along z from the lowest sphere bottom to the highest top, or the box if it
 /// is larger). Each face's area is the mean of its two sides (they agree to round-off).
@@ -69,7 +77,6 @@ pub fn radical_faces(centres: &[DVec3], radii: &[f64], domain: &Domain) -> Faces
     let edge = (vol * 5.0 / n as f64).cbrt();
     let blocks = |a: usize| (((hi[a] - lo[a]) / edge).round() as i32).max(1);
     let periodic = [domain.periodic[0], domain.periodic[1], false];
-    let mut con = ContainerRad::new(lo, hi, [blocks(0), blocks(1), blocks(2)], periodic);
     // Inserted in an order of the positions alone, so that the same bed numbered differently (an
     // exported and imported packing) gets the same cells to the last bit: voro++'s results depend
     // on the order particles sit in its blocks where faces are nearly degenerate.
@@ -79,36 +86,60 @@ pub fn radical_faces(centres: &[DVec3], radii: &[f64], domain: &Domain) -> Faces
         let (p, q) = (wrapped[a], wrapped[b]);
         p.z.total_cmp(&q.z).then(p.y.total_cmp(&q.y)).then(p.x.total_cmp(&q.x)).then(radii[a].total_cmp(&radii[b]))
     });
-    for &i in &order {
-        let p = wrapped[i];
-        con.put(i as i32, [p.x, p.y, p.z], radii[i]);
-    }
+    let blocks = [blocks(0), blocks(1), blocks(2)];
+    // The cells are computed in parallel: every worker fills its own container with the whole bed
+    // (the same particles in the same order, so the same cells to the last bit) and computes the
+    // cells of one contiguous stretch of voro++'s loop; the stretches are then merged in loop
+    // order, so the sums below are those of one sequential loop, whatever the number of workers.
+    let workers = if n < 4096 { 1 } else { rayon::current_num_threads().clamp(1, 64) };
+    let stretches: Vec<Vec<Cell>> = (0..workers)
+        .into_par_iter()
+        .map(|w| {
+            let mut con = ContainerRad::new(lo, hi, blocks, periodic);
+            for &i in &order {
+                let p = wrapped[i];
+                con.put(i as i32, [p.x, p.y, p.z], radii[i]);
+            }
+            let (from, to) = (w * n / workers, (w + 1) * n / workers);
+            let mut out = Vec::with_capacity(to - from);
+            let mut lp = LoopAll::of_container_rad(&mut con);
+            let mut k = 0usize;
+            if lp.start() {
+                loop {
+                    if k >= from && k < to {
+                        let id = lp.particle_id();
+                        let cell: Option<VoroCellNbr> = con.compute_cell(&mut lp);
+                        if let Some(mut c) = cell {
+                            let faces: Vec<(i32, f64)> = c.neighbors().into_iter().zip(c.face_areas()).collect();
+                            out.push(Cell { id, volume: c.volume(), faces });
+                        }
+                    }
+                    k += 1;
+                    if k >= to || !lp.inc() {
+                        break;
+                    }
+                }
+            }
+            out
+        })
+        .collect();
     let mut twice: HashMap<(u32, u32), f64> = HashMap::new();
     let mut faces = Faces::default();
     let mut seen = vec![false; n];
-    let mut lp = LoopAll::of_container_rad(&mut con);
-    if lp.start() {
-        loop {
-            let id = lp.particle_id();
-            let cell: Option<VoroCellNbr> = con.compute_cell(&mut lp);
-            if let Some(mut c) = cell {
-                if let Some(s) = seen.get_mut(id as usize) {
-                    *s = true;
-                }
-                faces.cell_volume += c.volume();
-                for (j, a) in c.neighbors().into_iter().zip(c.face_areas()) {
-                    // Negative ids are the walls; a cell touching its own periodic image is not a pair.
-                    if j < 0 || j == id || a <= 0.0 {
-                        continue;
-                    }
-                    let (i, j) = (id as u32, j as u32);
-                    let k = if i < j { (i, j) } else { (j, i) };
-                    *twice.entry(k).or_default() += a;
-                }
+    for c in stretches.into_iter().flatten() {
+        let id = c.id;
+        if let Some(s) = seen.get_mut(id as usize) {
+            *s = true;
+        }
+        faces.cell_volume += c.volume;
+        for (j, a) in c.faces {
+            // Negative ids are the walls; a cell touching its own periodic image is not a pair.
+            if j < 0 || j == id || a <= 0.0 {
+                continue;
             }
-            if !lp.inc() {
-                break;
-            }
+            let (i, j) = (id as u32, j as u32);
+            let k = if i < j { (i, j) } else { (j, i) };
+            *twice.entry(k).or_default() += a;
         }
     }
     faces.missing_cells = seen.iter().filter(|s| !**s).count();
