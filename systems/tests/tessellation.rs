@@ -94,3 +94,43 @@ fn random_polydisperse_bed_tiles_the_box() {
     assert!(per > 8.0 && per < 18.0);
     assert!(f.area.values().all(|a| *a > 0.0 && a.is_finite()));
 }
+
+/// A bed large enough to be tessellated by several workers gives the same faces, areas and cell
+/// volume to the last bit with one worker and with three (each worker computes one stretch of
+/// voro++'s loop in its own container; the stretches are merged in loop order).
+#[test]
+fn faces_do_not_depend_on_the_number_of_workers() {
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    // 8,000 spheres of three sizes on a jittered lattice (overlaps allowed: a radical
+    // tessellation takes them), periodic in x and y.
+    let (m, a) = (20usize, 1.0e-3);
+    let (mut c, mut radii) = (Vec::new(), Vec::new());
+    for k in 0..m {
+        for j in 0..m {
+            for i in 0..m {
+                let jitter = DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.3 * a;
+                c.push(DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * a + jitter);
+                radii.push([0.35e-3, 0.45e-3, 0.5e-3][(rnd() * 3.0) as usize % 3]);
+            }
+        }
+    }
+    let domain = Domain::new(DVec3::new(m as f64 * a, m as f64 * a, m as f64 * a), [true, true], false, DVec3::ZERO);
+    let with = |threads: usize| {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| radical_faces(&c, &radii, &domain))
+    };
+    let one = with(1);
+    let three = with(3);
+    assert_eq!(one.missing_cells, 0);
+    assert!(one.area.len() > 5 * c.len(), "{} faces", one.area.len());
+    assert_eq!(one.cell_volume.to_bits(), three.cell_volume.to_bits());
+    assert_eq!(one.area.len(), three.area.len());
+    for (k, a) in &one.area {
+        assert_eq!(a.to_bits(), three.area[k].to_bits(), "face {k:?}");
+    }
+}
