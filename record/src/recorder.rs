@@ -21,6 +21,9 @@ pub const STEP_TIMELINE: &str = "step";
 pub const SIM_TIME_TIMELINE: &str = "sim_time";
 /// Entity of [`Recorder::log_text`].
 pub const TEXT_ENTITY: &str = "log";
+/// Entity of the line that says what the particles' colour shows ([`Recorder::note_colouring`]),
+/// under [`TEXT_ENTITY`] so that the log view shows it with the run's lines.
+pub const COLOUR_NOTE_ENTITY: &str = "log/colour";
 /// Field of the per-contact values logged next to a contact network ([`Recorder::log_contacts`]),
 /// shown per instance in the viewer's selection panel.
 pub const VALUE_FIELD: &str = "value";
@@ -305,8 +308,8 @@ impl Recorder {
         }
     }
 
-    /// Note what the frame just logged was coloured by; when it changes, a line in the text log
-    /// says what the colours now mean.
+    /// Note what the frame just logged was coloured by; when it changes, a line at
+    /// [`COLOUR_NOTE_ENTITY`] (shown in the log view) says what the colours now mean.
     pub fn note_colouring(&mut self, c: Colouring, scale: ColorScale) -> Result<()> {
         if self.colouring == Some(c) {
             return Ok(());
@@ -321,7 +324,9 @@ impl Recorder {
                  the bed is at one temperature"
             ),
         };
-        self.log_text(Level::Info, &text)
+        let Some(rec) = self.timed() else { return Ok(()) };
+        rec.log(COLOUR_NOTE_ENTITY, &rerun::TextLog::new(text).with_level(Level::Info.as_str()))?;
+        Ok(())
     }
 
     /// Log a markdown document at `entity` (rerun `TextDocument`), e.g. the run's results at

@@ -122,7 +122,11 @@ fn faces_do_not_depend_on_the_number_of_workers() {
     }
     let domain = Domain::new(DVec3::new(m as f64 * a, m as f64 * a, m as f64 * a), [true, true], false, DVec3::ZERO);
     let with = |threads: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| radical_faces(&c, &radii, &domain))
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| radical_faces(&c, &radii, &domain))
     };
     let one = with(1);
     let three = with(3);
