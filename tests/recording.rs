@@ -114,12 +114,11 @@ fn run_records_a_verified_rrd() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// SIGINT during a pour that would not end by itself: the run stops at a step boundary, exits with
-/// 130, and leaves a closed, readable recording and a `results.json` that says it is incomplete and
-/// where it stopped.
-#[test]
-fn an_interrupted_run_leaves_readable_outputs() {
-    let dir = std::env::temp_dir().join(format!("thermobed-interrupt-{}", std::process::id()));
+/// A `thermobed run` of the quickstart's pour made endless (10⁷ steps), in a fresh folder
+/// `thermobed-{tag}-PID`; returns the child once its recording has started and the pour has run
+/// for two more seconds, with the folder and the run's output folder.
+fn start_endless_pour(tag: &str) -> (std::process::Child, PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("thermobed-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
@@ -132,7 +131,7 @@ fn an_interrupted_run_leaves_readable_outputs() {
     let file = dir.join("endless.ron");
     std::fs::write(&file, text).unwrap();
     let out = dir.join("out");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_thermobed"))
+    let child = Command::new(env!("CARGO_BIN_EXE_thermobed"))
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -147,18 +146,45 @@ fn an_interrupted_run_leaves_readable_outputs() {
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
     std::thread::sleep(std::time::Duration::from_secs(2));
-    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
-    assert!(kill.success());
-    let status = loop {
+    (child, dir, out)
+}
+
+/// Wait up to `secs` for the child to end.
+fn wait_for(child: &mut std::process::Child, secs: f64, what: &str) -> std::process::ExitStatus {
+    let start = std::time::Instant::now();
+    loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        if start.elapsed().as_secs() > 120 {
+        if start.elapsed().as_secs_f64() > secs {
             let _ = child.kill();
-            panic!("the run did not stop after SIGINT");
+            panic!("the run did not stop within {secs} s after {what}");
         }
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    };
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// No file in the run's folder looks like the output of a complete run: no `bed.rrd` or
+/// `packing.txt`, and a `results.json`, if there is one, says `"complete": false`.
+fn assert_nothing_looks_complete(out: &Path) {
+    for name in ["bed.rrd", "packing.txt"] {
+        assert!(!out.join(name).exists(), "{name} after a run that did not end");
+    }
+    if let Ok(text) = std::fs::read_to_string(out.join("results.json")) {
+        let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(r["complete"], false, "{text}");
+    }
+}
+
+/// SIGINT during a pour that would not end by itself: the run stops at a step boundary, exits with
+/// 130, and leaves a closed, readable recording and a `results.json` that says it is incomplete and
+/// where it stopped.
+#[test]
+fn an_interrupted_run_leaves_readable_outputs() {
+    let (mut child, dir, out) = start_endless_pour("interrupt");
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let status = wait_for(&mut child, 120.0, "SIGINT");
     let o = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(status.code(), Some(130), "{stderr}");
@@ -178,6 +204,63 @@ fn an_interrupted_run_leaves_readable_outputs() {
         let v = Command::new(cli).args(["rrd", "verify"]).arg(&rrd).output().unwrap();
         assert!(v.status.success(), "rerun rrd verify: {}", String::from_utf8_lossy(&v.stderr));
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGTERM stops a run as SIGINT does: at a step boundary, exit 130, an incomplete
+/// `results.json` that says where.
+#[test]
+fn sigterm_stops_a_run_as_sigint_does() {
+    let (mut child, dir, out) = start_endless_pour("sigterm");
+    // SAFETY: kill only sends a signal to the child started above.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) }, 0);
+    let status = wait_for(&mut child, 120.0, "SIGTERM");
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(r["complete"], false);
+    assert_eq!(r["interrupted"]["phase"], "Pack");
+    assert!(out.join("bed.rrd").is_file() && !out.join("bed.rrd.partial").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A second signal ends the process at once (exit 130), before the run reaches its next step
+/// boundary, and what it leaves does not look like a complete run. The run is stopped (SIGSTOP)
+/// while SIGINT and SIGTERM are sent, so that both are pending and delivered together when it
+/// continues (two SIGINTs would merge into one).
+#[test]
+fn a_second_signal_ends_a_run_at_once() {
+    let (mut child, dir, out) = start_endless_pour("second-signal");
+    let pid = child.id() as libc::pid_t;
+    // SAFETY: kill only sends signals to the child started above.
+    unsafe {
+        assert_eq!(libc::kill(pid, libc::SIGSTOP), 0);
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        assert_eq!(libc::kill(pid, libc::SIGINT), 0);
+        assert_eq!(libc::kill(pid, libc::SIGTERM), 0);
+        assert_eq!(libc::kill(pid, libc::SIGCONT), 0);
+    }
+    let status = wait_for(&mut child, 5.0, "SIGINT and SIGTERM");
+    assert_eq!(status.code(), Some(130));
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!stderr.contains("interrupted: phases[0]"), "the run stopped at a step boundary: {stderr}");
+    assert_nothing_looks_complete(&out);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGKILL cannot be caught: the run's outputs are written to temporary names and renamed only
+/// when complete, so what it leaves does not look like a complete run.
+#[test]
+fn sigkill_leaves_no_file_that_looks_complete() {
+    let (mut child, dir, out) = start_endless_pour("sigkill");
+    child.kill().unwrap();
+    let status = wait_for(&mut child, 10.0, "SIGKILL");
+    assert!(!status.success());
+    assert!(out.join("bed.rrd.partial").exists(), "the recording under its temporary name");
+    assert_nothing_looks_complete(&out);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
