@@ -10,6 +10,7 @@ use bevy_ecs::world::World;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
 
 use thermobed_systems::bodies::{spawn_particle, Bodies};
 use thermobed_systems::components::*;
@@ -442,7 +443,8 @@ pub fn import_packing(
     };
     let mut order: Vec<&PackingRow> = rows.iter().collect();
     order.sort_by_cached_key(|r| key(r));
-    check_no_deep_overlap(&order, &domain, cell, file)?;
+    // Cells of the largest radius: twice the largest distance the check looks for.
+    check_no_deep_overlap(&order, &domain, 0.25 * cell, file)?;
     for r in order {
         for w in &domain.walls {
             if w.distance(r.position) < 0.0 {
@@ -472,7 +474,7 @@ pub fn import_packing(
 
 /// Two particles whose centres are closer than half the smaller one's radius are not a packing (a
 /// duplicated row, a wrong unit): an error naming both, found on a cell grid of side `cell` (at
-/// least twice the largest radius) in the periodic box.
+/// least half the largest radius, the farthest such a pair can be) in the periodic box.
 fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file: &Path) -> Result<()> {
     if !(cell > 0.0) {
         return Ok(());
@@ -542,8 +544,11 @@ fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file:
             &by_cell[a..b]
         }
     };
-    for (k, p) in pos.iter().enumerate() {
-        let (cx, cy, cz) = key(*p);
+    // In parallel over the particles; the first offending pair in particle order is reported, as a
+    // sequential scan would. Squared distances: the square root only for the message.
+    let first = (0..pos.len()).into_par_iter().find_map_first(|k| {
+        let p = pos[k];
+        let (cx, cy, cz) = key(p);
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
@@ -558,23 +563,27 @@ fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file:
                         if j <= k {
                             continue;
                         }
-                        let d = domain.min_image(pos[j] - *p).length();
+                        let d2 = domain.min_image(pos[j] - p).length_squared();
                         let r_small = rows[k].radius.min(rows[j].radius);
-                        if d < 0.5 * r_small {
-                            bail!(
-                                "{}: particles {} and {} are {:.3e} m apart, less than half the smaller radius ({:.3e} m): \
-                                 a duplicated row or a unit mismatch?",
-                                file.display(),
-                                rows[k].id,
-                                rows[j].id,
-                                d,
-                                r_small
-                            );
+                        if d2 < 0.25 * r_small * r_small {
+                            return Some((k, j, d2.sqrt(), r_small));
                         }
                     }
                 }
             }
         }
+        None
+    });
+    if let Some((k, j, d, r_small)) = first {
+        bail!(
+            "{}: particles {} and {} are {:.3e} m apart, less than half the smaller radius ({:.3e} m): \
+             a duplicated row or a unit mismatch?",
+            file.display(),
+            rows[k].id,
+            rows[j].id,
+            d,
+            r_small
+        );
     }
     Ok(())
 }
