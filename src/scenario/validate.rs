@@ -77,6 +77,36 @@ pub fn validate(s: &Scenario) -> Result<(), String> {
 }
 
 pub(super) fn validate_fields(s: &Scenario) -> Checked {
+    validate_setup(s)?;
+    validate_particles(s)?;
+    validate_phases(s)?;
+    if let Some(r) = &s.reference {
+        validate_reference(s, r)?;
+    }
+    check(s.output.observe_every > 0, "output.observe_every", "must be at least 1")?;
+    check(s.output.record_every > 0, "output.record_every", "must be at least 1")?;
+    if let Some(h) = &s.heat {
+        validate_heat(s, h)?;
+    }
+    Ok(())
+}
+
+/// `name` must be one of the scenario's materials (an error at `field` lists them).
+fn known_material(s: &Scenario, name: &str, field: &str) -> Checked {
+    let names: Vec<&str> = s.materials.iter().map(|m| m.name.as_str()).collect();
+    let defined = names.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", ");
+    check(
+        names.contains(&name),
+        field,
+        format_args!(
+            "unknown material {name:?}; the materials defined in `materials` are {defined}{}",
+            did_you_mean(name, &names)
+        ),
+    )
+}
+
+/// The name, the box, gravity, the materials, the contact model, the time step, the neighbour list.
+fn validate_setup(s: &Scenario) -> Checked {
     check(!s.name.trim().is_empty(), "name", "must not be empty (it names the output folder)")?;
     check(
         !s.name.contains(['/', '\\']) && s.name != "." && s.name != "..",
@@ -109,20 +139,8 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
             format_args!("must be in [0, 0.5), got {}", m.poisson_ratio),
         )?;
     }
-    let names: Vec<&str> = s.materials.iter().map(|m| m.name.as_str()).collect();
-    let known = |name: &str, field: &str| -> Checked {
-        let defined = names.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", ");
-        check(
-            names.contains(&name),
-            field,
-            format_args!(
-                "unknown material {name:?}; the materials defined in `materials` are {defined}{}",
-                did_you_mean(name, &names)
-            ),
-        )
-    };
     if let Some(w) = &s.wall_material {
-        known(w, "wall_material")?;
+        known_material(s, w, "wall_material")?;
     }
     match s.contact.damping {
         Damping::Restitution(e) => check(
@@ -167,9 +185,14 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
     positive(s.neighbor.skin, "neighbor.skin")?;
     positive(s.neighbor.min_skin, "neighbor.min_skin")?;
     non_negative(s.neighbor.record_gap, "neighbor.record_gap")?;
+    Ok(())
+}
+
+/// Each particle set: its material, shape, count or target, temperature.
+fn validate_particles(s: &Scenario) -> Checked {
     for (k, p) in s.particles.iter().enumerate() {
         let f = format!("particles[{k}]");
-        known(&p.material, &format!("{f}.material"))?;
+        known_material(s, &p.material, &format!("{f}.material"))?;
         match p.shape {
             ShapeSpec::Sphere { radius } => positive(radius, &format!("{f}.shape.Sphere.radius"))?,
             ShapeSpec::Ellipsoid { semi_axes } => {
@@ -229,6 +252,11 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
         }
         positive(p.temperature, &format!("{f}.temperature"))?;
     }
+    Ok(())
+}
+
+/// The phases, in order: each one's fields, and what it needs from the phases before it.
+fn validate_phases(s: &Scenario) -> Checked {
     check(!s.phases.is_empty(), "phases", "at least one phase is needed, e.g. `[Pack(settle: (max_steps: 50000))]`")?;
     let mut has_bed = false;
     for (k, ph) in s.phases.iter().enumerate() {
@@ -243,7 +271,7 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
                     format_args!(
                         "there are no particles to insert: `particles` is empty or every count is 0; \
                          add a particle set such as `(material: \"{}\", shape: Sphere(radius: 0.001), count: 100)`",
-                        names[0]
+                        s.materials[0].name
                     ),
                 )?;
                 let whole = Region { min: [0.0; 3], max: s.domain.size };
@@ -297,7 +325,7 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
             Phase::Import { file, material, temperature } => {
                 check(!has_bed, &f, "Import: the bed already exists (only one Pack or Import per scenario)")?;
                 check(!file.as_os_str().is_empty(), &format!("{f}.Import.file"), "must name a packing file")?;
-                known(material, &format!("{f}.Import.material"))?;
+                known_material(s, material, &format!("{f}.Import.material"))?;
                 positive(*temperature, &format!("{f}.Import.temperature"))?;
                 has_bed = true;
             }
@@ -401,14 +429,6 @@ pub(super) fn validate_fields(s: &Scenario) -> Checked {
                 )?;
             }
         }
-    }
-    if let Some(r) = &s.reference {
-        validate_reference(s, r)?;
-    }
-    check(s.output.observe_every > 0, "output.observe_every", "must be at least 1")?;
-    check(s.output.record_every > 0, "output.record_every", "must be at least 1")?;
-    if let Some(h) = &s.heat {
-        validate_heat(s, h)?;
     }
     Ok(())
 }
