@@ -1,7 +1,7 @@
 //! The `thermobed` command line, as a library function so that programs with plug-in heat models
 //! get the same CLI: `fn main() -> ExitCode { crate::cli::main_with(registry) }`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -197,107 +197,7 @@ fn real_main(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Run { scenario, out, threads: t, timings, no_record } => {
-            // Everything that can be checked is checked before the output folder is touched.
-            check_threads(t)?;
-            let ls = scenario::load(&scenario)?;
-            scenario::preflight(&ls)?;
-            check_models(&ls)?;
-            for w in scenario::physics_warnings(&ls.scenario) {
-                eprintln!("warning: {w}");
-            }
-            let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
-            let est = crate::estimate::estimate(&ls);
-            crate::estimate::check_memory(&ls, &est)?;
-            if !no_record && ls.scenario.sweep.is_none() {
-                crate::estimate::check_recording(&ls, &est, &out_dir)?;
-            }
-            if ls.scenario.sweep.is_some() {
-                return crate::sweep::run_sweep_cli(&ls, &out_dir, t, registry());
-            }
-            // Ctrl-C or SIGTERM from here on stops at the next step boundary, with the outputs
-            // written and marked incomplete.
-            crate::interrupt::install();
-            let created = first_missing_ancestor(&out_dir);
-            prepare_out_dir(&out_dir)
-                .map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;
-            let o = check_export_folders(&ls, &out_dir)
-                .and_then(|()| {
-                    let removed = crate::run::clear_previous_outputs(&ls, &out_dir)?;
-                    if !removed.is_empty() {
-                        eprintln!(
-                            "note: removed the earlier run's {} from {}",
-                            removed
-                                .iter()
-                                .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().to_string()))
-                                .collect::<Vec<_>>()
-                                .join(", "),
-                            out_dir.display()
-                        );
-                    }
-                    Ok(())
-                })
-                .and_then(|()| {
-                    in_pool(t, || {
-                        crate::run::run_scenario_recorded(
-                            &ls,
-                            &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false },
-                            registry(),
-                            !no_record,
-                        )
-                        .map_err(|e| ls.annotate(&format!("{e:#}")).into())
-                    })
-                })
-                .inspect_err(|_| {
-                    crate::record::discard(&out_dir);
-                    remove_if_empty(&out_dir, created.as_deref())
-                })?;
-            let path = write_results(&out_dir, &o.results)?;
-            if let Some(i) = o.results.get("interrupted") {
-                eprintln!(
-                    "interrupted: phases[{}] {} at step {} ({}); wrote {} with \"complete\": false{}",
-                    i["phase_index"],
-                    i["phase"].as_str().unwrap_or(""),
-                    i["step"],
-                    i["at"].as_str().unwrap_or(""),
-                    path.display(),
-                    if no_record {
-                        String::new()
-                    } else {
-                        format!(" and the recording {}", out_dir.join(crate::record::RECORDING).display())
-                    }
-                );
-                std::process::exit(130);
-            }
-            say!(
-                "{}: {} particles, packing fraction {:.4}, coordination number {:.3}, {} steps in {:.1} s",
-                ls.scenario.name,
-                o.sim.particle_count(),
-                o.stats.packing_fraction,
-                o.stats.coordination_number,
-                o.sim.steps,
-                o.results["wall_time_s"].as_f64().unwrap_or(0.0)
-            );
-            if let Some(k) = o.results.get("etc_w_per_m_k").and_then(|v| v.as_f64()) {
-                // Every path the run had, plug-ins included, as results.json names them.
-                let shares = o.results["path_fractions"]
-                    .as_object()
-                    .map(|m| {
-                        m.iter()
-                            .map(|(p, x)| format!("{} {:.1}%", p.replace('_', " "), 100.0 * x.as_f64().unwrap_or(0.0)))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    })
-                    .unwrap_or_default();
-                say!(
-                    "effective thermal conductivity {k:.4} W/(m K) ({:.2} × k_fluid); heat carried by {shares}",
-                    o.results["etc_over_k_fluid"].as_f64().unwrap_or(f64::NAN),
-                );
-            }
-            say!("wrote {}", path.display());
-            if timings {
-                say!("{}", o.sim.world.resource::<thermobed_systems::timings::StageTimings>().report().trim_end());
-            }
-            Ok(())
+            run_command(&scenario, out, t, timings, no_record)
         }
         Command::Submit { scenario, out, partition, time, cpus_per_case, dry_run } => {
             let ls = scenario::load(&scenario)?;
@@ -389,6 +289,112 @@ fn real_main(cli: Cli) -> Result<()> {
             in_pool(t, || bench(&ls, steps, timings).map_err(|e| ls.annotate(&format!("{e:#}")).into()))
         }
     }
+}
+
+/// `thermobed run`: check everything that can be checked, then run the scenario (or its sweep)
+/// into its output folder and print the summary.
+fn run_command(scenario: &Path, out: Option<PathBuf>, t: Option<usize>, timings: bool, no_record: bool) -> Result<()> {
+    // Everything that can be checked is checked before the output folder is touched.
+    check_threads(t)?;
+    let ls = scenario::load(&scenario)?;
+    scenario::preflight(&ls)?;
+    check_models(&ls)?;
+    for w in scenario::physics_warnings(&ls.scenario) {
+        eprintln!("warning: {w}");
+    }
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
+    let est = crate::estimate::estimate(&ls);
+    crate::estimate::check_memory(&ls, &est)?;
+    if !no_record && ls.scenario.sweep.is_none() {
+        crate::estimate::check_recording(&ls, &est, &out_dir)?;
+    }
+    if ls.scenario.sweep.is_some() {
+        return crate::sweep::run_sweep_cli(&ls, &out_dir, t, registry());
+    }
+    // Ctrl-C or SIGTERM from here on stops at the next step boundary, with the outputs
+    // written and marked incomplete.
+    crate::interrupt::install();
+    let created = first_missing_ancestor(&out_dir);
+    prepare_out_dir(&out_dir)
+        .map_err(|e| anyhow!("{}: {e:#}; choose another output folder with --out", scenario.display()))?;
+    let o = check_export_folders(&ls, &out_dir)
+        .and_then(|()| {
+            let removed = crate::run::clear_previous_outputs(&ls, &out_dir)?;
+            if !removed.is_empty() {
+                eprintln!(
+                    "note: removed the earlier run's {} from {}",
+                    removed
+                        .iter()
+                        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().to_string()))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    out_dir.display()
+                );
+            }
+            Ok(())
+        })
+        .and_then(|()| {
+            in_pool(t, || {
+                crate::run::run_scenario_recorded(
+                    &ls,
+                    &RunOptions { out_dir: out_dir.clone(), timings, bed_only: false },
+                    registry(),
+                    !no_record,
+                )
+                .map_err(|e| ls.annotate(&format!("{e:#}")).into())
+            })
+        })
+        .inspect_err(|_| {
+            crate::record::discard(&out_dir);
+            remove_if_empty(&out_dir, created.as_deref())
+        })?;
+    let path = write_results(&out_dir, &o.results)?;
+    if let Some(i) = o.results.get("interrupted") {
+        eprintln!(
+            "interrupted: phases[{}] {} at step {} ({}); wrote {} with \"complete\": false{}",
+            i["phase_index"],
+            i["phase"].as_str().unwrap_or(""),
+            i["step"],
+            i["at"].as_str().unwrap_or(""),
+            path.display(),
+            if no_record {
+                String::new()
+            } else {
+                format!(" and the recording {}", out_dir.join(crate::record::RECORDING).display())
+            }
+        );
+        std::process::exit(130);
+    }
+    say!(
+        "{}: {} particles, packing fraction {:.4}, coordination number {:.3}, {} steps in {:.1} s",
+        ls.scenario.name,
+        o.sim.particle_count(),
+        o.stats.packing_fraction,
+        o.stats.coordination_number,
+        o.sim.steps,
+        o.results["wall_time_s"].as_f64().unwrap_or(0.0)
+    );
+    if let Some(k) = o.results.get("etc_w_per_m_k").and_then(|v| v.as_f64()) {
+        // Every path the run had, plug-ins included, as results.json names them.
+        let shares = o.results["path_fractions"]
+            .as_object()
+            .map(|m| {
+                m.iter()
+                    .map(|(p, x)| format!("{} {:.1}%", p.replace('_', " "), 100.0 * x.as_f64().unwrap_or(0.0)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            })
+            .unwrap_or_default();
+        say!(
+            "effective thermal conductivity {k:.4} W/(m K) ({:.2} × k_fluid); heat carried by {shares}",
+            o.results["etc_over_k_fluid"].as_f64().unwrap_or(f64::NAN),
+        );
+    }
+    say!("wrote {}", path.display());
+    if timings {
+        say!("{}", o.sim.world.resource::<thermobed_systems::timings::StageTimings>().report().trim_end());
+    }
+    Ok(())
 }
 
 /// The outermost folder of `dir` that does not exist yet (what `create_dir_all` will create).
