@@ -592,6 +592,72 @@ pub fn run_thermal_with(
         }
     }
     let solve_time = start.elapsed().as_secs_f64();
+    let m = measure(sim, &lay, &fixed, hot, cold, layers_d, profile)?;
+    Ok(ThermalResults {
+        etc_w_per_m_k: m.etc,
+        etc_gradient_w_per_m_k: m.etc_gradient,
+        etc_hot_layer_w_per_m_k: m.etc_hot_layer,
+        etc_over_k_fluid: m.etc / m.kf,
+        k_fluid_w_per_m_k: m.kf,
+        path_fractions: m.path_fractions,
+        heat_flow_w: m.q_mid,
+        energy_imbalance: m.energy_imbalance,
+        heat_out_of_hot_w: m.out_hot,
+        heat_into_cold_w: m.into_cold,
+        solver: res_solver,
+        iterations,
+        outer_iterations: outer,
+        residual,
+        thermal_steps: steps,
+        thermal_time_step_s: dt_th,
+        thermal_step_bound_s: bound,
+        links: m.links,
+        link_conductance_w_per_k: m.link_g,
+        isolated_particles: isolated,
+        layers: lay,
+        solve_time_s: solve_time,
+        link_time_s: link_time,
+        porosity,
+        gas_gap_model: sim.world.get_resource::<GasGap>().map(|g| format!("{:?}", g.model)),
+        mean_free_path_m: sim
+            .world
+            .resource::<ThermalTable>()
+            .rarefaction
+            .map(|r| r.mean_free_path(0.5 * (hot + cold))),
+        jump_distance_m: sim
+            .world
+            .resource::<ThermalTable>()
+            .rarefaction
+            .map(|r| 2.0 * r.jump_distance(0.5 * (hot + cold))),
+    })
+}
+
+/// What the measurement at the final temperatures gives (fields as in [`ThermalResults`]).
+struct Measurement {
+    etc: f64,
+    etc_gradient: f64,
+    etc_hot_layer: f64,
+    kf: f64,
+    path_fractions: serde_json::Map<String, serde_json::Value>,
+    q_mid: f64,
+    energy_imbalance: f64,
+    out_hot: f64,
+    into_cold: f64,
+    links: serde_json::Map<String, serde_json::Value>,
+    link_g: serde_json::Map<String, serde_json::Value>,
+}
+
+/// The ETC (mid-plane, bulk gradient, hot layer), the path shares, the balance across planes and
+/// the links of the bed at its final temperatures; writes `profile.csv` when asked.
+fn measure(
+    sim: &mut Simulation,
+    lay: &Layers,
+    fixed: &[Option<f64>],
+    hot: f64,
+    cold: f64,
+    layers_d: f64,
+    profile: Option<&Path>,
+) -> Result<Measurement> {
     // Measurement at the final temperatures.
     crate::sim::refresh_contacts(&mut sim.world);
     let b = thermobed_systems::bodies::with_poses(&sim.world);
@@ -622,7 +688,7 @@ pub fn run_thermal_with(
     let etc = q_mid * h_span / (area * (hot - cold));
     // Gradient in the central half of the free region.
     let (za, zb) = (lay.z_hot + 0.25 * (lay.z_cold - lay.z_hot), lay.z_cold - 0.25 * (lay.z_cold - lay.z_hot));
-    let pts: Vec<(f64, f64)> = (0..n)
+    let pts: Vec<(f64, f64)> = (0..b.len())
         .filter(|&i| fixed[i].is_none() && b.poses[i].position.z >= za && b.poses[i].position.z <= zb)
         .map(|i| (b.poses[i].position.z, t[i]))
         .collect();
@@ -655,44 +721,20 @@ pub fn run_thermal_with(
         link_g.insert(s.name.clone(), serde_json::json!(g));
     }
     if let Some(path) = profile {
-        write_profile(path, &b, &links, &fixed, &lay)?;
+        write_profile(path, &b, &links, fixed, lay)?;
     }
-    Ok(ThermalResults {
-        etc_w_per_m_k: etc,
-        etc_gradient_w_per_m_k: etc_grad,
-        etc_hot_layer_w_per_m_k: out_hot * h_span / (area * (hot - cold)),
-        etc_over_k_fluid: etc / kf,
-        k_fluid_w_per_m_k: kf,
+    Ok(Measurement {
+        etc,
+        etc_gradient: etc_grad,
+        etc_hot_layer: out_hot * h_span / (area * (hot - cold)),
+        kf,
         path_fractions,
-        heat_flow_w: q_mid,
+        q_mid,
         energy_imbalance,
-        heat_out_of_hot_w: out_hot,
-        heat_into_cold_w: into_cold,
-        solver: res_solver,
-        iterations,
-        outer_iterations: outer,
-        residual,
-        thermal_steps: steps,
-        thermal_time_step_s: dt_th,
-        thermal_step_bound_s: bound,
+        out_hot,
+        into_cold,
         links: link_info,
-        link_conductance_w_per_k: link_g,
-        isolated_particles: isolated,
-        layers: lay,
-        solve_time_s: solve_time,
-        link_time_s: link_time,
-        porosity,
-        gas_gap_model: sim.world.get_resource::<GasGap>().map(|g| format!("{:?}", g.model)),
-        mean_free_path_m: sim
-            .world
-            .resource::<ThermalTable>()
-            .rarefaction
-            .map(|r| r.mean_free_path(0.5 * (hot + cold))),
-        jump_distance_m: sim
-            .world
-            .resource::<ThermalTable>()
-            .rarefaction
-            .map(|r| 2.0 * r.jump_distance(0.5 * (hot + cold))),
+        link_g,
     })
 }
 
