@@ -448,11 +448,16 @@ pub fn run_thermal_with(
     crate::sim::refresh_contacts(&mut sim.world);
     let r_max = sim.world.resource::<Bodies>().shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);
     let gap = models.iter().map(|m| m.record_gap(r_max)).fold(0.0, f64::max);
-    {
+    let grew = {
         let mut list = sim.world.resource_mut::<NeighborList>();
+        let before = list.near_gap;
         list.near_gap = list.near_gap.max(gap);
+        list.near_gap > before
+    };
+    // A second pass only when the paths need pairs farther apart than the list records.
+    if grew {
+        crate::sim::refresh_contacts(&mut sim.world);
     }
-    crate::sim::refresh_contacts(&mut sim.world);
     let bodies = thermobed_systems::bodies::with_poses(&sim.world);
     let n = bodies.len();
     let lay = layers(&bodies, layers_d);
