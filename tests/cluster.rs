@@ -5,6 +5,8 @@
 //! THERMOBED_REQUIRE_SLURM=1, as `.ci/run` sets after starting a single-node cluster) whose
 //! `sweep.csv` must equal the local sweep's, case for case.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -77,32 +79,6 @@ fn read(p: &Path) -> String {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// sweep.csv as rows of fields (no field of these tests spans lines).
-fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = read(path);
-    let mut rows: Vec<Vec<String>> = text.lines().map(split_csv).collect();
-    let header = rows.remove(0);
-    (header, rows)
-}
-
-fn split_csv(line: &str) -> Vec<String> {
-    let mut out = vec![String::new()];
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                chars.next();
-                out.last_mut().unwrap().push('"');
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(String::new()),
-            _ => out.last_mut().unwrap().push(c),
-        }
-    }
-    out
 }
 
 #[test]
@@ -237,7 +213,7 @@ fn gather_lists_failed_and_missing_cases() {
     line("case 2 (phases[1].Thermal.layers = 1.5): missing: case_002 has no results.json");
     assert!(!text.contains("case 0 ("), "{text}");
     assert!(stderr(&o).contains("1 of 3 cases failed and 1 are missing"), "{}", stderr(&o));
-    let (h, rows) = csv(&out.join("sweep.csv"));
+    let (h, rows) = common::read_csv(&out.join("sweep.csv"));
     assert_eq!(rows.len(), 3);
     let (e, err) = (h.iter().position(|x| x == "etc_w_per_m_k").unwrap(), h.iter().position(|x| x == "error").unwrap());
     assert!(rows[0][e].parse::<f64>().unwrap() > 0.0 && rows[0][err].is_empty());
@@ -395,8 +371,8 @@ fn slurm_sweep_equals_the_local_sweep() {
         assert!(log.contains(&format!("case {c} (")) && log.contains("ETC"), "{log}");
     }
     // Case for case, field for field: everything but the wall time is identical.
-    let (hl, rl) = csv(&local.join("sweep.csv"));
-    let (hs, rs) = csv(&out.join("sweep.csv"));
+    let (hl, rl) = common::read_csv(&local.join("sweep.csv"));
+    let (hs, rs) = common::read_csv(&out.join("sweep.csv"));
     assert_eq!(hl, hs);
     assert_eq!(rl.len(), 3);
     assert_eq!(rs.len(), 3);

@@ -3,6 +3,8 @@
 //! (entity paths, instance counts, both timelines) and checked by the real rerun CLI
 //! (`rerun rrd verify`, found via THERMOBED_RERUN or PATH; required when THERMOBED_REQUIRE_RERUN=1).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -131,21 +133,11 @@ fn start_endless_pour(tag: &str) -> (std::process::Child, PathBuf, PathBuf) {
     let file = dir.join("endless.ron");
     std::fs::write(&file, text).unwrap();
     let out = dir.join("out");
-    let child = Command::new(env!("CARGO_BIN_EXE_thermobed"))
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
     // Until the recording has started and the pour is under way.
-    let start = std::time::Instant::now();
-    while !out.join("bed.rrd.partial").exists() && start.elapsed().as_secs() < 60 {
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
-    std::thread::sleep(std::time::Duration::from_secs(2));
+    let child = common::start_when_ready(
+        Command::new(env!("CARGO_BIN_EXE_thermobed")).arg("run").arg(&file).arg("--out").arg(&out),
+        &out.join("bed.rrd.partial"),
+    );
     (child, dir, out)
 }
 

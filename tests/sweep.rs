@@ -1,6 +1,8 @@
 //! Parameter sweeps: expansion, the case folders, sweep.csv, the plots, the shared bed, and the
 //! bad sweeps of tests/inputs/bad (checked here through the library as well).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use thermobed::models::ModelRegistry;
@@ -53,32 +55,6 @@ fn png_size(path: &Path) -> (u32, u32) {
     (be(16), be(20))
 }
 
-/// sweep.csv as rows of fields (no quoted commas in the tests' values except where noted).
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines().map(split_csv);
-    let header = lines.next().unwrap();
-    (header, lines.collect())
-}
-
-fn split_csv(line: &str) -> Vec<String> {
-    let mut out = vec![String::new()];
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                chars.next();
-                out.last_mut().unwrap().push('"');
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(String::new()),
-            _ => out.last_mut().unwrap().push(c),
-        }
-    }
-    out
-}
-
 fn column(header: &[String], name: &str) -> usize {
     header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"))
 }
@@ -124,7 +100,7 @@ fn thermal_sweep_shares_the_bed() {
     }
     // Values: the first parameter varies slowest.
     let want = [("1.0", "310.0"), ("1.0", "330.0"), ("10.0", "310.0"), ("10.0", "330.0")];
-    let (h, rows) = read_csv(&out.join("sweep.csv"));
+    let (h, rows) = common::read_csv(&out.join("sweep.csv"));
     assert_eq!(rows.len(), 4, "{rows:?}");
     let (kc, hc) = (column(&h, "materials[0].conductivity"), column(&h, "phases[1].Thermal.hot"));
     let (etc, pf) = (column(&h, "etc_w_per_m_k"), column(&h, "packing_fraction"));
@@ -228,7 +204,7 @@ fn mechanical_and_text_parameters_run_every_case_in_full() {
     let (out, _ls, o) = run(&text, "import", 3);
     assert!(o.plan.bed.is_none() && o.plan.note.is_none());
     assert_eq!(o.cases.len(), 8);
-    let (h, rows) = read_csv(&out.join("sweep.csv"));
+    let (h, rows) = common::read_csv(&out.join("sweep.csv"));
     assert_eq!(rows.len(), 8);
     let g = column(&h, "heat.gas");
     let rad = column(&h, "heat.radiation");
@@ -338,20 +314,15 @@ fn an_interrupted_sweep_writes_the_cases_it_has_and_exits_130() {
     )
     .unwrap();
     let out = dir.join("out");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_thermobed"))
-        .arg("run")
-        .arg(&file)
-        .args(["--threads", "1", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
     let start = std::time::Instant::now();
-    while !out.join("case_000").join("case.ron").exists() && start.elapsed().as_secs() < 60 {
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
-    std::thread::sleep(std::time::Duration::from_secs(2));
+    let child = common::start_when_ready(
+        std::process::Command::new(env!("CARGO_BIN_EXE_thermobed"))
+            .arg("run")
+            .arg(&file)
+            .args(["--threads", "1", "--out"])
+            .arg(&out),
+        &out.join("case_000").join("case.ron"),
+    );
     // SAFETY: kill only sends a signal to the child started above.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
     let o = child.wait_with_output().unwrap();

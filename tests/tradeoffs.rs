@@ -2,6 +2,8 @@
 //! every row a wall time and an error, the skin rows say whether the results stayed bit-identical,
 //! the outputs are written, and bad options are errors that name the option and the item.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -116,17 +118,8 @@ fn bad_options_are_located_errors() {
 /// Start `args`, send SIGINT once `ready` exists and two more seconds have passed, and return the
 /// exit code and stderr.
 fn interrupt_when(args: &[&std::ffi::OsStr], ready: &std::path::Path) -> (Option<i32>, String) {
-    let child = Command::new(BIN)
-        .args(args)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
     let start = std::time::Instant::now();
-    while !ready.exists() && start.elapsed().as_secs() < 60 {
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
-    std::thread::sleep(std::time::Duration::from_secs(2));
+    let child = common::start_when_ready(Command::new(BIN).args(args), ready);
     // SAFETY: kill only sends a signal to the child started above.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
     let o = child.wait_with_output().unwrap();

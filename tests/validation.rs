@@ -1,6 +1,8 @@
 //! `thermobed validate --quick` on the shipped validation beds (the smoke version of the
 //! comparison with measurements in docs/validation.md), and Thermal phases with a heat variant.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -194,20 +196,11 @@ fn an_interrupted_validation_writes_what_it_has_and_exits_130() {
     assert!(text.contains("max_steps: 100000000"));
     std::fs::write(beds.join("endless.ron"), text).unwrap();
     let out = dir.join("out");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_thermobed"))
-        .args(["validate", "--dir"])
-        .arg(&beds)
-        .arg("--out")
-        .arg(&out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
     let start = std::time::Instant::now();
-    while !out.join("zbs_reference").exists() && start.elapsed().as_secs() < 60 {
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
-    std::thread::sleep(std::time::Duration::from_secs(2));
+    let child = common::start_when_ready(
+        Command::new(env!("CARGO_BIN_EXE_thermobed")).args(["validate", "--dir"]).arg(&beds).arg("--out").arg(&out),
+        &out.join("zbs_reference"),
+    );
     // SAFETY: kill only sends a signal to the child started above.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
     let o = child.wait_with_output().unwrap();

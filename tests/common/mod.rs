@@ -310,3 +310,43 @@ impl Rng {
         2.0 * self.next() - 1.0
     }
 }
+
+/// Start `cmd` with its output captured and return it once `ready` exists (at most 60 s) and two
+/// more seconds have passed: a run under way, for the tests that interrupt one.
+pub fn start_when_ready(cmd: &mut std::process::Command, ready: &std::path::Path) -> std::process::Child {
+    let child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let start = std::time::Instant::now();
+    while !ready.exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    child
+}
+
+/// A CSV file (`sweep.csv`) as its header and rows of fields; quoted fields may hold commas and
+/// doubled quotes, no field spans lines.
+pub fn read_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines().map(split_csv);
+    let header = lines.next().unwrap();
+    (header, lines.collect())
+}
+
+/// One CSV line as fields.
+pub fn split_csv(line: &str) -> Vec<String> {
+    let mut out = vec![String::new()];
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                chars.next();
+                out.last_mut().unwrap().push('"');
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(String::new()),
+            _ => out.last_mut().unwrap().push(c),
+        }
+    }
+    out
+}
