@@ -1,10 +1,11 @@
 //! Contact force stage: Hertz–Mindlin forces for every touching pair and wall contact, van der
 //! Waals for near pairs if enabled, and a deterministic sum into each particle's [`Accumulators`].
 //!
-//! Determinism without atomics: the contact list (in fixed pair order) is cut into `PARTS` fixed
-//! chunks; each chunk computes its forces and adds them, in order, into its own per-particle
-//! buffer; the gather then adds the buffers in chunk order. Chunk boundaries depend on the contact
-//! count only, never on the thread count, so 1 and N threads give bit-identical sums.
+//! Determinism without atomics: the contact list (in fixed pair order) is cut into `PARTS` groups
+//! at row boundaries; each group computes its forces and adds them, in order, into its own
+//! per-particle buffer; the gather then adds the buffers in group order. Group boundaries depend
+//! on the contact list only — never on the thread count, the narrowphase's chunks or the neighbour
+//! skin — so 1 and N threads, and any skin, give bit-identical sums for sphere beds.
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -173,30 +174,48 @@ pub fn contact_force(
             1.0
         }
     };
-    // PARTS contiguous groups of contact-list chunks with about equal numbers of contacts, each
-    // summed in order into its own buffer (the split depends on the contact counts only).
+    // PARTS contiguous groups of the contact list with about equal numbers of contacts, each
+    // summed in order into its own buffer. A group ends where a row of the list (the contacts of
+    // one particle i) begins, at the row of the contact at its share of the count: the split
+    // depends on the contact list only (the touching and near pairs, in (i, j) order), not on the
+    // thread count, nor on the chunks the narrowphase cut it into, nor on the neighbour skin, so
+    // every particle's sum has the same terms in the same grouping whatever the skin.
     let total: usize = contacts.chunks.iter().map(Vec::len).sum();
-    let mut groups: Vec<&mut [Vec<crate::contacts::Contact>]> = Vec::with_capacity(PARTS);
+    let mut groups: Vec<Vec<&mut [crate::contacts::Contact]>> = (0..PARTS).map(|_| Vec::new()).collect();
     {
-        let mut rest: &mut [Vec<crate::contacts::Contact>] = &mut contacts.chunks;
-        let mut done = 0usize;
-        for part in 0..PARTS {
-            let target = total * (part + 1) / PARTS;
-            let mut take = 0;
-            let mut acc = done;
-            while take < rest.len() && (part + 1 == PARTS || acc + rest[take].len() / 2 < target) {
-                acc += rest[take].len();
-                take += 1;
+        // Row (i) at which each group after the first starts.
+        let mut starts = [u32::MAX; PARTS];
+        {
+            let flat = || contacts.chunks.iter().flatten();
+            for (part, start) in starts.iter_mut().enumerate().skip(1) {
+                if let Some(c) = flat().nth(total * part / PARTS) {
+                    *start = c.i;
+                }
             }
-            let (head, tail) = std::mem::take(&mut rest).split_at_mut(take);
-            groups.push(head);
-            rest = tail;
-            done = acc;
+        }
+        let mut part = 0usize;
+        for chunk in contacts.chunks.iter_mut() {
+            let mut rest: &mut [crate::contacts::Contact] = chunk;
+            while !rest.is_empty() {
+                while part + 1 < PARTS && rest[0].i >= starts[part + 1] {
+                    part += 1;
+                }
+                let cut = if part + 1 < PARTS {
+                    rest.iter().position(|c| c.i >= starts[part + 1]).unwrap_or(rest.len())
+                } else {
+                    rest.len()
+                };
+                let (head, tail) = std::mem::take(&mut rest).split_at_mut(cut);
+                if !head.is_empty() {
+                    groups[part].push(head);
+                }
+                rest = tail;
+            }
         }
     }
     buffers.offsets.clear();
     for (k, g) in groups.iter().enumerate() {
-        let lo = if k == 0 { 0 } else { g.iter().flatten().next().map_or(n, |c| c.i as usize) };
+        let lo = if k == 0 { 0 } else { g.iter().flat_map(|s| s.iter()).next().map_or(n, |c| c.i as usize) };
         buffers.offsets.push(lo);
     }
     let offsets = &buffers.offsets;
@@ -221,7 +240,7 @@ pub fn contact_force(
         });
         dests.extend(rest.iter_mut().map(|p| &mut p[..]));
     }
-    groups.into_par_iter().zip(dests).zip(offsets.par_iter()).for_each(|((group, buf), &lo)| {
+    groups.into_par_iter().zip(dests).zip(offsets.par_iter()).for_each(|((mut group, buf), &lo)| {
         buf.fill([DVec3::ZERO; 2]);
         let slots = slots;
         let mut batch = Box::<PairBatch>::default();
