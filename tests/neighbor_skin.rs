@@ -102,64 +102,71 @@ fn adaptive_skin_loses_no_pair_with_record_gap() {
     run(1e-4, 20_000);
 }
 
-/// The skin changes only which candidate pairs are tested, never the result: a pour of 1,152
-/// spheres of two sizes (several chunks of the neighbour list, so the force sum runs in more
-/// than one group) with a fixed small skin, the default adaptive one and a large one ends with
-/// the same positions to the last bit.
-#[test]
-fn a_sphere_pour_is_the_same_with_any_skin() {
-    let pour = |skin_min: f64, skin_max: f64| {
-        let o = ScenarioOpts {
-            name: "skin-neutral".into(),
-            size: [0.0288, 0.0288, 0.05],
-            damping: "Restitution(0.1)".into(),
-            friction: 0.5,
-            ..Default::default()
-        };
-        let s = parse(&o);
-        let mut sim = Simulation::new(&s, false);
-        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
-        for layer in 0..8 {
-            for iy in 0..12 {
-                for ix in 0..12 {
-                    let x = DVec3::new(
-                        (ix as f64 + 0.3) * 2.4e-3,
-                        (iy as f64 + 0.3) * 2.4e-3,
-                        1.2e-3 + layer as f64 * 2.2e-3,
-                    );
-                    let r = if (ix + iy + layer) % 3 == 0 { 0.5e-3 } else { 1.0e-3 };
-                    let v = 0.3 * DVec3::new(rng.sym(), rng.sym(), rng.sym()) - DVec3::new(0.0, 0.0, 0.3);
-                    spawn_body(
-                        &mut sim,
-                        Shape::Sphere { radius: r },
-                        SOFT_GLASS.density,
-                        x,
-                        DQuat::IDENTITY,
-                        v,
-                        DVec3::ZERO,
-                    );
-                }
+/// Poses (position and orientation bits) after a 3,000-step pour of 1,152 particles of two sizes
+/// (several chunks of the neighbour list, so the force sum runs in more than one group), with the
+/// neighbour skin between `skin_min` and `skin_max` [m]; and the number of candidate pairs at the
+/// end. `shape` gives the particle of radius class `r` [m].
+fn pour_with_skin(shape: fn(f64) -> Shape, skin_min: f64, skin_max: f64) -> (Vec<[u64; 7]>, usize) {
+    let o = ScenarioOpts {
+        name: "skin-neutral".into(),
+        size: [0.0288, 0.0288, 0.05],
+        damping: "Restitution(0.1)".into(),
+        friction: 0.5,
+        ..Default::default()
+    };
+    let s = parse(&o);
+    let mut sim = Simulation::new(&s, false);
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    for layer in 0..8 {
+        for iy in 0..12 {
+            for ix in 0..12 {
+                let x =
+                    DVec3::new((ix as f64 + 0.3) * 2.4e-3, (iy as f64 + 0.3) * 2.4e-3, 1.2e-3 + layer as f64 * 2.2e-3);
+                let r = if (ix + iy + layer) % 3 == 0 { 0.5e-3 } else { 1.0e-3 };
+                let v = 0.3 * DVec3::new(rng.sym(), rng.sym(), rng.sym()) - DVec3::new(0.0, 0.0, 0.3);
+                let q = DQuat::from_axis_angle(DVec3::new(rng.sym(), rng.sym(), 1.0).normalize(), 3.0 * rng.sym());
+                spawn_body(&mut sim, shape(r), SOFT_GLASS.density, x, q, v, DVec3::ZERO);
             }
         }
-        sim.set_fixed_step(1e-5, 0.25e-3);
-        sim.world.resource_mut::<NeighborList>().set_skin(skin_min, skin_max);
-        for _ in 0..3000 {
-            sim.step().unwrap();
-        }
-        let slots = sim.world.resource::<NeighborList>().slots.len();
-        let poses = thermobed::systems::bodies::poses_of(&sim.world).into_owned();
-        // Positions after 3,000 steps of a pour: a difference in any bit of any force on the way
-        // would have grown into them.
-        let state: Vec<[u64; 3]> =
-            poses.iter().map(|p| [p.position.x.to_bits(), p.position.y.to_bits(), p.position.z.to_bits()]).collect();
-        (state, slots)
-    };
-    let (reference, slots_ref) = pour(0.02e-3, 0.25e-3);
+    }
+    sim.set_fixed_step(1e-5, 0.25e-3);
+    sim.world.resource_mut::<NeighborList>().set_skin(skin_min, skin_max);
+    for _ in 0..3000 {
+        sim.step().unwrap();
+    }
+    let slots = sim.world.resource::<NeighborList>().slots.len();
+    let poses = thermobed::systems::bodies::poses_of(&sim.world).into_owned();
+    // A difference in any bit of any force on the way would have grown into the poses.
+    let state = poses
+        .iter()
+        .map(|p| {
+            let (x, q) = (p.position, p.orientation);
+            [x.x, x.y, x.z, q.x, q.y, q.z, q.w].map(f64::to_bits)
+        })
+        .collect();
+    (state, slots)
+}
+
+/// The skin changes only which candidate pairs are tested, never the result: the same pour with
+/// the default adaptive skin, a fixed small one and a large one ends with the same poses to the
+/// last bit.
+fn same_with_any_skin(shape: fn(f64) -> Shape) {
+    let (reference, slots_ref) = pour_with_skin(shape, 0.02e-3, 0.25e-3);
     for (lo, hi) in [(0.1e-3, 0.1e-3), (0.02e-3, 1.0e-3)] {
-        let (state, slots) = pour(lo, hi);
+        let (state, slots) = pour_with_skin(shape, lo, hi);
         println!("skin {lo:e}–{hi:e} m: {slots} candidate pairs at the end (default skin: {slots_ref})");
         assert!(slots != slots_ref, "the skins must give different candidate lists to test anything");
         let differ = state.iter().zip(&reference).filter(|(a, b)| a != b).count();
         assert_eq!(differ, 0, "skin {lo:e}–{hi:e} m: {differ} of {} particles differ", state.len());
     }
+}
+
+#[test]
+fn a_sphere_pour_is_the_same_with_any_skin() {
+    same_with_any_skin(|r| Shape::Sphere { radius: r });
+}
+
+#[test]
+fn an_ellipsoid_pour_is_the_same_with_any_skin() {
+    same_with_any_skin(|r| Shape::Ellipsoid { semi_axes: DVec3::new(1.05 * r, 0.9 * r, 0.75 * r) });
 }

@@ -35,7 +35,11 @@ pub struct PairSlot {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SlotMemory {
     /// Effective Hertz radius [m] taken when the contact formed (or last re-taken), used by the force
-    /// while the pair keeps touching; 0 if the pair did not touch at the last step. Holding it makes
+    /// while the pair keeps touching; [`NEAR_NOT_TOUCHING`] if the pair was within the recorded gap
+    /// but not touching at the last step, 0 if it was farther. Only the pairs within the recorded
+    /// gap at the last step start their Newton solve from the stored normal (the others from the
+    /// centre line): every neighbour skin has those pairs in its list at every step, so the warm
+    /// starts, and the results, do not depend on the skin. Holding the radius makes
     /// the normal force a function of the overlap alone during a contact, so an elastic collision
     /// conserves energy (a radius that follows the moving contact point is not the gradient of a
     /// potential). See [`crate::narrowphase`] for when it is re-taken.
@@ -52,6 +56,9 @@ pub struct SlotMemory {
     /// padding.
     pub clear_until: f32,
 }
+
+/// [`SlotMemory::hertz_radius`] of a pair within the recorded gap that does not touch.
+pub const NEAR_NOT_TOUCHING: f64 = -1.0;
 
 /// Verlet neighbour list (resource).
 #[derive(Resource, Clone, Debug, Default)]

@@ -8,7 +8,9 @@
 //!    maximum of g over n), so g(n) ≥ recorded gap along last step's normal (or the centre line)
 //!    proves the pair is out of range with two support evaluations and no iteration;
 //! 3. the common-normal Newton solve of [`crate::geometry::ellipsoid`], warm-started from last step's
-//!    normal, with its multi-start / Perram–Wertheim fallback (counted in [`NarrowphaseStats`]).
+//!    normal if the pair was within the recorded gap then (else from the centre line, so that the
+//!    result does not depend on how long the neighbour skin has kept the pair as a candidate), with
+//!    its multi-start / Perram–Wertheim fallback (counted in [`NarrowphaseStats`]).
 //!
 //! **Hertz radius held per contact.** The effective radius R* of a touching pair is taken from the
 //! curvatures when the contact forms and held (in [`SlotMemory`], or in the wall contact) while the
@@ -43,7 +45,7 @@ use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
 use crate::bodies::{Bodies, Orientations, Poses, Positions};
-use crate::broadphase::{NeighborList, SlotMemory};
+use crate::broadphase::{NeighborList, SlotMemory, NEAR_NOT_TOUCHING};
 use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::geometry::{
@@ -343,7 +345,9 @@ impl LazyReff {
 }
 
 /// Geometry of bodies i and j (shapes, orientations, branch vector x_j − x_i) if their surfaces are
-/// closer than `near`; `warm` is last step's normal. Spheres take the closed form.
+/// closer than `near`; `bound_normal` is the pair's stored normal (the direction of the cheap
+/// reject), `warm` the start of the Newton solve (last step's normal of a pair that was within
+/// `near` then; `None`: the centre line). Spheres take the closed form.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn pair_outcome(
@@ -354,6 +358,7 @@ fn pair_outcome(
     bi: &BodyShape,
     bj: &BodyShape,
     branch: DVec3,
+    bound_normal: Option<DVec3>,
     warm: Option<DVec3>,
     near: f64,
     cap: f64,
@@ -364,18 +369,19 @@ fn pair_outcome(
         return PairOutcome::Near { geometry: sphere_sphere(*ri, *rj, branch), r_eff: None };
     }
     let dl = branch.length();
-    let n0 = match warm {
-        Some(w) => w,
-        None if dl > 0.0 => branch / dl,
-        None => DVec3::Z,
-    };
+    let centre = if dl > 0.0 { branch / dl } else { DVec3::Z };
+    let n0 = warm.or(bound_normal).unwrap_or(centre);
     // Exact lower bound of the separation along n0.
-    let seed = SupportSeed::of(&bi.matrices, &bj.matrices, n0);
+    let mut seed = SupportSeed::of(&bi.matrices, &bj.matrices, n0);
     let (hi, hj) = (seed.hi, seed.hj);
     let bound = n0.dot(branch) - hi - hj;
     if bound >= near.max(0.0) {
         stats.rejected += 1;
         return PairOutcome::Rejected { normal: n0, margin: bound - near.max(0.0), scale: dl + hi + hj };
+    }
+    if warm.is_none() && bound_normal.is_some() {
+        // A cold solve starts from the centre line, whatever direction the reject was tried along.
+        seed = SupportSeed::of(&bi.matrices, &bj.matrices, centre);
     }
     let ei = as_ellipsoid(si, DVec3::ZERO, qi);
     let ej = as_ellipsoid(sj, branch, qj);
@@ -428,7 +434,8 @@ pub fn pair_geometry(
         return (g.gap < near).then_some(g);
     }
     let (bi, bj) = (BodyShape::of(si, qi), BodyShape::of(sj, qj));
-    match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, near, r_eff_cap, DEFAULT_NORMAL_TOLERANCE, &mut stats) {
+    match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, warm, near, r_eff_cap, DEFAULT_NORMAL_TOLERANCE, &mut stats)
+    {
         PairOutcome::Near { geometry, r_eff } => {
             Some(PairGeometry { r_eff: r_eff.map_or(geometry.r_eff, |l| l.value()), ..geometry })
         }
@@ -706,7 +713,13 @@ pub fn narrowphase(
                 }
                 continue;
             }
-            let w = warm.as_deref().and_then(|w| from_f32(w[k - c * SLOT_CHUNK].normal));
+            // The stored normal bounds the pair; it seeds the Newton solve only if the pair was
+            // within the recorded gap at the last step (whose memory is then the same for every
+            // neighbour skin: see `SlotMemory::hertz_radius`).
+            let (w, was_near) = warm.as_deref().map_or((None, false), |w| {
+                let m = &w[k - c * SLOT_CHUNK];
+                (from_f32(m.normal), m.hertz_radius != 0.0)
+            });
             // Sphere pairs: the closed form, inline (the general dispatch is a call).
             // `lazy`: the effective radius of a non-spherical pair, taken only where used.
             let (g, lazy) = if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (&shape[i], &shape[j])
@@ -722,6 +735,7 @@ pub fn narrowphase(
                     body(j),
                     branch,
                     w,
+                    w.filter(|_| was_near),
                     near,
                     cap,
                     normal_tolerance,
@@ -779,7 +793,7 @@ pub fn narrowphase(
                     }
                 } else {
                     r_eff = fresh();
-                    m.hertz_radius = 0.0;
+                    m.hertz_radius = NEAR_NOT_TOUCHING;
                 }
             } else {
                 r_eff = fresh();
