@@ -62,6 +62,7 @@ impl HeatModel for VolumetricHeating {
 pub fn registration() -> Registration {
     Registration {
         name: "volumetric_heating",
+        path: None,
         summary: "uniform heat release per unit particle volume (power_density [W/m³])",
         parse: |text| Ok(Box::new(ron::from_str::<VolumetricHeating>(text)?)),
     }

@@ -60,6 +60,9 @@ pub trait HeatModel: Send + Sync {
 pub struct Registration {
     pub name: &'static str,
     pub summary: &'static str,
+    /// The link set the model's systems write between particles, as `path_fractions` of
+    /// `results.json` names its share (`None`: the model adds no links, e.g. a heat source).
+    pub path: Option<&'static str>,
     /// Parse the model's parameters from their RON text (errors carry ron's position within the
     /// text) into a ready model.
     pub parse: fn(&str) -> Result<Box<dyn HeatModel>, ron::error::SpannedError>,
@@ -83,16 +86,19 @@ impl ModelRegistry {
         let mut r = ModelRegistry { entries: Vec::new() };
         r.register(Registration {
             name: "contact_conduction",
+            path: Some(CONTACT),
             summary: "Batchelor–O'Brien conduction through contact spots (elliptical contacts for ellipsoids)",
             parse: |t| Ok(Box::new(ContactModel(ron::from_str::<ContactConduction>(t)?))),
         });
         r.register(Registration {
             name: "gas_gap",
+            path: Some(GAS_GAP),
             summary: "particle–fluid–particle conduction: VoronoiCone() or FluidLens()",
             parse: |t| Ok(Box::new(GasGapModelEntry(ron::from_str::<GasGapModel>(t)?))),
         });
         r.register(Registration {
             name: "radiation",
+            path: Some(RADIATION),
             summary: "local-environment radiation as a pairwise exchange",
             parse: |t| Ok(Box::new(RadiationModel(ron::from_str::<Radiation>(t)?))),
         });
@@ -118,6 +124,17 @@ impl ModelRegistry {
 
     pub fn names(&self) -> Vec<&'static str> {
         self.entries.iter().map(|e| e.name).collect()
+    }
+
+    /// The heat paths of the registered models, in registration order (the built-ins first): the
+    /// shares every thermal result lists, 0 for a path the scene does not have.
+    pub fn paths(&self) -> Vec<&'static str> {
+        self.entries.iter().filter_map(|e| e.path).collect()
+    }
+
+    /// The path of the registered model `name`, if it has one.
+    pub fn path_of(&self, name: &str) -> Option<&'static str> {
+        self.get(name).and_then(|e| e.path)
     }
 
     pub fn entries(&self) -> &[Registration] {

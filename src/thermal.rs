@@ -304,29 +304,22 @@ fn set_names(links: &HeatLinks) -> Vec<String> {
 /// `heat`, then `heat.models` by name. Errors name the field (`heat.models.<name>`).
 pub fn heat_models(s: &Scenario, registry: &ModelRegistry) -> Result<Vec<Box<dyn HeatModel>>> {
     let h = s.heat.as_ref().context("heat: the scenario has no heat settings")?;
-    let mut out: Vec<Box<dyn HeatModel>> = Vec::new();
-    let builtin = |name: &str, text: String| -> Result<Box<dyn HeatModel>> {
-        let r = registry.get(name).with_context(|| format!("heat: the model registry has no `{name}`"))?;
-        (r.parse)(&text).map_err(|e| anyhow::anyhow!("heat.{name}: {e}"))
-    };
-    if let Some(c) = &h.contact_conduction {
-        out.push(builtin("contact_conduction", ron::to_string(c)?)?);
-    }
-    if let Some(g) = &h.gas_gap {
-        out.push(builtin("gas_gap", ron::to_string(g)?)?);
-    }
-    if let Some(r) = &h.radiation {
-        out.push(builtin("radiation", ron::to_string(r)?)?);
-    }
-    for (name, raw) in &h.models {
-        let Some(r) = registry.get(name) else {
-            let names = registry.names();
-            bail!("heat.models: unknown heat model `{name}`; registered: {}", names.join(", "));
-        };
-        if ["contact_conduction", "gas_gap", "radiation"].contains(&name.as_str()) {
+    for name in h.models.keys() {
+        if crate::scenario::BUILTIN_MODELS.contains(&name.as_str()) {
             bail!("heat.models: `{name}` is a built-in path; set it with the `heat.{name}` field");
         }
-        out.push((r.parse)(raw.get_ron()).map_err(|e| anyhow::anyhow!("heat.models: `{name}`: {e}"))?);
+    }
+    let mut out: Vec<Box<dyn HeatModel>> = Vec::new();
+    for (name, text) in h.enabled_models()? {
+        let builtin = crate::scenario::BUILTIN_MODELS.contains(&name.as_str());
+        let Some(r) = registry.get(&name) else {
+            if builtin {
+                bail!("heat: the model registry has no `{name}`");
+            }
+            bail!("heat.models: unknown heat model `{name}`; registered: {}", registry.names().join(", "));
+        };
+        let field = if builtin { format!("heat.{name}") } else { format!("heat.models: `{name}`") };
+        out.push((r.parse)(&text).map_err(|e| anyhow::anyhow!("{field}: {e}"))?);
     }
     for m in &out {
         m.validate(s).map_err(|e| anyhow::anyhow!("heat.models: `{}`: {e:#}", m.name()))?;
@@ -597,7 +590,11 @@ pub fn run_thermal_with(
         }
     }
     let solve_time = start.elapsed().as_secs_f64();
-    let m = measure(sim, &lay, &fixed, hot, cold, layers_d, profile)?;
+    let mut m = measure(sim, &lay, &fixed, hot, cold, layers_d, profile)?;
+    // Every registered path has a share, 0 where the scene does not have it.
+    for p in registry.paths() {
+        m.path_fractions.entry(p).or_insert(serde_json::json!(0.0));
+    }
     Ok(ThermalResults {
         etc_w_per_m_k: m.etc,
         etc_gradient_w_per_m_k: m.etc_gradient,
@@ -673,9 +670,6 @@ fn measure(
     let mid = plane_flows(&b, &links, t, z_mid);
     let q_mid: f64 = mid.iter().sum();
     let mut path_fractions = serde_json::Map::new();
-    for name in [CONTACT, GAS_GAP, RADIATION] {
-        path_fractions.insert(name.to_string(), serde_json::json!(0.0));
-    }
     for (name, q) in names.iter().zip(&mid) {
         path_fractions.insert(name.clone(), serde_json::json!(if q_mid != 0.0 { q / q_mid } else { 0.0 }));
     }

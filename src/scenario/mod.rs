@@ -179,6 +179,44 @@ pub struct HeatSpec {
     pub models: std::collections::BTreeMap<String, Box<ron::value::RawValue>>,
 }
 
+impl HeatSpec {
+    /// The heat models the scene turns on, as (registered name, RON parameters): the built-in paths
+    /// from their own fields (in [`BUILTIN_MODELS`] order), then `models` by name.
+    pub fn enabled_models(&self) -> Result<Vec<(String, String)>, ron::Error> {
+        let mut v = Vec::new();
+        if let Some(c) = &self.contact_conduction {
+            v.push((BUILTIN_MODELS[0].to_string(), ron::to_string(c)?));
+        }
+        if let Some(g) = &self.gas_gap {
+            v.push((BUILTIN_MODELS[1].to_string(), ron::to_string(g)?));
+        }
+        if let Some(r) = &self.radiation {
+            v.push((BUILTIN_MODELS[2].to_string(), ron::to_string(r)?));
+        }
+        v.extend(self.models.iter().map(|(n, raw)| (n.clone(), raw.get_ron().to_string())));
+        Ok(v)
+    }
+
+    /// Turn the model `name` off (a built-in's field to `None`, a plug-in out of `models`), and the
+    /// scenario text that does it.
+    pub fn disable(&mut self, name: &str) -> String {
+        match name {
+            "contact_conduction" => self.contact_conduction = None,
+            "gas_gap" => self.gas_gap = None,
+            "radiation" => self.radiation = None,
+            other => {
+                self.models.remove(other);
+                return format!("heat.models: without \"{other}\"");
+            }
+        }
+        format!("heat.{name}: None")
+    }
+}
+
+/// The heat models with a field of their own in `heat` (each is also registered under this name,
+/// [`crate::models::ModelRegistry::builtin`]).
+pub const BUILTIN_MODELS: [&str; 3] = ["contact_conduction", "gas_gap", "radiation"];
+
 fn default_gas_pressure() -> f64 {
     101325.0
 }

@@ -61,7 +61,8 @@ pub(super) const CSV_RESULTS: [&str; 10] = [
     "wall_time_s",
 ];
 
-/// The path-fraction names of the cases: contact, gas_gap, radiation first, then any others.
+/// The path-fraction names of the cases: the built-in paths first, in the registry's order, then
+/// any others.
 pub(super) fn fraction_names(cases: &[CaseOutcome]) -> Vec<String> {
     let mut names: Vec<String> = Vec::new();
     for c in cases {
@@ -75,7 +76,8 @@ pub(super) fn fraction_names(cases: &[CaseOutcome]) -> Vec<String> {
             }
         }
     }
-    let rank = |n: &str| ["contact", "gas_gap", "radiation"].iter().position(|x| *x == n).unwrap_or(3);
+    let builtin = crate::models::ModelRegistry::builtin().paths();
+    let rank = |n: &str| builtin.iter().position(|x| *x == n).unwrap_or(builtin.len());
     names.sort_by_key(|n| rank(n));
     names
 }

@@ -67,8 +67,9 @@ pub(super) fn gas_gap_paste(m: &GasGapModel) -> String {
     format!("heat.gas_gap: Some({})", ron::to_string(m).unwrap_or_default())
 }
 
-/// The ladder of a thermal knob (empty: it does not apply).
-pub(super) fn thermal_ladder(knob: &str, s: &Scenario) -> Vec<Setting> {
+/// The ladder of a thermal knob (empty: it does not apply). `paths`: the scene's heat models that
+/// carry heat between particles, as (model name, path name).
+pub(super) fn thermal_ladder(knob: &str, s: &Scenario, paths: &[(String, &'static str)]) -> Vec<Setting> {
     let h = s.heat.as_ref().expect("checked");
     let spheres = !has_ellipsoids(s);
     match knob {
@@ -200,17 +201,14 @@ pub(super) fn thermal_ladder(knob: &str, s: &Scenario) -> Vec<Setting> {
             None => vec![],
         },
         "paths" => {
+            // Each heat path of the scene off in turn (`with_paths` names them).
             let mut v = vec![setting("all paths", "", true, |_| {})];
-            if h.contact_conduction.is_some() {
-                v.push(setting("without contact", "heat.contact_conduction: None", false, |s| {
-                    heat(s).contact_conduction = None
+            for (model, path) in paths {
+                let (model, mut off) = (model.clone(), h.clone());
+                let paste = off.disable(&model);
+                v.push(setting(format!("without {}", path.replace('_', " ")), paste, false, move |s| {
+                    heat(s).disable(&model);
                 }));
-            }
-            if h.gas_gap.is_some() {
-                v.push(setting("without gas gap", "heat.gas_gap: None", false, |s| heat(s).gas_gap = None));
-            }
-            if h.radiation.is_some() {
-                v.push(setting("without radiation", "heat.radiation: None", false, |s| heat(s).radiation = None));
             }
             if v.len() > 2 {
                 v

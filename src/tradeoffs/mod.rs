@@ -286,6 +286,15 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
         "{}: tradeoffs runs one scene; remove `sweep` (or run it on one case of the sweep)",
         ls.path.display()
     );
+    // The scene's heat models that carry heat between particles: (model, path), from the registry.
+    let paths: Vec<(String, &'static str)> = s
+        .heat
+        .as_ref()
+        .expect("checked")
+        .enabled_models()?
+        .into_iter()
+        .filter_map(|(m, _)| registry.path_of(&m).map(|p| (m, p)))
+        .collect();
     prepare_out_dir(&o.out_dir)?;
     let start = Instant::now();
     let wanted = |k: &str| o.knobs.as_ref().is_none_or(|v| v.iter().any(|x| x == k));
@@ -373,7 +382,7 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
         if !wanted(knob) {
             continue;
         }
-        let ladder = thermal_ladder(knob, s);
+        let ladder = thermal_ladder(knob, s, &paths);
         let phases = phase_ladder(knob, &t);
         if ladder.is_empty() && phases.is_empty() {
             continue;
@@ -399,12 +408,8 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
         for (label, paste, reference, m) in &rows {
             let mut c = case_of(knob, label, paste, *reference, false, m, &r);
             if knob == "paths" && !reference {
-                let off = match label.as_str() {
-                    "without contact" => "contact",
-                    "without gas gap" => "gas_gap",
-                    _ => "radiation",
-                };
-                let share = r.shares.get(off).and_then(|x| x.as_f64()).unwrap_or(0.0);
+                let off = paths.iter().map(|p| p.1).find(|p| *label == format!("without {}", p.replace('_', " ")));
+                let share = off.and_then(|p| r.shares.get(p)).and_then(|x| x.as_f64()).unwrap_or(0.0);
                 c.note = format!("the path carries {:.2} % of the reference's heat", 100.0 * share);
             }
             progress(&cases, &c);
@@ -515,13 +520,7 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
             });
         }
     }
-    let h = s.heat.as_ref().expect("checked");
-    let enabled = |p: &str| match p {
-        "contact" => h.contact_conduction.is_some(),
-        "gas_gap" => h.gas_gap.is_some(),
-        "radiation" => h.radiation.is_some(),
-        other => h.models.contains_key(other),
-    };
+    let enabled = |p: &str| paths.iter().any(|x| x.1 == p);
     let paths_to_switch_off: Vec<String> = base
         .shares
         .iter()
