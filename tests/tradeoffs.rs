@@ -1,5 +1,5 @@
 //! `thermobed tradeoffs` on a tiny scene: every knob run has one reference row with zero error,
-//! every row a wall time and an error, the skin rows say whether the results stayed bit-identical,
+//! every row a wall time and an error, the skin rows are bit-identical to the reference (and say so),
 //! the outputs are written, and bad options are errors that name the option and the item.
 
 mod common;
@@ -67,13 +67,15 @@ fn tradeoffs_on_a_tiny_scene() {
             assert!(c["etc_w_per_m_k"].as_f64().unwrap() > 0.0, "{c}");
         }
     }
-    // The skin must change only the speed; the report says whether it did, from the numbers.
+    // The skin changes only the speed: every skin row has the reference's ETC, φ and Z to the
+    // last bit, and the report says so.
     for c in cases.iter().filter(|c| c["knob"] == "skin") {
         let same = c["etc_error"].as_f64() == Some(0.0)
             && c["packing_fraction_error"].as_f64() == Some(0.0)
             && c["coordination_error"].as_f64() == Some(0.0);
-        assert_eq!(c["bit_identical"].as_bool(), Some(same), "{c}");
-        assert_eq!(c["note"].as_str().unwrap().starts_with("NOT"), !same, "{c}");
+        assert!(same, "the neighbour skin changed a result: {c}");
+        assert_eq!(c["bit_identical"].as_bool(), Some(true), "{c}");
+        assert!(!c["note"].as_str().unwrap().starts_with("NOT"), "{c}");
     }
     // Leaving out the gas gap, which carries almost all the heat in air, is a large error.
     let no_gas = cases.iter().find(|c| c["setting"] == "without gas gap").unwrap();
