@@ -505,6 +505,7 @@ pub fn run_thermal_with(
     let (mut iterations, mut outer, mut residual, mut steps, mut dt_th) = (0usize, 0usize, 0.0, 0u64, 0.0);
     match method {
         ThermalMethod::Steady => {
+            let solver_tolerance = s.heat.as_ref().map_or(1e-12, |h| h.solver_tolerance);
             let mut t_prev: Option<Vec<f64>> = None;
             for picard in 0..20 {
                 let links = sim.world.resource::<HeatLinks>().clone();
@@ -516,7 +517,7 @@ pub fn run_thermal_with(
                     fixed: &fixed,
                     source: (!links.sources.is_empty()).then_some(&source[..]),
                 };
-                let opts = SolverOptions { initial: t_prev.clone(), ..Default::default() };
+                let opts = SolverOptions { initial: t_prev.clone(), tolerance: solver_tolerance, ..Default::default() };
                 let sol = solve_steady(&p, &opts).map_err(|e| anyhow::anyhow!("Thermal: steady solve failed: {e}"))?;
                 iterations += sol.iterations;
                 outer += sol.outer_iterations.max(1);
@@ -528,7 +529,7 @@ pub fn run_thermal_with(
                     .map(|tp| tp.iter().zip(&sol.temperature).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max))
                     .unwrap_or(f64::INFINITY);
                 t_prev = Some(sol.temperature);
-                if !gas_t_dependent || change < 1e-9 * (hot - cold) {
+                if !gas_t_dependent || change < solver_tolerance.max(1e-9) * (hot - cold) {
                     break;
                 }
                 // k_s(T), k_f(T): rebuild the links at the new temperatures (Picard).

@@ -39,7 +39,7 @@ fn tradeoffs_on_a_tiny_scene() {
     let o = Command::new(BIN)
         .arg("tradeoffs")
         .arg(&scenario)
-        .args(["--knobs", "faces,paths,method,skin,seeds", "--seeds", "2", "--tolerance", "0.05", "--out"])
+        .args(["--knobs", "faces,paths,method,solver_tolerance,skin,seeds", "--seeds", "2", "--tolerance", "0.05", "--out"])
         .arg(&out)
         .output()
         .unwrap();
@@ -54,7 +54,7 @@ fn tradeoffs_on_a_tiny_scene() {
     assert_eq!(stderr.matches("tradeoffs [").count(), cases.len(), "{stderr}");
     let mut knobs: Vec<&str> = cases.iter().map(|c| c["knob"].as_str().unwrap()).collect();
     knobs.dedup();
-    assert_eq!(knobs, ["faces", "method", "paths", "skin"]);
+    assert_eq!(knobs, ["faces", "method", "solver_tolerance", "paths", "skin"]);
     for k in &knobs {
         let rows: Vec<&serde_json::Value> = cases.iter().filter(|c| c["knob"] == *k).collect();
         assert!(rows.len() >= 2, "{k}: a ladder");
@@ -77,6 +77,13 @@ fn tradeoffs_on_a_tiny_scene() {
         assert_eq!(c["bit_identical"].as_bool(), Some(true), "{c}");
         assert!(!c["note"].as_str().unwrap().starts_with("NOT"), "{c}");
     }
+    // The steady solve's tolerance: the tightest is the reference; a looser one is faster or as
+    // fast and its error is what the tolerance lets through (well below 1 % at 1e-8).
+    let tol: Vec<_> = cases.iter().filter(|c| c["knob"] == "solver_tolerance").collect();
+    assert_eq!(tol.len(), 3, "{tol:?}");
+    assert!(tol[0]["reference"] == true && tol[0]["setting"].as_str().unwrap().starts_with("1e-12"), "{:?}", tol[0]);
+    let at_1e8 = tol.iter().find(|c| c["setting"] == "1e-8").unwrap();
+    assert!(at_1e8["etc_error"].as_f64().unwrap().abs() < 1e-3, "{at_1e8}");
     // Leaving out the gas gap, which carries almost all the heat in air, is a large error.
     let no_gas = cases.iter().find(|c| c["setting"] == "without gas gap").unwrap();
     assert!(no_gas["etc_error"].as_f64().unwrap() < -0.5, "{no_gas}");

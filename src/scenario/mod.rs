@@ -173,6 +173,13 @@ pub struct HeatSpec {
     /// Radiation: `Some((neighbourhood: 1.5))` (in equivalent diameters), or `None` (the default).
     #[serde(default)]
     pub radiation: Option<thermobed_systems::thermal::Radiation>,
+    /// Relative accuracy at which a `Steady` thermal phase stops: the linear solve at
+    /// ‖b − A T‖₂ ≤ tolerance ‖b‖₂, with radiation the Newton iteration at a heat imbalance of the
+    /// free particles ≤ tolerance × the heat scale of the boundary; with temperature-dependent
+    /// links the outer passes stop once the temperatures change by less than
+    /// max(tolerance, 1e-9) × (hot − cold). In (0, 0.1]; default 1e-12.
+    #[serde(default = "default_solver_tolerance")]
+    pub solver_tolerance: f64,
     /// Further registered heat models by name, each with its own RON parameters, e.g.
     /// `{ "volumetric_heating": (power_density: 2e5) }` (see the README, Plug-in heat models).
     #[serde(default)]
@@ -216,6 +223,10 @@ impl HeatSpec {
 /// The heat models with a field of their own in `heat` (each is also registered under this name,
 /// [`crate::models::ModelRegistry::builtin`]).
 pub const BUILTIN_MODELS: [&str; 3] = ["contact_conduction", "gas_gap", "radiation"];
+
+fn default_solver_tolerance() -> f64 {
+    1e-12
+}
 
 fn default_gas_pressure() -> f64 {
     101325.0

@@ -532,6 +532,11 @@ pub(super) fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
         check_conductivity_law(k, "heat.gas_conductivity")?;
     }
     check(
+        h.solver_tolerance.is_finite() && h.solver_tolerance > 0.0 && h.solver_tolerance <= 0.1,
+        "heat.solver_tolerance",
+        format_args!("the steady solve's relative tolerance must be in (0, 0.1], got {}", h.solver_tolerance),
+    )?;
+    check(
         h.gas_pressure.is_finite() && h.gas_pressure > 0.0,
         "heat.gas_pressure",
         format_args!("the gas pressure [Pa] must be positive (1e-3 Pa is a good vacuum), got {}", h.gas_pressure),

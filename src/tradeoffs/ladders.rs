@@ -189,6 +189,23 @@ pub(super) fn thermal_ladder(knob: &str, s: &Scenario, paths: &[(String, &'stati
             }
             None => vec![],
         },
+        // The steady solve's stopping accuracy (a Transient method has its own, in `method`).
+        "solver_tolerance" if matches!(thermal_spec(s).map(|t| t.method), Some(ThermalMethod::Steady)) => {
+            let base = h.solver_tolerance;
+            let mut v = vec![base];
+            v.extend([1e-12, 1e-8, 1e-4].iter().filter(|&&x| (x / base - 1.0).abs() > 1e-9));
+            v.sort_by(|a, b| a.total_cmp(b));
+            v.iter()
+                .map(|&t| {
+                    setting(
+                        format!("{t:.0e}{}", if t == base { " (scenario)" } else { "" }),
+                        format!("heat.solver_tolerance: {t:e}"),
+                        t == v[0],
+                        move |s| heat(s).solver_tolerance = t,
+                    )
+                })
+                .collect()
+        }
         "radiation_solid_resistance" => match h.radiation {
             Some(r) => vec![
                 setting("in series", "solid_resistance: true", true, move |s| {

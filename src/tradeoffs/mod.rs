@@ -37,13 +37,14 @@ mod ladders;
 use ladders::*;
 
 /// Every knob, in the order they run.
-pub const KNOBS: [&str; 16] = [
+pub const KNOBS: [&str; 17] = [
     "gas_gap_model",
     "ellipsoid_method",
     "faces",
     "radiation_neighbourhood",
     "radiation_solid_resistance",
     "method",
+    "solver_tolerance",
     "layers",
     "paths",
     "skin",
