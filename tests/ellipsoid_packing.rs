@@ -381,7 +381,7 @@ fn check_pours(pours: &[Pour], phi_order: bool, z_order: bool, require_settled: 
 
 /// About 2,000 spheroids poured at α = 0.5, 1.0, 1.8 and 3 with the same friction, each until it
 /// settles: φ at α = 1.8 and 0.5 exceeds the spheres', and Z rises as α leaves 1. The oblate bed
-/// settles slowest (54,000–62,000 steps, depending on round-off in the pour), hence the budget.
+/// settles slowest (about 62,000 steps; `-- --nocapture` prints each pour's count), hence the budget.
 #[test]
 fn pour_2000_spheroids_four_aspect_ratios() {
     let pours: Vec<Pour> = [0.5, 1.0, 1.8, 3.0].iter().map(|&a| pour(a, 2000, 0.02, 0.08, None, 0.0, 90_000)).collect();

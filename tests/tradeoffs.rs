@@ -39,7 +39,15 @@ fn tradeoffs_on_a_tiny_scene() {
     let o = Command::new(BIN)
         .arg("tradeoffs")
         .arg(&scenario)
-        .args(["--knobs", "faces,paths,method,solver_tolerance,skin,seeds", "--seeds", "2", "--tolerance", "0.05", "--out"])
+        .args([
+            "--knobs",
+            "faces,paths,method,solver_tolerance,skin,seeds",
+            "--seeds",
+            "2",
+            "--tolerance",
+            "0.05",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();

@@ -204,19 +204,25 @@ impl HeatSpec {
         Ok(v)
     }
 
-    /// Turn the model `name` off (a built-in's field to `None`, a plug-in out of `models`), and the
-    /// scenario text that does it.
-    pub fn disable(&mut self, name: &str) -> String {
+    /// Turn the model `name` off: a built-in's field to `None`, a plug-in out of `models`.
+    pub fn disable(&mut self, name: &str) {
         match name {
             "contact_conduction" => self.contact_conduction = None,
             "gas_gap" => self.gas_gap = None,
             "radiation" => self.radiation = None,
             other => {
                 self.models.remove(other);
-                return format!("heat.models: without \"{other}\"");
             }
         }
-        format!("heat.{name}: None")
+    }
+
+    /// The scenario text that turns the model `name` off ([`HeatSpec::disable`]).
+    pub fn disable_text(name: &str) -> String {
+        if BUILTIN_MODELS.contains(&name) {
+            format!("heat.{name}: None")
+        } else {
+            format!("heat.models: without \"{name}\"")
+        }
     }
 }
 

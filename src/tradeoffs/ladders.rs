@@ -67,6 +67,11 @@ pub(super) fn gas_gap_paste(m: &GasGapModel) -> String {
     format!("heat.gas_gap: Some({})", ron::to_string(m).unwrap_or_default())
 }
 
+/// The label of the `paths` row that leaves out `path`.
+pub(super) fn without_label(path: &str) -> String {
+    format!("without {}", path.replace('_', " "))
+}
+
 /// The ladder of a thermal knob (empty: it does not apply). `paths`: the scene's heat models that
 /// carry heat between particles, as (model name, path name).
 pub(super) fn thermal_ladder(knob: &str, s: &Scenario, paths: &[(String, &'static str)]) -> Vec<Setting> {
@@ -218,13 +223,12 @@ pub(super) fn thermal_ladder(knob: &str, s: &Scenario, paths: &[(String, &'stati
             None => vec![],
         },
         "paths" => {
-            // Each heat path of the scene off in turn (`with_paths` names them).
+            // Each heat path of the scene off in turn.
             let mut v = vec![setting("all paths", "", true, |_| {})];
             for (model, path) in paths {
-                let (model, mut off) = (model.clone(), h.clone());
-                let paste = off.disable(&model);
-                v.push(setting(format!("without {}", path.replace('_', " ")), paste, false, move |s| {
-                    heat(s).disable(&model);
+                let model = model.clone();
+                v.push(setting(without_label(path), HeatSpec::disable_text(&model), false, move |s| {
+                    heat(s).disable(&model)
                 }));
             }
             if v.len() > 2 {

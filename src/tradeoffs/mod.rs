@@ -409,7 +409,7 @@ pub fn tradeoffs(ls: &LoadedScenario, o: &TradeoffOptions, registry: &ModelRegis
         for (label, paste, reference, m) in &rows {
             let mut c = case_of(knob, label, paste, *reference, false, m, &r);
             if knob == "paths" && !reference {
-                let off = paths.iter().map(|p| p.1).find(|p| *label == format!("without {}", p.replace('_', " ")));
+                let off = paths.iter().map(|p| p.1).find(|p| *label == without_label(p));
                 let share = off.and_then(|p| r.shares.get(p)).and_then(|x| x.as_f64()).unwrap_or(0.0);
                 c.note = format!("the path carries {:.2} % of the reference's heat", 100.0 * share);
             }

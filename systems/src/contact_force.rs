@@ -185,12 +185,19 @@ pub fn contact_force(
     {
         // Row (i) at which each group after the first starts.
         let mut starts = [u32::MAX; PARTS];
-        {
-            let flat = || contacts.chunks.iter().flatten();
-            for (part, start) in starts.iter_mut().enumerate().skip(1) {
-                if let Some(c) = flat().nth(total * part / PARTS) {
-                    *start = c.i;
+        // The contact at position k of the whole list, found from the chunk lengths.
+        let at = |mut k: usize| {
+            for c in &contacts.chunks {
+                if k < c.len() {
+                    return Some(&c[k]);
                 }
+                k -= c.len();
+            }
+            None
+        };
+        for (part, start) in starts.iter_mut().enumerate().skip(1) {
+            if let Some(c) = at(total * part / PARTS) {
+                *start = c.i;
             }
         }
         let mut part = 0usize;

@@ -434,8 +434,21 @@ pub fn pair_geometry(
         return (g.gap < near).then_some(g);
     }
     let (bi, bj) = (BodyShape::of(si, qi), BodyShape::of(sj, qj));
-    match pair_outcome(si, sj, qi, qj, &bi, &bj, branch, warm, warm, near, r_eff_cap, DEFAULT_NORMAL_TOLERANCE, &mut stats)
-    {
+    match pair_outcome(
+        si,
+        sj,
+        qi,
+        qj,
+        &bi,
+        &bj,
+        branch,
+        warm,
+        warm,
+        near,
+        r_eff_cap,
+        DEFAULT_NORMAL_TOLERANCE,
+        &mut stats,
+    ) {
         PairOutcome::Near { geometry, r_eff } => {
             Some(PairGeometry { r_eff: r_eff.map_or(geometry.r_eff, |l| l.value()), ..geometry })
         }
