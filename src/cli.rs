@@ -200,12 +200,7 @@ fn real_main(cli: Cli) -> Result<()> {
             run_command(&scenario, out, t, timings, no_record)
         }
         Command::Submit { scenario, out, partition, time, cpus_per_case, dry_run } => {
-            let ls = scenario::load(&scenario)?;
-            scenario::preflight(&ls)?;
-            check_models(&ls)?;
-            for w in scenario::physics_warnings(&ls.scenario) {
-                eprintln!("warning: {w}");
-            }
+            let ls = load_for_run(&scenario)?;
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
             let o = crate::slurm::SubmitOptions { out_dir, partition, time, cpus_per_case, dry_run };
             crate::slurm::submit_cli(&ls, &o, registry())
@@ -296,12 +291,7 @@ fn real_main(cli: Cli) -> Result<()> {
 fn run_command(scenario: &Path, out: Option<PathBuf>, t: Option<usize>, timings: bool, no_record: bool) -> Result<()> {
     // Everything that can be checked is checked before the output folder is touched.
     check_threads(t)?;
-    let ls = scenario::load(&scenario)?;
-    scenario::preflight(&ls)?;
-    check_models(&ls)?;
-    for w in scenario::physics_warnings(&ls.scenario) {
-        eprintln!("warning: {w}");
-    }
+    let ls = load_for_run(scenario)?;
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&ls.scenario.name));
     let est = crate::estimate::estimate(&ls);
     crate::estimate::check_memory(&ls, &est)?;
@@ -613,6 +603,18 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
 }
 
 /// Every heat model the scenario names is registered and its parameters parse.
+/// Load a scenario to run or submit: every check that needs no output folder (the file, the
+/// pre-flight checks, the heat models' parameters), then its physics warnings on stderr.
+fn load_for_run(scenario: &Path) -> Result<scenario::LoadedScenario> {
+    let ls = scenario::load(scenario)?;
+    scenario::preflight(&ls)?;
+    check_models(&ls)?;
+    for w in scenario::physics_warnings(&ls.scenario) {
+        eprintln!("warning: {w}");
+    }
+    Ok(ls)
+}
+
 fn check_models(ls: &scenario::LoadedScenario) -> Result<()> {
     if ls.scenario.heat.is_some() {
         crate::thermal::heat_models(&ls.scenario, registry()).map_err(|e| ls.annotate(&format!("{e:#}")))?;

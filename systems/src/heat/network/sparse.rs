@@ -173,11 +173,7 @@ pub(super) fn pcg(
     max_it: usize,
 ) -> (usize, bool) {
     let n = b.len();
-    let mut r = vec![0.0; n];
-    pat.spmv(val, x, &mut r);
-    for (ri, bi) in r.iter_mut().zip(b) {
-        *ri = bi - *ri;
-    }
+    let mut r = residual(pat, val, x, b);
     if norm(&r) <= target {
         return (0, true);
     }
@@ -250,6 +246,16 @@ pub(super) fn solve_spd(
     Err((total, true_residual(pat, val, b, x) / bn))
 }
 
+/// The residual b − A x.
+fn residual(pat: &Pattern, val: &[f64], x: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut r = vec![0.0; b.len()];
+    pat.spmv(val, x, &mut r);
+    for (ri, bi) in r.iter_mut().zip(b) {
+        *ri = bi - *ri;
+    }
+    r
+}
+
 /// Preconditioned BiCGStab for the (non-symmetric) Newton system; stops at `‖r‖ ≤ target`.
 pub(super) fn bicgstab(
     pat: &Pattern,
@@ -261,11 +267,7 @@ pub(super) fn bicgstab(
     max_it: usize,
 ) -> (usize, bool) {
     let n = b.len();
-    let mut r = vec![0.0; n];
-    pat.spmv(val, x, &mut r);
-    for (ri, bi) in r.iter_mut().zip(b) {
-        *ri = bi - *ri;
-    }
+    let mut r = residual(pat, val, x, b);
     if norm(&r) <= target {
         return (0, true);
     }
