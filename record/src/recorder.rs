@@ -10,6 +10,7 @@ use rerun::external::arrow::array::{ArrayRef, Float64Array};
 use rerun::{AnyValues, RecordingStream, RecordingStreamBuilder};
 use thermobed_systems::bodies::Bodies;
 use thermobed_systems::components::Pose;
+use thermobed_systems::geometry::convex::{ConvexShape, Drawing};
 use thermobed_systems::shape::Shape;
 use thermobed_systems::walls::Domain;
 
@@ -109,11 +110,10 @@ fn quat_xyzw(q: DQuat) -> rerun::Quaternion {
     rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
 }
 
-/// Semi-axes [m] of a shape in its body frame (equal for a sphere).
+/// Half sizes [m] of the ellipsoid that draws a shape, body frame (its `ConvexShape::drawing`).
 pub fn half_size(shape: &Shape) -> DVec3 {
-    match *shape {
-        Shape::Sphere { radius } => DVec3::splat(radius),
-        Shape::Ellipsoid { semi_axes } => semi_axes,
+    match shape.drawing() {
+        Drawing::Ellipsoid { half_size } => half_size,
     }
 }
 

@@ -1,9 +1,12 @@
-//! Exact geometry of non-spherical particles (pure functions, no ECS).
+//! Exact geometry of particles (pure functions, no ECS).
 //!
+//! [`convex`]: the convex-shape interface every particle shape implements, the dispatch table
+//! from `Shape` to the implementations, and a narrowphase for any two convex shapes through it.
 //! [`ellipsoid`]: the ellipsoid itself (implicit function, normals, support map, principal
 //! curvatures), ellipsoid–plane contact and ellipsoid–ellipsoid contact by the common normal
 //! (PHYSICS.md §2).
 
+pub mod convex;
 pub mod ellipsoid;
 
 pub use ellipsoid::{

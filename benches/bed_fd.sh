@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The gas-gap pair models against the exact conduction of the same poured bed.
+#
+# Pours the bed of scenarios/validation/zbs_reference.ron (benches/bed_fd/pour.ron), reduces every
+# radius so that no pair overlaps (point contacts), runs thermobed's Voronoi cone and prism on it
+# (benches/bed_fd/network.ron: k_f = 1, k_s = κ, no radiation, no temperature jump) and solves the
+# same bed by finite volumes at N cells per diameter (benches/bed_fd.py), then prints the exact
+# k_e/k_f (extrapolated in 1/N from the two finest grids) beside the models'.
+#
+#   benches/bed_fd.sh                 # N = 24,32: about 25 minutes on 2 cores
+#   N=16,24 benches/bed_fd.sh         # a quicker, coarser look
+#
+# Needs python3 with numpy, scipy and pyamg (PYTHON=/path/to/python to choose one).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+OUT=${OUT:-out/bed_fd}
+N=${N:-24,32}
+KAPPA=1,4.75,10,27.9,38,40.4,54.5,100
+mkdir -p "$OUT"
+cargo build --release --quiet
+BIN=${CARGO_TARGET_DIR:-target}/release/thermobed
+"$BIN" run benches/bed_fd/pour.ron --out "$OUT/pour"
+"$PY" benches/bed_fd.py "$OUT/pour/packing.txt" --box 0.006 --point-contacts "$OUT/points.txt"
+cp benches/bed_fd/network.ron "$OUT/network.ron"
+"$BIN" run "$OUT/network.ron" --out "$OUT/network"
+"$PY" benches/bed_fd.py "$OUT/points.txt" --box 0.006 --slab 0.004 0.0105 --n "$N" --kappa "$KAPPA" \
+    --csv "$OUT/exact.csv"
+"$PY" - "$OUT" <<'PYEOF'
+import csv, sys
+out = sys.argv[1]
+exact = {}
+for r in csv.DictReader(open(f"{out}/exact.csv")):
+    exact.setdefault(float(r["kappa"]), []).append((int(r["n_per_d"]), float(r["k_e_gradient"])))
+net = {}
+for r in csv.DictReader(open(f"{out}/network/sweep.csv")):
+    k = float(r["materials[0].conductivity"].strip("Some()"))
+    net[k] = (float(r["etc_gradient_w_per_m_k"]), float(r["variants.prism_etc_gradient_w_per_m_k"]))
+print()
+print("kappa | exact k_e/k_f by grid (N: value) | extrapolated | cone | cone/exact | prism | prism/exact")
+print("---|---|---|---|---|---|---")
+for k in sorted(exact):
+    rows = sorted(exact[k])
+    if len(rows) >= 2:
+        (n1, v1), (n2, v2) = rows[-2], rows[-1]
+        ex = (v2 * n2 - v1 * n1) / (n2 - n1)   # first order in 1/N
+    else:
+        ex = rows[-1][1]
+    cone, prism = net[k]
+    grid = ", ".join(f"{n}: {v:.3f}" for n, v in rows)
+    print(f"{k:g} | {grid} | {ex:.3f} | {cone:.3f} | {cone / ex:.3f} | {prism:.3f} | {prism / ex:.3f}")
+PYEOF
