@@ -5,7 +5,8 @@
 # radius so that no pair overlaps (point contacts), runs thermobed's Voronoi cone and prism on it
 # (benches/bed_fd/network.ron: k_f = 1, k_s = κ, no radiation, no temperature jump) and solves the
 # same bed by finite volumes at N cells per diameter (benches/bed_fd.py), then prints the exact
-# k_e/k_f (extrapolated in 1/N from the two finest grids) beside the models'.
+# k_e/k_f on each grid beside the models' (the ratios against the finest grid; above κ ≈ 25 the
+# finite-volume value still falls with refinement at these grids, so there it is an upper bound).
 #
 #   benches/bed_fd.sh                 # N = 24,32: about 25 minutes on 2 cores
 #   N=16,24 benches/bed_fd.sh         # a quicker, coarser look
@@ -37,16 +38,12 @@ for r in csv.DictReader(open(f"{out}/network/sweep.csv")):
     k = float(r["materials[0].conductivity"].strip("Some()"))
     net[k] = (float(r["etc_gradient_w_per_m_k"]), float(r["variants.prism_etc_gradient_w_per_m_k"]))
 print()
-print("kappa | exact k_e/k_f by grid (N: value) | extrapolated | cone | cone/exact | prism | prism/exact")
-print("---|---|---|---|---|---|---")
+print("kappa | exact k_e/k_f by grid (N: value) | cone | cone/finest | prism | prism/finest")
+print("---|---|---|---|---|---")
 for k in sorted(exact):
     rows = sorted(exact[k])
-    if len(rows) >= 2:
-        (n1, v1), (n2, v2) = rows[-2], rows[-1]
-        ex = (v2 * n2 - v1 * n1) / (n2 - n1)   # first order in 1/N
-    else:
-        ex = rows[-1][1]
+    ex = rows[-1][1]
     cone, prism = net[k]
     grid = ", ".join(f"{n}: {v:.3f}" for n, v in rows)
-    print(f"{k:g} | {grid} | {ex:.3f} | {cone:.3f} | {cone / ex:.3f} | {prism:.3f} | {prism / ex:.3f}")
+    print(f"{k:g} | {grid} | {cone:.3f} | {cone / ex:.3f} | {prism:.3f} | {prism / ex:.3f}")
 PYEOF
