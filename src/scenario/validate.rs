@@ -367,7 +367,12 @@ fn validate_phases(s: &Scenario) -> Checked {
                     let mut v = s.clone();
                     v.heat = Some(h.clone());
                     validate_heat(&v, h).map_err(|e| Invalid {
-                        field: e.field.replacen("heat", &format!("{f}.Thermal.heat"), 1),
+                        // A field of the variant's heat settings is located in the phase; any
+                        // other (a material the variant's paths need) where it is.
+                        field: match e.field.strip_prefix("heat") {
+                            Some(rest) if rest.is_empty() || rest.starts_with('.') => format!("{f}.Thermal.heat{rest}"),
+                            _ => e.field,
+                        },
                         msg: e.msg,
                     })?;
                 } else {
