@@ -20,9 +20,10 @@ use thermobed::systems::bevy_ecs::prelude::*;
 use thermobed::systems::bevy_ecs::schedule::SingleThreadedExecutor;
 use thermobed::systems::bodies::{snapshot_bodies, Bodies};
 use thermobed::systems::broadphase::NeighborList;
-use thermobed::systems::schedule::{add_heat_systems, build_step_schedule, StepOptions};
 use thermobed::systems::thermal::*;
-use thermobed::thermal::{install_heat, layers, run_thermal, set_temperatures, thermal_step_bound_in};
+use thermobed::thermal::{
+    install_heat, layers, run_thermal, set_temperatures, thermal_schedule, thermal_step_bound_in,
+};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -154,7 +155,7 @@ fn main() {
     let mut sim = bed(&s, &file);
     let eps = porosity(&mut sim);
     let t_all = Instant::now();
-    let paths = install_heat(&mut sim, &s, eps).unwrap();
+    let models = install_heat(&mut sim, &s, eps).unwrap();
     refresh_contacts(&mut sim.world);
     let gap = 2.0 * sim.world.resource::<Bodies>().shape.iter().map(|s| s.equivalent_radius()).fold(0.0, f64::max);
     {
@@ -168,8 +169,7 @@ fn main() {
     let fixed = lay.fixed_temperatures(&b, hot, cold);
     set_temperatures(&mut sim.world, &fixed.iter().map(|f| f.unwrap_or(cold)).collect::<Vec<_>>());
     sim.world.resource_mut::<FixedTemperatures>().value = fixed;
-    let mut sch = build_step_schedule(StepOptions { mechanics: false, timings: false });
-    add_heat_systems(&mut sch, paths);
+    let mut sch = thermal_schedule(&models);
     sim.world.resource_mut::<ThermalClock>().dt = 0.0;
     sch.run(&mut sim.world);
     sim.world.resource_mut::<HeatLinks>().frozen = true;

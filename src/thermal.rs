@@ -16,7 +16,7 @@ use thermobed_systems::components::{ParticleIndex, Temperature};
 use thermobed_systems::heat::library;
 use thermobed_systems::heat::network::{solve_steady, SolverOptions, SteadyProblem};
 use thermobed_systems::material::MaterialTable;
-use thermobed_systems::schedule::{add_heat_core, build_step_schedule, HeatPaths, StepOptions};
+use thermobed_systems::schedule::{add_heat_core, build_step_schedule, StepOptions};
 
 use crate::models::{BedInfo, HeatModel, ModelRegistry};
 use thermobed_systems::thermal::*;
@@ -328,16 +328,9 @@ pub fn heat_models(s: &Scenario, registry: &ModelRegistry) -> Result<Vec<Box<dyn
 }
 
 /// Set up heat transfer on the simulation's world (resources) for scenario `s` with the built-in
-/// models; returns the enabled built-in paths.
-pub fn install_heat(sim: &mut Simulation, s: &Scenario, porosity: f64) -> Result<HeatPaths> {
-    let models = install_heat_with(sim, s, porosity, &ModelRegistry::builtin())?;
-    Ok(paths_of(&models))
-}
-
-/// Which built-in paths are among `models`.
-fn paths_of(models: &[Box<dyn HeatModel>]) -> HeatPaths {
-    let has = |n: &str| models.iter().any(|m| m.name() == n);
-    HeatPaths { contact: has("contact_conduction"), gas_gap: has("gas_gap"), radiation: has("radiation") }
+/// models; returns the installed models ([`thermal_schedule`] schedules their systems).
+pub fn install_heat(sim: &mut Simulation, s: &Scenario, porosity: f64) -> Result<Vec<Box<dyn HeatModel>>> {
+    install_heat_with(sim, s, porosity, &ModelRegistry::builtin())
 }
 
 /// [`install_heat`] with a model registry; returns the installed models (their systems still to be

@@ -24,9 +24,8 @@ use thermobed::systems::heat::correlations::{zbs_with_radiation, zehner_bauer_sc
 use thermobed::systems::heat::library;
 use thermobed::systems::heat::network::LinkSet;
 use thermobed::systems::prelude::{DQuat, DVec3};
-use thermobed::systems::schedule::{add_heat_systems, build_step_schedule, StepOptions};
 use thermobed::systems::thermal::{HeatLinks, ThermalClock, ThermalTable, CONTACT, GAS_GAP, RADIATION};
-use thermobed::thermal::{install_heat, run_thermal, thermal_step_bound_in, ThermalResults};
+use thermobed::thermal::{install_heat, run_thermal, thermal_schedule, thermal_step_bound_in, ThermalResults};
 
 // ---------------------------------------------------------------------------------------------
 // Scenario text and hand-built worlds.
@@ -112,7 +111,7 @@ fn world(s: &Scenario, parts: &[Part]) -> Simulation {
 /// Install heat, record the pairs the paths need, build the links once with
 /// a zero step and freeze them; returns the thermal-only step schedule.
 fn build_links(sim: &mut Simulation, s: &Scenario, porosity: f64) -> Schedule {
-    let paths = install_heat(sim, s, porosity).unwrap();
+    let models = install_heat(sim, s, porosity).unwrap();
     refresh_contacts(&mut sim.world);
     // Record generously (two largest equivalent radii): each path filters pairs by its own reach,
     // so this does not change any link.
@@ -122,8 +121,7 @@ fn build_links(sim: &mut Simulation, s: &Scenario, porosity: f64) -> Schedule {
         l.near_gap = l.near_gap.max(gap);
     }
     refresh_contacts(&mut sim.world);
-    let mut sch = build_step_schedule(StepOptions { mechanics: false, timings: false });
-    add_heat_systems(&mut sch, paths);
+    let mut sch = thermal_schedule(&models);
     sim.world.resource_mut::<ThermalClock>().dt = 0.0;
     sch.run(&mut sim.world);
     sim.world.resource_mut::<HeatLinks>().frozen = true;

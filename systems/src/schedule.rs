@@ -7,7 +7,7 @@
 //! ContactForce contact_force → warm_workers → gather_forces   (Accumulators: force, torque;
 //!              warm_workers keeps the other rayon workers awake until the next step's loops)
 //! Heat         Paths: contact_conduction, gas_gap_conduction, radiation_exchange, plug-ins
-//!              Sum:   heat_rates                       (only the enabled paths; see add_heat_systems)
+//!              Sum:   heat_rates                       (only the scene's paths: each heat model adds its own system)
 //! Integrate    integrate_motion → advance_clock, integrate_temperature
 //! Observe      observe_bed                             (BedStats every k steps)
 //! Record       (recorders, e.g. rerun; added by the application)
@@ -47,32 +47,6 @@ pub enum StepSet {
 pub enum HeatStage {
     Paths,
     Sum,
-}
-
-/// Which built-in heat paths a scene has; a path that is off is not scheduled at all.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct HeatPaths {
-    pub contact: bool,
-    pub gas_gap: bool,
-    pub radiation: bool,
-}
-
-/// Add heat transfer to a step schedule: the enabled path systems in `HeatStage::Paths`,
-/// `heat_rates` in `HeatStage::Sum` and `integrate_temperature` in `StepSet::Integrate`. The world
-/// needs `ThermalTable`, `HeatLinks`, `HeatRates`, `FixedTemperatures`, `ThermalClock` and the
-/// parameter resource of each enabled path.
-pub fn add_heat_systems(s: &mut Schedule, paths: HeatPaths) {
-    use crate::thermal::*;
-    add_heat_core(s);
-    if paths.contact {
-        s.add_systems(contact_conduction.in_set(HeatStage::Paths));
-    }
-    if paths.gas_gap {
-        s.add_systems(gas_gap_conduction.in_set(HeatStage::Paths));
-    }
-    if paths.radiation {
-        s.add_systems(radiation_exchange.in_set(HeatStage::Paths));
-    }
 }
 
 /// The part of heat transfer every heated scene has: the `HeatStage` sets, `heat_rates` and
