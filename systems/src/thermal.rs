@@ -17,7 +17,6 @@ use serde::{Deserialize, Serialize};
 use crate::bodies::{Bodies, Poses};
 use crate::components::{MaterialId, ParticleIndex, Temperature};
 use crate::contacts::{Contact, ContactList};
-use crate::geometry::Ellipsoid;
 use crate::heat::conduction::{
     contact_conductance, contact_conductance_ellipse, hertz_contact_ellipse, StiffnessCorrection,
 };
@@ -28,6 +27,7 @@ use crate::heat::library::{Conductivity, GasConductivity, Rarefaction};
 use crate::heat::network::LinkSet;
 use crate::heat::radiation::{pair_weight, STEFAN_BOLTZMANN};
 use crate::heat::tessellation::{radical_faces, Faces};
+use crate::narrowphase::as_ellipsoid;
 use crate::shape::Shape;
 use crate::walls::Domain;
 use glam::{DQuat, DVec3};
@@ -468,15 +468,6 @@ fn gas_gap_local(c: &Contact, contact_radius: f64) -> LocalPair {
         relative_curvature: c.relative_curvature(),
         curvature_i: [gi, gi],
         curvature_j: [gj, gj],
-    }
-}
-
-/// A body as an ellipsoid centred at `center` with orientation `q` (spheres: equal axes).
-#[inline]
-fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Ellipsoid {
-    match *shape {
-        Shape::Sphere { radius } => Ellipsoid::sphere(center, radius),
-        Shape::Ellipsoid { semi_axes } => Ellipsoid::new(center, q, semi_axes),
     }
 }
 
