@@ -39,7 +39,7 @@ pub struct RunResults {
     /// with heat transfer).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub contact_stiffness: Option<Value>,
-    pub phases: Vec<PhaseResult>,
+    pub phases: Vec<PhaseEntry>,
     /// False when the run was stopped by a signal before its last phase ended.
     pub complete: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -113,7 +113,17 @@ impl ThermalSummary {
     }
 }
 
-/// One entry of `results.json`'s `phases`, tagged by `"phase"`.
+/// One entry of `results.json`'s `phases`: what the phase reports (tagged by `"phase"`) and how
+/// long it took.
+#[derive(Clone, Debug, Serialize)]
+pub struct PhaseEntry {
+    #[serde(flatten)]
+    pub result: PhaseResult,
+    /// Wall time of the phase [s].
+    pub wall_time_s: f64,
+}
+
+/// What a phase reports, tagged by `"phase"`.
 #[derive(Clone, Debug, Serialize)]
 #[serde(tag = "phase")]
 pub enum PhaseResult {

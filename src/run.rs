@@ -68,7 +68,7 @@ pub fn run_scenario_recorded(
             .with_context(|| format!("cannot record into {}", opts.out_dir.join(crate::record::RECORDING).display()))?;
     }
     let mut outputs = crate::results::PhaseOutputs::default();
-    let mut phases_out: Vec<crate::results::PhaseResult> = Vec::new();
+    let mut phases_out: Vec<crate::results::PhaseEntry> = Vec::new();
     let mut interrupted: Option<crate::results::Interrupted> = None;
     for (k, phase) in s.phases.iter().enumerate() {
         if crate::interrupt::requested() {
@@ -83,7 +83,9 @@ pub fn run_scenario_recorded(
         let phase = crate::phases::of(phase);
         crate::record::log(&mut sim.world, &format!("phase {k}: {}", phase.name()));
         let mut cx = crate::phases::Context { ls, index: k, out_dir: &opts.out_dir, registry, results: &mut outputs };
-        phases_out.push(phase.run(&mut sim, &mut cx)?);
+        let phase_start = Instant::now();
+        let result = phase.run(&mut sim, &mut cx)?;
+        phases_out.push(crate::results::PhaseEntry { result, wall_time_s: phase_start.elapsed().as_secs_f64() });
         if crate::interrupt::requested() {
             interrupted = Some(crate::results::Interrupted {
                 phase_index: k,
