@@ -602,7 +602,6 @@ fn bench(ls: &scenario::LoadedScenario, steps: u64, timings: bool) -> Result<()>
     }
 }
 
-/// Every heat model the scenario names is registered and its parameters parse.
 /// Load a scenario to run or submit: every check that needs no output folder (the file, the
 /// pre-flight checks, the heat models' parameters), then its physics warnings on stderr.
 fn load_for_run(scenario: &Path) -> Result<scenario::LoadedScenario> {
@@ -615,6 +614,7 @@ fn load_for_run(scenario: &Path) -> Result<scenario::LoadedScenario> {
     Ok(ls)
 }
 
+/// Every heat model the scenario names is registered and its parameters parse.
 fn check_models(ls: &scenario::LoadedScenario) -> Result<()> {
     if ls.scenario.heat.is_some() {
         crate::thermal::heat_models(&ls.scenario, registry()).map_err(|e| ls.annotate(&format!("{e:#}")))?;

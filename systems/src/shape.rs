@@ -4,9 +4,9 @@
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 
 use crate::geometry::convex::ConvexShape;
-use serde::{Deserialize, Serialize};
 
 /// Geometry of a particle in its body frame.
 #[derive(Component, Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -318,10 +318,8 @@ pub fn convex_contact(i: &Placed, j: &Placed, start: Option<DVec3>) -> ConvexCon
         let (a2, b2, c2) = j.radii(-n, t1, t2);
         // Minus the Hessian: C_i + C_j + g I, made positive definite if it is not.
         let (mut h11, h12, mut h22) = (a1 + a2 + g, b1 + b2, c1 + c2 + g);
-        let tr = h11 + h22;
-        let det = h11 * h22 - h12 * h12;
-        let lam_min = 0.5 * tr - (0.25 * (h11 - h22).powi(2) + h12 * h12).sqrt();
-        if !(det > 0.0 && tr > 0.0) || lam_min <= 1e-9 * scale {
+        let lam_min = 0.5 * (h11 + h22) - (0.25 * (h11 - h22).powi(2) + h12 * h12).sqrt();
+        if lam_min <= 1e-9 * scale {
             let shift = 1e-3 * scale - lam_min.min(0.0);
             h11 += shift;
             h22 += shift;
