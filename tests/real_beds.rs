@@ -216,9 +216,10 @@ fn etc_against_gas_pressure() {
 }
 
 /// A bed of particles exactly as conductive as the gas is a uniform medium: its ETC is the gas's.
-/// The Voronoi prism tubes give that on a poured bed (from the temperature gradient in the central
-/// half, as `validate` reports it), whatever the spreading constant; the default cone tubes do
-/// not (they give ≈ 1.3 k_f: their tubes shorten towards each face's edge).
+/// The Voronoi prism tubes (the default for spheres) give that on a poured bed (from the
+/// temperature gradient in the central half, as `validate` reports it), whatever the spreading
+/// constant; the cone's own tubes do not (they give ≈ 1.3 k_f: their tubes shorten towards each
+/// face's edge).
 #[test]
 fn a_bed_as_conductive_as_its_gas_conducts_like_the_gas() {
     let kf = library::gas("air").unwrap().conductivity.at(300.0);
@@ -236,10 +237,46 @@ fn a_bed_as_conductive_as_its_gas_conducts_like_the_gas() {
     };
     let prism = with(&mut sim, "VoronoiCone(tubes: Prism())");
     let plain = with(&mut sim, "VoronoiCone(tubes: Prism(spreading: None))");
-    let cone = with(&mut sim, "VoronoiCone()");
-    println!("k_e/k_f at k_s = k_f: prism {prism:.4}, plain prism {plain:.4}, cone {cone:.4}");
+    let cone = with(&mut sim, "VoronoiCone(tubes: Cone)");
+    let default = with(&mut sim, "VoronoiCone()");
+    println!("k_e/k_f at k_s = k_f: prism {prism:.4}, plain prism {plain:.4}, cone {cone:.4}, default {default:.4}");
+    assert_eq!(default, prism, "the default tubes of a bed of spheres are the prism's");
     assert!((prism - 1.0).abs() < 0.03, "prism {prism}");
     // Spreading vanishes at k_s = k_f; only k_f(T) across the bed's ±5 K departs from it.
     assert!((plain / prism - 1.0).abs() < 1e-3, "spreading must vanish at k_s = k_f: {plain} vs {prism}");
     assert!(cone > 1.15, "the cone's excess at k_s = k_f is documented as about 30 %: {cone}");
+}
+
+/// To first order in the contrast δ = k_s/k_f − 1 the exact ETC of any two-phase medium is
+/// k_f (1 + (1 − ε) δ): each particle's solid counts once. The shared prism (the default for
+/// spheres) gives that slope on a poured bed; plain prism tubes, whose half-cylinders overlap inside
+/// each particle, count the solid about 1.3 times.
+#[test]
+fn the_prism_is_exact_to_first_order_in_the_contrast() {
+    let kf = library::gas("air").unwrap().conductivity.at(300.0);
+    let heat = r#"(gas: "air", gas_pressure: 1e12)"#;
+    let mut text = bed_text("first_order", 5e7, 0.5e-3, 300, 5e-3, heat);
+    text = text.replace("poisson_ratio: 0.22)", &format!("poisson_ratio: 0.22, conductivity: Some({kf:?}))"));
+    let ls = load(&text, "first_order");
+    let (mut sim, results) = pour(&ls);
+    let porosity = results["thermal"]["porosity"].as_f64().unwrap();
+    let delta = 0.05;
+    let etc = |sim: &mut Simulation, gas_gap: &str, ks: f64| {
+        let mut s = ls.scenario.clone();
+        s.materials[0].conductivity = Some(ks);
+        s.heat.as_mut().unwrap().gas_gap = Some(ron::from_str(gas_gap).unwrap());
+        thermal(sim, &s, 300.0, porosity).etc_gradient_w_per_m_k / kf
+    };
+    // The slope from k_s = k_f (which takes out k_f(T) across the bed's ±5 K) to (1 + δ) k_f.
+    let slope = |sim: &mut Simulation, gas_gap: &str| {
+        (etc(sim, gas_gap, kf * (1.0 + delta)) - etc(sim, gas_gap, kf)) / delta
+    };
+    let shared = slope(&mut sim, "VoronoiCone()");
+    let plain = slope(&mut sim, "VoronoiCone(tubes: Prism(shared: false))");
+    let solid = 1.0 - porosity;
+    println!("dk_e/dk_s at k_s = k_f: shared prism {shared:.4}, unshared {plain:.4}; solid fraction {solid:.4}");
+    // Second order: −(1 − ε) ε δ / 3 ≈ −0.7 % of the slope at δ = 0.05; the bed's central half
+    // and its whole differ in ε by about as much.
+    assert!((shared / solid - 1.0).abs() < 0.03, "shared prism slope {shared} against the solid fraction {solid}");
+    assert!(plain / solid > 1.15, "unshared tubes count the solid more than once: {plain} against {solid}");
 }

@@ -166,7 +166,8 @@ pub struct HeatSpec {
     /// Gas-gap conduction: `Some(VoronoiCone())` (the default; fields `faces: Auto` — the
     /// radical tessellation of the bed for spheres, the mean-face formula for ellipsoids —,
     /// `porosity: Some(0.4)` to fix the mean face's porosity, `cutoff_gap: 1.0` in mean radii for
-    /// mean faces, `tubes: Cone` or `Prism()` for beds of spheres) or `Some(FluidLens())` (fields `shell_thickness: 0.4` in radii, `min_gap:
+    /// mean faces, `tubes: Auto` — the prism for beds of spheres, the cone for ellipsoids —, `Cone`
+    /// or `Prism()`) or `Some(FluidLens())` (fields `shell_thickness: 0.4` in radii, `min_gap:
     /// 27.5e-9` [m]), or `None`. Both include the temperature jump of `gas_pressure`.
     #[serde(default = "default_gas_gap")]
     pub gas_gap: Option<thermobed_systems::thermal::GasGapModel>,

@@ -576,7 +576,7 @@ pub(super) fn validate_heat(s: &Scenario, h: &HeatSpec) -> Checked {
     }
     match &h.gas_gap {
         Some(GasGapModel::VoronoiCone { porosity, cutoff_gap, faces, tubes, .. }) => {
-            if let thermobed_systems::thermal::Tubes::Prism { spreading } = tubes {
+            if let thermobed_systems::thermal::Tubes::Prism { spreading, .. } = tubes {
                 let ellipsoids = s.particles.iter().any(|p| !matches!(p.shape, ShapeSpec::Sphere { .. }));
                 check(
                     !ellipsoids,

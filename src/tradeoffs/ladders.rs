@@ -87,9 +87,10 @@ pub(super) fn thermal_ladder(knob: &str, s: &Scenario, paths: &[(String, &'stati
                     v.push(setting(label, gas_gap_paste(&m), false, move |s| heat(s).gas_gap = Some(m)));
                 }
             };
+            // `VoronoiCone()` takes the prism tubes on a bed of spheres, the cone on one with ellipsoids.
             add("VoronoiCone", "VoronoiCone()");
             if spheres {
-                add("VoronoiCone, prism tubes", "VoronoiCone(tubes: Prism())");
+                add("VoronoiCone, cone tubes", "VoronoiCone(tubes: Cone)");
             }
             add("FluidLens", "FluidLens()");
             v

@@ -128,22 +128,50 @@ pub enum VoronoiFaces {
     Tessellation,
 }
 
-/// How the Voronoi model's heat tubes run between a pair of spheres (ellipsoid pairs always take
-/// `Cone`; `Prism` is for beds of spheres).
+/// How the Voronoi model's heat tubes run between a pair of spheres.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub enum Tubes {
-    /// From the surface of the double cone on the face (Cheng, Yu & Zulli 1999). The default.
+    /// The default: `Prism()` for a bed of spheres, `Cone` for a bed with ellipsoids (the prism is
+    /// the sphere-pair form).
     #[default]
+    Auto,
+    /// From the surface of the double cone on the face (Cheng, Yu & Zulli 1999).
     Cone,
     /// Through the cylinder on the face, between the two centre planes, with the solid-side
     /// spreading limit c·r ([`crate::heat::prism`]): exact for a uniform medium (k_s = k_f gives
-    /// k_e = k_f on any bed, where the cone gives ≈ 1.3 k_f) and, with `spreading` c = 2.54,
-    /// within 2 % of the exact simple-cubic cell with point contacts at k_s/k_f = 10–1000.
-    /// `spreading: None`: plain tubes.
+    /// k_e = k_f on any bed, where the cone gives ≈ 1.3 k_f); with `shared` (default), each
+    /// particle's solid counted once to first order in k_s − k_f, so that k_e is also exact to
+    /// first order in the contrast; with `spreading` c = 2.2, within 1.3 % of the exact
+    /// simple-cubic cell with point contacts at k_s/k_f = 10–1000. `spreading: None`: plain tubes.
     Prism {
         #[serde(default = "default_spreading")]
         spreading: Option<f64>,
+        /// Scale each particle's solid excess k_s − k_f in its tubes by λ_i = 3 V_i / Σ_j S_ij
+        /// (at most 1), S_ij its solid inside the half-cylinder of pair j
+        /// ([`crate::heat::prism::solid_in_half_cylinder`]).
+        #[serde(default = "default_shared")]
+        shared: bool,
     },
+}
+
+impl Tubes {
+    /// The prism with its defaults (`Prism()`).
+    pub fn prism() -> Self {
+        Tubes::Prism { spreading: default_spreading(), shared: true }
+    }
+
+    /// `Auto` resolved for a bed whose particles are all spheres (`spheres`) or not.
+    pub fn resolved(self, spheres: bool) -> Self {
+        match self {
+            Tubes::Auto if spheres => Tubes::prism(),
+            Tubes::Auto => Tubes::Cone,
+            t => t,
+        }
+    }
+}
+
+fn default_shared() -> bool {
+    true
 }
 
 fn default_spreading() -> Option<f64> {
@@ -153,17 +181,19 @@ fn default_spreading() -> Option<f64> {
 impl GasGapModel {
     /// The model with `faces: Auto` resolved for a bed whose shapes are `shapes`.
     pub fn resolved(self, shapes: &[Shape]) -> Self {
+        let spheres = shapes.iter().all(|s| matches!(s, Shape::Sphere { .. }));
         match self {
-            GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, faces: VoronoiFaces::Auto, tubes } => {
-                let spheres = shapes.iter().all(|s| matches!(s, Shape::Sphere { .. }));
-                GasGapModel::VoronoiCone {
-                    porosity,
-                    cutoff_gap,
-                    ellipsoids,
-                    tubes,
-                    faces: if spheres { VoronoiFaces::Tessellation } else { VoronoiFaces::Mean },
-                }
-            }
+            GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, faces, tubes } => GasGapModel::VoronoiCone {
+                porosity,
+                cutoff_gap,
+                ellipsoids,
+                tubes: tubes.resolved(spheres),
+                faces: match faces {
+                    VoronoiFaces::Auto if spheres => VoronoiFaces::Tessellation,
+                    VoronoiFaces::Auto => VoronoiFaces::Mean,
+                    f => f,
+                },
+            },
             m => m,
         }
     }
@@ -192,7 +222,8 @@ pub enum GasGapModel {
         /// Each pair's face: `Auto` (default), `Mean` (the formula) or `Tessellation` (the bed's own).
         #[serde(default)]
         faces: VoronoiFaces,
-        /// The heat tubes of a sphere pair: `Cone` (default) or `Prism()` (beds of spheres).
+        /// The heat tubes of a sphere pair: `Auto` (default: `Prism()` for a bed of spheres, else
+        /// `Cone`), `Cone` or `Prism()` (beds of spheres).
         #[serde(default)]
         tubes: Tubes,
     },
@@ -227,7 +258,7 @@ impl Default for GasGapModel {
             cutoff_gap: default_cutoff_gap(),
             ellipsoids: EllipsoidGasGap::Surface,
             faces: VoronoiFaces::Auto,
-            tubes: Tubes::Cone,
+            tubes: Tubes::Auto,
         }
     }
 }
@@ -507,10 +538,10 @@ pub fn gas_gap_link(
     if spheres {
         let pair = gas_gap_pair(c, branch, si, sj, rc);
         return match model.model {
-            GasGapModel::VoronoiCone { porosity, cutoff_gap, tubes: Tubes::Cone, .. } => {
+            GasGapModel::VoronoiCone { porosity, cutoff_gap, tubes: Tubes::Cone | Tubes::Auto, .. } => {
                 VoronoiCone { porosity, cutoff_gap }.conductance(&pair, k_i, k_j, k_f, model.bed_porosity)
             }
-            GasGapModel::VoronoiCone { porosity, tubes: Tubes::Prism { spreading }, .. } => {
+            GasGapModel::VoronoiCone { porosity, tubes: Tubes::Prism { spreading, .. }, .. } => {
                 // The cut-off was applied above (`GasGap::cutoff`).
                 let face = crate::heat::gas_gap::voronoi_face_radius(
                     0.5 * (pair.r1 + pair.r2),
@@ -596,6 +627,26 @@ pub fn gas_gap_conduction(
     // in chunk order (deterministic).
     let b = &*bodies;
     let poses = poses.get();
+    let lambda = match params.model {
+        GasGapModel::VoronoiCone { porosity, tubes: Tubes::Prism { shared: true, .. }, .. } => {
+            // The shared prism's factors over the same pairs and faces as the links below.
+            let radius: Vec<f64> = b.shape.iter().map(|s| s.equivalent_radius()).collect();
+            let sphere = |i: usize| matches!(b.shape[i], Shape::Sphere { .. });
+            let eps = porosity.unwrap_or(params.bed_porosity);
+            crate::heat::prism::prism_sharing(
+                &radius,
+                contacts.chunks.iter().flatten().filter_map(|c| {
+                    let (i, j) = (c.i as usize, c.j as usize);
+                    let r_mean = 0.5 * (radius[i] + radius[j]);
+                    (sphere(i) && sphere(j) && c.gap <= params.cutoff(r_mean)).then(|| {
+                        let d = c.branch(poses, &domain).length();
+                        (i, j, d, crate::heat::gas_gap::voronoi_face_radius(r_mean, eps))
+                    })
+                }),
+            )
+        }
+        _ => Vec::new(),
+    };
     let per_chunk: Vec<Vec<(u32, u32, f64)>> = contacts
         .chunks
         .par_iter()
@@ -608,6 +659,12 @@ pub fn gas_gap_conduction(
                     let kf = table.gap_gas(b.temperature[i], b.temperature[j]);
                     let (e_sim, e_real) = table.e_star(b.material[i], b.material[j]);
                     let factor = correction.radius_factor(e_sim, e_real);
+                    let (mut ki, mut kj) =
+                        (table.solid_conductivity(mi, b.temperature[i]), table.solid_conductivity(mj, b.temperature[j]));
+                    if !lambda.is_empty() {
+                        ki = crate::heat::prism::shared_conductivity(ki, kf.k, lambda[i]);
+                        kj = crate::heat::prism::shared_conductivity(kj, kf.k, lambda[j]);
+                    }
                     let g = gas_gap_link(
                         c,
                         c.branch(poses, &domain),
@@ -615,8 +672,8 @@ pub fn gas_gap_conduction(
                         &b.shape[j],
                         poses[i].orientation,
                         poses[j].orientation,
-                        table.solid_conductivity(mi, b.temperature[i]),
-                        table.solid_conductivity(mj, b.temperature[j]),
+                        ki,
+                        kj,
                         kf,
                         &params,
                         factor,
@@ -666,6 +723,18 @@ pub fn tessellation_links(
     tubes: Tubes,
 ) -> Vec<(u32, u32, f64)> {
     let pairs = faces.pairs();
+    let radius: Vec<f64> = bodies.shape.iter().map(|s| s.equivalent_radius()).collect();
+    let distance = |i: usize, j: usize| domain.min_image(poses[j].position - poses[i].position).length();
+    let lambda = match tubes {
+        Tubes::Prism { shared: true, .. } => crate::heat::prism::prism_sharing(
+            &radius,
+            pairs.iter().map(|&((i, j), area)| {
+                let (i, j) = (i as usize, j as usize);
+                (i, j, distance(i, j), (area / std::f64::consts::PI).sqrt())
+            }),
+        ),
+        _ => Vec::new(),
+    };
     pairs
         .par_iter()
         .filter_map(|&((i, j), area)| {
@@ -681,12 +750,19 @@ pub fn tessellation_links(
                 0.0
             };
             let (ti, tj) = (bodies.temperature[iu], bodies.temperature[ju]);
-            let (pair, ki, kj) =
+            let (pair, mut ki, mut kj) =
                 (SpherePair::new(ri, rj, d, rc), table.solid_conductivity(mi, ti), table.solid_conductivity(mj, tj));
+            if !lambda.is_empty() {
+                let kf = table.gap_gas(ti, tj).k;
+                ki = crate::heat::prism::shared_conductivity(ki, kf, lambda[iu]);
+                kj = crate::heat::prism::shared_conductivity(kj, kf, lambda[ju]);
+            }
             let face = (area / std::f64::consts::PI).sqrt();
             let g = match tubes {
-                Tubes::Cone => crate::heat::gas_gap::voronoi_cone_face(&pair, ki, kj, table.gap_gas(ti, tj), face),
-                Tubes::Prism { spreading } => {
+                Tubes::Cone | Tubes::Auto => {
+                    crate::heat::gas_gap::voronoi_cone_face(&pair, ki, kj, table.gap_gas(ti, tj), face)
+                }
+                Tubes::Prism { spreading, .. } => {
                     crate::heat::prism::voronoi_prism(&pair, ki, kj, table.gap_gas(ti, tj), face, spreading)
                 }
             };

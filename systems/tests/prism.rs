@@ -136,3 +136,38 @@ fn spreading_follows_the_exact_simple_cubic_cell() {
         assert!(model > ke && model < 1.25 * ke, "kappa {kappa}: {model} against {ke}");
     }
 }
+
+/// The solid of a sphere inside a half-cylinder on its axis, against a direct quadrature, and the
+/// sharing factor: 1 on the simple-cubic lattice (each half-cylinder holds a whole hemisphere),
+/// below 1 where half-cylinders overlap inside the sphere.
+#[test]
+fn solid_in_half_cylinder_and_sharing() {
+    use thermobed_systems::heat::prism::{prism_sharing, solid_in_half_cylinder};
+    let r = 1.0;
+    for (f, h) in [(0.3, 2.0), (0.7, 0.95), (0.7, 0.4), (1.3, 0.999), (2.0, 1.5), (0.9, 0.6)] {
+        let n = 200_000;
+        let a = f64::min(f, r);
+        let direct: f64 = (0..n)
+            .map(|k| {
+                let rho = (k as f64 + 0.5) / n as f64 * a;
+                2.0 * PI * rho * f64::min(((r * r - rho * rho) as f64).max(0.0).sqrt(), h) * a / n as f64
+            })
+            .sum();
+        let closed = solid_in_half_cylinder(r, f, h);
+        assert!(rel(closed, direct) < 1e-6, "f {f}, h {h}: {closed} against {direct}");
+    }
+    // Simple-cubic: six faces of side 2R at d = 2R.
+    let f = 2.0 * r / PI.sqrt();
+    let pairs: Vec<(usize, usize, f64, f64)> = (1..=6).map(|j| (0, j, 2.0 * r, f)).collect();
+    let radius = vec![r; 7];
+    let lambda = prism_sharing(&radius, pairs.iter().copied());
+    assert!((lambda[0] - 1.0).abs() < 1e-12, "simple cubic: {}", lambda[0]);
+    // Twelve close neighbours (face-centred cubic, d = 2R, rhombic-dodecahedron faces of area
+    // 2√2 R²): the half-cylinders overlap, λ < 1.
+    let f = (2.0 * 2f64.sqrt() * r * r / PI).sqrt();
+    let pairs: Vec<(usize, usize, f64, f64)> = (1..=12).map(|j| (0, j, 2.0 * r, f)).collect();
+    let radius = vec![r; 13];
+    let lambda = prism_sharing(&radius, pairs);
+    println!("fcc sharing factor {:.4}", lambda[0]);
+    assert!(lambda[0] < 0.9 && lambda[0] > 0.5, "fcc: {}", lambda[0]);
+}

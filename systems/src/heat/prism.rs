@@ -22,14 +22,26 @@
 //! * **Spreading**: the tubes forbid the solid to spread heat sideways, which near a point contact
 //!   is where most of it crosses the gas (a solid chord of length ≈ R feeds a gas gap ≈ r²/R). The
 //!   solid path of a tube is therefore limited to c·r, the size of the solid region that feeds it,
-//!   weighted by the contrast: l_i = s_i − (1 − k_f/k_i)⁺ (s_i − c r)⁺. At k_i = k_f nothing changes
-//!   (the uniform tube is exact); for k_i ≫ k_f the solid path is min(s_i, c r). The one constant,
-//!   c = 2.54 ([`DEFAULT_SPREADING`]), is fitted to the exact conduction of a simple-cubic cell with
-//!   point contacts (`benches/cell_fd.py`): the model then follows it within 2 % at
-//!   k_s/k_f = 10–1000. With a wide contact disc (r_c = 0.05 R) it over-predicts the cell by
-//!   11–22 %, because the disc's own constriction also feeds the gas near it; real-stiffness
-//!   contacts in beds under gravity are far smaller (r_c/R ≈ 10⁻³).
-//!
+//!   weighted by the square of the contrast: l_i = s_i − w_i (s_i − c r)⁺, w_i = ((1 − k_f/k_i)⁺)².
+//!   At k_i = k_f nothing changes (the uniform tube is exact), and the square keeps the limit out
+//!   of the first order in k_i − k_f (below); for k_i ≫ k_f the solid path is min(s_i, c r). The
+//!   one constant, c = 2.2 ([`DEFAULT_SPREADING`]), is fitted to the exact conduction of a
+//!   simple-cubic cell with point contacts (`benches/cell_fd.py`): the model then follows it within
+//!   1.3 % at k_s/k_f = 10–1000. With a wide contact disc (r_c = 0.05 R) it over-predicts the cell,
+//!   because the disc's own constriction also feeds the gas near it; real-stiffness contacts in
+//!   beds under gravity are far smaller (r_c/R ≈ 10⁻³).
+//! * **Sharing** ([`prism_sharing`]): in a random bed the half-cylinders of a particle's 13–15
+//!   pairs overlap inside it, so plain tubes count its solid more than once: to first order in
+//!   δ = k_s/k_f − 1 the bed gives k_e/k_f = 1 + δ Σ_i Σ_j S_ij / (3 V) (S_ij the solid of i inside
+//!   the half-cylinder of pair j, V the bed's volume), where the exact first order is
+//!   1 + δ (1 − ε) — about 1.3 times less on a poured bed. The shared prism gives particle i's tubes
+//!   the solid conductivity k_f + λ_i (k_i − k_f), λ_i = 3 V_i / Σ_j S_ij (at most 1), which makes
+//!   the first order exact and leaves the uniform medium (k_i = k_f) and the isothermal-particle
+//!   limit (k_i → ∞) as they were. On the simple-cubic cell every half-cylinder holds a whole
+//!   hemisphere, λ = 1, and the fit of c stands. On a poured bed (`benches/bed_fd.sh`) the shared
+//!   prism follows the bed's exact conduction within 4 % at k_s/k_f = 4.75 and 10, where the exact
+//!   value is converged (plain sharing-free tubes: +17–20 %).
+
 //! A fast evaluation (Gauss–Legendre panels between the integrand's kinks, graded at the contact,
 //! u = √(R_i² − r²) towards a sphere's rim) and an adaptive reference for the tests.
 
@@ -39,7 +51,48 @@ use super::gas_gap::{cap, gl_graded, gl_panel, integrate_adaptive, GapGas, Spher
 
 /// The spreading constant c of the solid path limit c·r (dimensionless), fitted to the exact
 /// conduction of a simple-cubic cell with point contacts (module notes).
-pub const DEFAULT_SPREADING: f64 = 2.54;
+pub const DEFAULT_SPREADING: f64 = 2.2;
+
+/// Solid volume [m³] of a sphere of radius `r` inside the half-cylinder of radius `f` on the
+/// pair's axis, from the centre plane to the face at height `h`:
+/// ∫₀^{min(f,R)} 2πρ min(√(R² − ρ²), h) dρ.
+pub fn solid_in_half_cylinder(r: f64, f: f64, h: f64) -> f64 {
+    let a = f.min(r);
+    let tail = |x: f64| ((r - x) * (r + x)).max(0.0).powf(1.5);
+    if h >= r {
+        return 2.0 * PI / 3.0 * (r * r * r - tail(a));
+    }
+    let rh = cap(r, h);
+    if a <= rh {
+        PI * h * a * a
+    } else {
+        PI * h * rh * rh + 2.0 * PI / 3.0 * (h * h * h - tail(a))
+    }
+}
+
+/// The sharing factors λ_i (module notes) of particles of radii `radius` [m], from every pair
+/// that conducts through a face: (i, j, centre distance [m], face radius [m]). λ_i = 3 V_i / Σ_j S_ij,
+/// at most 1; a particle without pairs gets 1.
+pub fn prism_sharing(radius: &[f64], pairs: impl IntoIterator<Item = (usize, usize, f64, f64)>) -> Vec<f64> {
+    let mut sum = vec![0.0; radius.len()];
+    for (i, j, d, f) in pairs {
+        let (ri, rj) = (radius[i], radius[j]);
+        let hi = ((ri * ri - rj * rj + d * d) / (2.0 * d)).clamp(0.0, d);
+        sum[i] += solid_in_half_cylinder(ri, f, hi);
+        sum[j] += solid_in_half_cylinder(rj, f, d - hi);
+    }
+    radius
+        .iter()
+        .zip(&sum)
+        .map(|(&r, &s)| if s > 0.0 { (4.0 * PI * r * r * r / s).min(1.0) } else { 1.0 })
+        .collect()
+}
+
+/// The solid's conductivity in a shared prism's tubes [W/(m K)]: k_f + λ (k − k_f).
+#[inline]
+pub fn shared_conductivity(k: f64, k_f: f64, lambda: f64) -> f64 {
+    k_f + lambda * (k - k_f)
+}
 
 /// One pair's integrand, set up once.
 struct Prism {
@@ -72,7 +125,7 @@ impl Prism {
         if face_radius <= rin || !(d > 0.0) {
             return None;
         }
-        let w = |k: f64| (1.0 - gas.k / k).max(0.0);
+        let w = |k: f64| (1.0 - gas.k / k).max(0.0).powi(2);
         Some(Prism {
             r: [r1, r2],
             h,
