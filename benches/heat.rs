@@ -128,11 +128,13 @@ fn main() {
     let file = packing(&ls);
     let s_all = ls.scenario.clone();
     let (hot, cold) = (305.0, 295.0);
-    // Constant k_f (air at 300 K) for the race: both methods then solve the same linear network
-    // (with k_f(T) the steady solve adds Picard passes that rebuild the gas links).
+    // Constant k_f (air at 300 K) and no temperature jump (its distance grows with T) for the race:
+    // both methods then solve the same linear network (with links that depend on T the steady solve
+    // adds Picard passes that rebuild them, while the explicit run keeps the links of its start).
     let mut s = with_paths(&s_all, true, true, false);
     s.heat.as_mut().unwrap().gas_conductivity =
         Some(thermobed::systems::heat::library::GasConductivity::Constant(0.0263));
+    s.heat.as_mut().unwrap().gas_pressure = 1e12;
     println!("bed: {} (threads {})", file.display(), rayon::current_num_threads());
 
     // Steady solve.
