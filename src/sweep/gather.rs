@@ -194,7 +194,7 @@ pub fn parameter_words(path: &str) -> (String, bool) {
     let last = path.rsplit(['.', ']']).next().unwrap_or(path);
     let (words, log) = match last {
         "conductivity" => ("solid conductivity k_s [W/(m K)]", false),
-        "length_scale" => ("length scale (sizes relative to the scenario's) [-]", false),
+        "length_scale" => ("length scale (sizes relative to the scenario's) [-]", true),
         "aspect_ratio" => ("aspect ratio α = a/b [-]", true),
         "temperature" if path.contains("Thermal") => ("mean bed temperature [K]", false),
         "temperature" => ("initial temperature [K]", false),
