@@ -132,7 +132,8 @@ pub enum VoronoiFaces {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub enum Tubes {
     /// The default: `Prism()` for a bed of spheres, `Cone` for a bed with ellipsoids (the prism is
-    /// the sphere-pair form).
+    /// the sphere-pair form), as [`GasGapModel::resolved`] decides when the model is installed; a
+    /// model left unresolved takes `Cone` (as `faces: Auto` takes `Mean`).
     #[default]
     Auto,
     /// From the surface of the double cone on the face (Cheng, Yu & Zulli 1999).

@@ -40,8 +40,8 @@
 //!   limit (k_i → ∞) as they were. On the simple-cubic cell every half-cylinder holds a whole
 //!   hemisphere, λ = 1, and the fit of c stands. On a poured bed (`benches/bed_fd.sh`) the shared
 //!   prism follows the bed's exact conduction within 4 % at k_s/k_f = 4.75 and 10, where the exact
-//!   value is converged (plain sharing-free tubes: +17–20 %).
-
+//!   value is converged (without sharing: +16–18 %).
+//!
 //! A fast evaluation (Gauss–Legendre panels between the integrand's kinks, graded at the contact,
 //! u = √(R_i² − r²) towards a sphere's rim) and an adaptive reference for the tests.
 
