@@ -215,6 +215,38 @@ fn etc_against_gas_pressure() {
     }
 }
 
+/// A poured 300-sphere bed whose solid conducts exactly like air at 300 K, without a temperature
+/// jump (a very high gas pressure): the bed of the two tests below.
+struct GasLikeBed {
+    ls: LoadedScenario,
+    sim: Simulation,
+    porosity: f64,
+    /// k_f of air at 300 K [W/(m K)], also the solid's k_s as poured.
+    kf: f64,
+}
+
+impl GasLikeBed {
+    fn pour(name: &str) -> Self {
+        let kf = library::gas("air").unwrap().conductivity.at(300.0);
+        let heat = r#"(gas: "air", gas_pressure: 1e12)"#;
+        let mut text = bed_text(name, 5e7, 0.5e-3, 300, 5e-3, heat);
+        text = text.replace("poisson_ratio: 0.22)", &format!("poisson_ratio: 0.22, conductivity: Some({kf:?}))"));
+        assert!(text.contains("conductivity:"));
+        let ls = load(&text, name);
+        let (sim, results) = pour(&ls);
+        let porosity = results["thermal"]["porosity"].as_f64().unwrap();
+        GasLikeBed { ls, sim, porosity, kf }
+    }
+
+    /// Bulk k_e/k_f of the bed with the gas-gap model `gas_gap` (RON) and solid conductivity `ks`.
+    fn etc(&mut self, gas_gap: &str, ks: f64) -> f64 {
+        let mut s = self.ls.scenario.clone();
+        s.materials[0].conductivity = Some(ks);
+        s.heat.as_mut().unwrap().gas_gap = Some(ron::from_str(gas_gap).unwrap());
+        thermal(&mut self.sim, &s, 300.0, self.porosity).etc_gradient_w_per_m_k / self.kf
+    }
+}
+
 /// A bed of particles exactly as conductive as the gas is a uniform medium: its ETC is the gas's.
 /// The Voronoi prism tubes (the default for spheres) give that on a poured bed (from the
 /// temperature gradient in the central half, as `validate` reports it), whatever the spreading
@@ -222,23 +254,12 @@ fn etc_against_gas_pressure() {
 /// face's edge).
 #[test]
 fn a_bed_as_conductive_as_its_gas_conducts_like_the_gas() {
-    let kf = library::gas("air").unwrap().conductivity.at(300.0);
-    let heat = r#"(gas: "air", gas_pressure: 1e12)"#;
-    let mut text = bed_text("uniform", 5e7, 0.5e-3, 300, 5e-3, heat);
-    text = text.replace("poisson_ratio: 0.22)", &format!("poisson_ratio: 0.22, conductivity: Some({kf:?}))"));
-    assert!(text.contains("conductivity:"));
-    let ls = load(&text, "uniform");
-    let (mut sim, results) = pour(&ls);
-    let porosity = results["thermal"]["porosity"].as_f64().unwrap();
-    let with = |sim: &mut Simulation, gas_gap: &str| {
-        let mut s = ls.scenario.clone();
-        s.heat.as_mut().unwrap().gas_gap = Some(ron::from_str(gas_gap).unwrap());
-        thermal(sim, &s, 300.0, porosity).etc_gradient_w_per_m_k / kf
-    };
-    let prism = with(&mut sim, "VoronoiCone(tubes: Prism())");
-    let plain = with(&mut sim, "VoronoiCone(tubes: Prism(spreading: None))");
-    let cone = with(&mut sim, "VoronoiCone(tubes: Cone)");
-    let default = with(&mut sim, "VoronoiCone()");
+    let mut bed = GasLikeBed::pour("uniform");
+    let mut with = |gas_gap: &str| bed.etc(gas_gap, bed.kf);
+    let prism = with("VoronoiCone(tubes: Prism())");
+    let plain = with("VoronoiCone(tubes: Prism(spreading: None))");
+    let cone = with("VoronoiCone(tubes: Cone)");
+    let default = with("VoronoiCone()");
     println!("k_e/k_f at k_s = k_f: prism {prism:.4}, plain prism {plain:.4}, cone {cone:.4}, default {default:.4}");
     assert_eq!(default, prism, "the default tubes of a bed of spheres are the prism's");
     assert!((prism - 1.0).abs() < 0.03, "prism {prism}");
@@ -253,27 +274,13 @@ fn a_bed_as_conductive_as_its_gas_conducts_like_the_gas() {
 /// each particle, count the solid about 1.3 times.
 #[test]
 fn the_prism_is_exact_to_first_order_in_the_contrast() {
-    let kf = library::gas("air").unwrap().conductivity.at(300.0);
-    let heat = r#"(gas: "air", gas_pressure: 1e12)"#;
-    let mut text = bed_text("first_order", 5e7, 0.5e-3, 300, 5e-3, heat);
-    text = text.replace("poisson_ratio: 0.22)", &format!("poisson_ratio: 0.22, conductivity: Some({kf:?}))"));
-    let ls = load(&text, "first_order");
-    let (mut sim, results) = pour(&ls);
-    let porosity = results["thermal"]["porosity"].as_f64().unwrap();
+    let mut bed = GasLikeBed::pour("first_order");
     let delta = 0.05;
-    let etc = |sim: &mut Simulation, gas_gap: &str, ks: f64| {
-        let mut s = ls.scenario.clone();
-        s.materials[0].conductivity = Some(ks);
-        s.heat.as_mut().unwrap().gas_gap = Some(ron::from_str(gas_gap).unwrap());
-        thermal(sim, &s, 300.0, porosity).etc_gradient_w_per_m_k / kf
-    };
     // The slope from k_s = k_f (which takes out k_f(T) across the bed's ±5 K) to (1 + δ) k_f.
-    let slope = |sim: &mut Simulation, gas_gap: &str| {
-        (etc(sim, gas_gap, kf * (1.0 + delta)) - etc(sim, gas_gap, kf)) / delta
-    };
-    let shared = slope(&mut sim, "VoronoiCone()");
-    let plain = slope(&mut sim, "VoronoiCone(tubes: Prism(shared: false))");
-    let solid = 1.0 - porosity;
+    let mut slope = |gas_gap: &str| (bed.etc(gas_gap, bed.kf * (1.0 + delta)) - bed.etc(gas_gap, bed.kf)) / delta;
+    let shared = slope("VoronoiCone()");
+    let plain = slope("VoronoiCone(tubes: Prism(shared: false))");
+    let solid = 1.0 - bed.porosity;
     println!("dk_e/dk_s at k_s = k_f: shared prism {shared:.4}, unshared {plain:.4}; solid fraction {solid:.4}");
     // Second order: −(1 − ε) ε δ / 3 ≈ −0.7 % of the slope at δ = 0.05; the bed's central half
     // and its whole differ in ε by about as much.

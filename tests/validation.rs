@@ -126,7 +126,10 @@ fn thermal_variant_phase() {
     assert_eq!(with["etc_w_per_m_k"].as_f64().unwrap(), own, "the variant changed the scenario's own result");
     let lens = with["variants"]["lens_etc_w_per_m_k"].as_f64().unwrap();
     println!("own settings {own:.5}, lens variant {lens:.5} W/(m K)");
-    assert!(lens.is_finite() && lens > 1.2 * own, "the lens conducts more than the default Voronoi model in air: {lens} vs {own}");
+    assert!(
+        lens.is_finite() && lens > 1.2 * own,
+        "the lens conducts more than the default Voronoi model in air: {lens} vs {own}"
+    );
     assert!(with["variants"]["lens_gas_gap_share"].as_f64().unwrap() > 0.5);
     assert!(out.join("profile_lens.csv").exists());
     let phases = with["phases"].as_array().unwrap();

@@ -660,8 +660,10 @@ pub fn gas_gap_conduction(
                     let kf = table.gap_gas(b.temperature[i], b.temperature[j]);
                     let (e_sim, e_real) = table.e_star(b.material[i], b.material[j]);
                     let factor = correction.radius_factor(e_sim, e_real);
-                    let (mut ki, mut kj) =
-                        (table.solid_conductivity(mi, b.temperature[i]), table.solid_conductivity(mj, b.temperature[j]));
+                    let (mut ki, mut kj) = (
+                        table.solid_conductivity(mi, b.temperature[i]),
+                        table.solid_conductivity(mj, b.temperature[j]),
+                    );
                     if !lambda.is_empty() {
                         ki = crate::heat::prism::shared_conductivity(ki, kf.k, lambda[i]);
                         kj = crate::heat::prism::shared_conductivity(kj, kf.k, lambda[j]);

@@ -81,11 +81,7 @@ pub fn prism_sharing(radius: &[f64], pairs: impl IntoIterator<Item = (usize, usi
         sum[i] += solid_in_half_cylinder(ri, f, hi);
         sum[j] += solid_in_half_cylinder(rj, f, d - hi);
     }
-    radius
-        .iter()
-        .zip(&sum)
-        .map(|(&r, &s)| if s > 0.0 { (4.0 * PI * r * r * r / s).min(1.0) } else { 1.0 })
-        .collect()
+    radius.iter().zip(&sum).map(|(&r, &s)| if s > 0.0 { (4.0 * PI * r * r * r / s).min(1.0) } else { 1.0 }).collect()
 }
 
 /// The solid's conductivity in a shared prism's tubes [W/(m K)]: k_f + λ (k − k_f).
