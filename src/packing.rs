@@ -30,10 +30,7 @@ fn scaled(shape: Shape, f: f64) -> Shape {
     if f == 1.0 {
         return shape;
     }
-    match shape {
-        Shape::Sphere { radius } => Shape::Sphere { radius: radius * f },
-        Shape::Ellipsoid { semi_axes } => Shape::Ellipsoid { semi_axes: semi_axes * f },
-    }
+    shape.scaled(f)
 }
 
 /// A uniformly distributed random rotation (Shoemake's method).
@@ -255,12 +252,16 @@ pub struct PackingRow {
     pub radius: f64,
     /// Ellipsoid semi-axes (a, b, c) [m] and orientation (body to world); `None` for a sphere.
     pub ellipsoid: Option<(DVec3, DQuat)>,
+    /// Superellipsoid exponent p [-] of a row with semi-axes (column `p`); 2 (an ellipsoid) if the
+    /// file has no such column.
+    pub exponent: f64,
 }
 
 impl PackingRow {
     /// The particle's shape.
     pub fn shape(&self) -> Shape {
         match self.ellipsoid {
+            Some((s, _)) if self.exponent != 2.0 => Shape::Superellipsoid { semi_axes: s, exponent: self.exponent },
             Some((s, _)) => Shape::Ellipsoid { semi_axes: s },
             None => Shape::Sphere { radius: self.radius },
         }
@@ -268,8 +269,9 @@ impl PackingRow {
 }
 
 /// Read a packing table: spheres `id x y z radius`, ellipsoids `id x y z a b c qw qx qy qz`
-/// (semi-axes [m] and the body-to-world unit quaternion), whitespace or commas. Without a header,
-/// rows of 11 numbers are ellipsoids and rows of 5 spheres; other lines are skipped (LIGGGHTS/LAMMPS
+/// (semi-axes [m] and the body-to-world unit quaternion), superellipsoids the same with their
+/// exponent `p` last, whitespace or commas. Without a header, rows of 12 numbers are
+/// superellipsoids, rows of 11 ellipsoids and rows of 5 spheres; other lines are skipped (LIGGGHTS/LAMMPS
 /// dump items), and so are `#` comments. A header naming the columns — `ITEM: ATOMS id type x y z
 /// radius` in a dump, or a line like `id,x,y,z,radius` or `id x y z a b c qw qx qy qz` — sets which
 /// columns are read (`diameter` is accepted in place of `radius`). A file with several snapshots, a
@@ -282,6 +284,8 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
     let mut diameter = false;
     // Columns of a b c qw qx qy qz when a header names them; `headed` once any header was seen.
     let mut ell: Option<[usize; 7]> = None;
+    // Column of the superellipsoid exponent p.
+    let mut pcol: Option<usize> = None;
     let mut headed = false;
     let mut timesteps = 0;
     // Inside a LAMMPS `ITEM:` section other than ATOMS (timestep, counts, box bounds).
@@ -324,6 +328,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
             headed = true;
             let e: Option<Vec<usize>> = ["a", "b", "c", "qw", "qx", "qy", "qz"].iter().map(|c| find(&[c])).collect();
             ell = e.map(|v| std::array::from_fn(|k| v[k]));
+            pcol = ell.and(find(&["p", "exponent"]));
             let size = find(&["radius"]).or_else(|| find(&["diameter"])).or(ell.map(|e| e[0]));
             match (find(&["id"]), find(&["x", "xu"]), find(&["y", "yu"]), find(&["z", "zu"]), size) {
                 (Some(i), Some(x), Some(y), Some(z), Some(r)) => {
@@ -341,14 +346,15 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
             continue;
         }
         // Headerless: eleven numbers are an ellipsoid row.
-        let row_ell = match ell {
-            Some(e) => Some(e),
-            None if !headed && f.len() == 11 && f.iter().all(|t| t.parse::<f64>().is_ok()) => {
-                Some([4, 5, 6, 7, 8, 9, 10])
+        // Headerless: twelve numbers are a superellipsoid row.
+        let (row_ell, row_p) = match ell {
+            Some(e) => (Some(e), pcol),
+            None if !headed && (f.len() == 11 || f.len() == 12) && f.iter().all(|t| t.parse::<f64>().is_ok()) => {
+                (Some([4, 5, 6, 7, 8, 9, 10]), (f.len() == 12).then_some(11))
             }
-            None => None,
+            None => (None, None),
         };
-        let need = cols.iter().chain(row_ell.iter().flatten()).copied().max().unwrap_or(4) + 1;
+        let need = cols.iter().chain(row_ell.iter().flatten()).chain(row_p.iter()).copied().max().unwrap_or(4) + 1;
         let shown = || {
             let t = line.trim();
             if t.chars().count() > 60 {
@@ -357,7 +363,11 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
                 t.to_string()
             }
         };
-        let expected = if row_ell.is_some() { "id x y z a b c qw qx qy qz" } else { "id x y z radius" };
+        let expected = match (row_ell, row_p) {
+            (Some(_), Some(_)) => "id x y z a b c qw qx qy qz p",
+            (Some(_), None) => "id x y z a b c qw qx qy qz",
+            _ => "id x y z radius",
+        };
         if f.len() < need.max(5) {
             bail!(
                 "{}:{}: a particle row needs {} columns (`{expected}`), this one has {}: `{}`",
@@ -384,6 +394,18 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
             v[4] *= 0.5;
         }
         let mut ellipsoid = None;
+        let mut exponent = 2.0;
+        if let Some(c) = row_p {
+            exponent = f[c].parse::<f64>().ok().filter(|p| p.is_finite()).unwrap_or(f64::NAN);
+            if !(2.0..=10.0).contains(&exponent) {
+                bail!(
+                    "{}:{}: the superellipsoid exponent p must be in [2, 10], got `{}`",
+                    path.display(),
+                    ln + 1,
+                    f[c]
+                );
+            }
+        }
         if let Some(e) = row_ell {
             let w: Option<Vec<f64>> = e.iter().map(|&c| f[c].parse::<f64>().ok().filter(|x| x.is_finite())).collect();
             let Some(w) = w else {
@@ -410,7 +432,13 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         if v[4] <= 0.0 {
             bail!("{}:{}: radius must be positive, got {}", path.display(), ln + 1, v[4]);
         }
-        rows.push(PackingRow { id: v[0] as i64, position: DVec3::new(v[1], v[2], v[3]), radius: v[4], ellipsoid });
+        rows.push(PackingRow {
+            id: v[0] as i64,
+            position: DVec3::new(v[1], v[2], v[3]),
+            radius: v[4],
+            ellipsoid,
+            exponent,
+        });
     }
     if rows.is_empty() {
         bail!("{}: no particle rows found (expected lines `id x y z radius`)", path.display());
@@ -599,9 +627,13 @@ pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
         .collect();
     rows.sort_by_key(|r| r.0);
     let spheres = rows.iter().all(|r| r.3.is_sphere());
+    let supers = rows.iter().any(|r| matches!(r.3, Shape::Superellipsoid { .. }));
     let mut out = String::with_capacity(rows.len() * 160);
     if spheres {
         out += "# thermobed packing: id x y z radius [m]\n";
+    } else if supers {
+        out += "# thermobed packing: position and semi-axes [m], body-to-world quaternion, superellipsoid exponent\n";
+        out += "id x y z a b c qw qx qy qz p\n";
     } else {
         out +=
             "# thermobed packing: id x y z a b c qw qx qy qz (position and semi-axes [m], body-to-world quaternion)\n";
@@ -612,12 +644,13 @@ pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
                 out += &format!("{} {:.16e} {:.16e} {:.16e} {:.16e}\n", i + 1, p.x, p.y, p.z, radius)
             }
             _ => {
-                let (a, q) = match shape {
-                    Shape::Sphere { radius } => (DVec3::splat(radius), DQuat::IDENTITY),
-                    Shape::Ellipsoid { semi_axes } => (semi_axes, q),
+                let (a, q, e) = match shape {
+                    Shape::Sphere { radius } => (DVec3::splat(radius), DQuat::IDENTITY, 2.0),
+                    Shape::Ellipsoid { semi_axes } => (semi_axes, q, 2.0),
+                    Shape::Superellipsoid { semi_axes, exponent } => (semi_axes, q, exponent),
                 };
                 out += &format!(
-                    "{} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e}\n",
+                    "{} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e}",
                     i + 1,
                     p.x,
                     p.y,
@@ -629,7 +662,11 @@ pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
                     q.x,
                     q.y,
                     q.z
-                )
+                );
+                if supers {
+                    out += &format!(" {e:.16e}");
+                }
+                out.push('\n');
             }
         }
     }
@@ -702,13 +739,74 @@ fn slab_volume(shape: &Shape, q: DQuat, z: f64, a: f64, b: f64) -> f64 {
             let prim = |t: f64| t - t * t * t / (3.0 * h * h);
             a0 * (prim(hi) - prim(lo))
         }
+        _ => convex_slab_volume(shape, q, z, a, b),
     }
+}
+
+/// [`slab_volume`] of any convex shape through its support map and ray intersection: the whole
+/// volume if the slab holds the body; else 16-point Gauss–Legendre in height over the section areas,
+/// each from 48 rays in the section's plane (the trapezoidal rule in angle, spectrally accurate for
+/// a smooth section) from the point at that height on the segment between the lowest and highest
+/// surface points (inside, by convexity).
+#[allow(clippy::excessive_precision)]
+fn convex_slab_volume(shape: &Shape, q: DQuat, z: f64, a: f64, b: f64) -> f64 {
+    use thermobed_systems::geometry::convex::ConvexShape;
+    let e = q.inverse() * DVec3::Z;
+    let (top, bottom) = (ConvexShape::support(shape, e), ConvexShape::support(shape, -e));
+    let (h_top, h_bot) = (e.dot(top), e.dot(bottom));
+    let lo = (a - z).max(h_bot);
+    let hi = (b - z).min(h_top);
+    if hi <= lo {
+        return 0.0;
+    }
+    if lo <= h_bot && hi >= h_top {
+        return shape.volume();
+    }
+    let (u1, u2) = e.any_orthonormal_pair();
+    const RAYS: usize = 48;
+    let section = |t: f64| -> f64 {
+        let s = ((t - h_bot) / (h_top - h_bot)).clamp(0.0, 1.0);
+        let c = bottom + s * (top - bottom);
+        let mut sum = 0.0;
+        for k in 0..RAYS {
+            let th = std::f64::consts::TAU * k as f64 / RAYS as f64;
+            let r = ConvexShape::ray_intersection(shape, c, th.cos() * u1 + th.sin() * u2).unwrap_or(0.0);
+            sum += r * r;
+        }
+        0.5 * sum * std::f64::consts::TAU / RAYS as f64
+    };
+    // 16-point Gauss–Legendre nodes (positive half) and weights on [−1, 1].
+    const X: [f64; 8] = [
+        0.0950125098376374,
+        0.2816035507792589,
+        0.4580167776572274,
+        0.6178762444026438,
+        0.7554044083550030,
+        0.8656312023878318,
+        0.9445750230732326,
+        0.9894009349916499,
+    ];
+    const W: [f64; 8] = [
+        0.1894506104550685,
+        0.1826034150449236,
+        0.1691565193950025,
+        0.1495959888165767,
+        0.1246289712555339,
+        0.0951585116824928,
+        0.0622535239386479,
+        0.0271524594117541,
+    ];
+    let (m, r) = (0.5 * (hi + lo), 0.5 * (hi - lo));
+    X.iter().zip(W).map(|(&x, w)| w * (section(m - r * x) + section(m + r * x))).sum::<f64>() * r
 }
 
 /// The orientation axis of a non-spherical shape in the body frame (the distinct axis of a
 /// spheroid, else the longest).
 fn order_axis(shape: &Shape) -> Option<DVec3> {
-    let Shape::Ellipsoid { semi_axes: s } = *shape else { return None };
+    let s = match *shape {
+        Shape::Ellipsoid { semi_axes } | Shape::Superellipsoid { semi_axes, .. } => semi_axes,
+        _ => return None,
+    };
     let v = [s.x, s.y, s.z];
     let (lo, hi) = (s.min_element(), s.max_element());
     if hi - lo <= 1e-12 * hi {
@@ -760,6 +858,9 @@ fn shape_name(shape: &Shape) -> String {
     match *shape {
         Shape::Sphere { radius } => format!("Sphere(radius: {radius:e})"),
         Shape::Ellipsoid { semi_axes: s } => format!("Ellipsoid(semi_axes: ({:e}, {:e}, {:e}))", s.x, s.y, s.z),
+        Shape::Superellipsoid { semi_axes: s, exponent } => {
+            format!("Superellipsoid(semi_axes: ({:e}, {:e}, {:e}), exponent: {exponent})", s.x, s.y, s.z)
+        }
     }
 }
 
@@ -824,20 +925,20 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
     }
     // Shape groups, in order of first appearance.
     // Shapes are grouped up to size (a size distribution is one group): by kind and axis ratios.
-    let key = |s: &Shape| -> (bool, [i64; 3]) {
+    let key = |s: &Shape| -> (bool, [i64; 4]) {
+        let ratios = |a: DVec3, p: f64| {
+            let m = a.max_element();
+            let r = |x: f64| (x / m * 1e6).round() as i64;
+            [r(a.x), r(a.y), r(a.z), (p * 1e6).round() as i64]
+        };
         match *s {
-            Shape::Sphere { .. } => (true, [0; 3]),
-            Shape::Ellipsoid { semi_axes: a } => {
-                let m = a.max_element();
-                (
-                    false,
-                    [(a.x / m * 1e6).round() as i64, (a.y / m * 1e6).round() as i64, (a.z / m * 1e6).round() as i64],
-                )
-            }
+            Shape::Sphere { .. } => (true, [0; 4]),
+            Shape::Ellipsoid { semi_axes: a } => (false, ratios(a, 2.0)),
+            Shape::Superellipsoid { semi_axes: a, exponent } => (false, ratios(a, exponent)),
         }
     };
     let mut shapes: Vec<Shape> = Vec::new();
-    let mut keys: Vec<(bool, [i64; 3])> = Vec::new();
+    let mut keys: Vec<(bool, [i64; 4])> = Vec::new();
     let group: Vec<usize> = bodies
         .shape
         .iter()
@@ -918,5 +1019,33 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
         nematic_order,
         vertical_order,
         per_shape,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The generic slab volume (sections by rays) against the ellipsoid's closed form, for slabs
+    /// through the body at random orientations; and the whole body, and nothing, exactly.
+    #[test]
+    fn the_generic_slab_volume_matches_the_ellipsoid_closed_form() {
+        let shape = Shape::Ellipsoid { semi_axes: DVec3::new(1.2e-3, 0.8e-3, 0.5e-3) };
+        let mut worst: f64 = 0.0;
+        for k in 0..40 {
+            let t = k as f64 * 0.37;
+            let q = DQuat::from_axis_angle(DVec3::new(t.cos(), t.sin(), 0.5).normalize(), 0.3 + 0.07 * k as f64);
+            let z = 2e-3;
+            for (a, b) in [(1.0e-3, 2.2e-3), (1.9e-3, 2.1e-3), (2.3e-3, 4.0e-3), (0.0, 1.7e-3)] {
+                let exact = slab_volume(&shape, q, z, a, b);
+                let generic = convex_slab_volume(&shape, q, z, a, b);
+                let err = (generic - exact).abs() / shape.volume();
+                worst = worst.max(err);
+                assert!(err < 1e-6, "slab [{a}, {b}] at orientation {k}: {generic:e} against {exact:e} m³");
+            }
+            assert_eq!(convex_slab_volume(&shape, q, z, 0.0, 4e-3), shape.volume());
+            assert_eq!(convex_slab_volume(&shape, q, z, 3.5e-3, 4e-3), 0.0);
+        }
+        println!("worst slab volume error {worst:.1e} of the body's volume");
     }
 }

@@ -226,6 +226,10 @@ pub fn layers(bodies: &Bodies, layers_d: f64) -> Layers {
                 let e = bodies.poses[i].orientation.inverse() * glam_z();
                 ((s.x * e.x).powi(2) + (s.y * e.y).powi(2) + (s.z * e.z).powi(2)).sqrt()
             }
+            s => {
+                let e = bodies.poses[i].orientation.inverse() * glam_z();
+                e.dot(thermobed_systems::geometry::convex::ConvexShape::support(&s, e))
+            }
         }
     };
     let z_min = (0..n).map(|i| bodies.poses[i].position.z - half_height(i)).fold(f64::INFINITY, f64::min);

@@ -70,6 +70,7 @@ fn half_height(shape: &Shape, q: DQuat) -> f64 {
     match *shape {
         Shape::Sphere { radius } => radius,
         Shape::Ellipsoid { semi_axes } => ((q.inverse() * DVec3::Z) * semi_axes).length(),
+        _ => unreachable!("these beds have spheres and ellipsoids"),
     }
 }
 
@@ -596,6 +597,7 @@ fn export_import_round_trip_with_orientation() {
         let axes = |s: &Shape| match *s {
             Shape::Sphere { radius } => DVec3::splat(radius),
             Shape::Ellipsoid { semi_axes } => semi_axes,
+            _ => unreachable!("this bed has spheres and ellipsoids"),
         };
         if bits(axes(shape)) == bits(axes(sb)) {
             axes_ok += 1;
@@ -617,6 +619,7 @@ fn export_import_round_trip_with_orientation() {
                     }
                 }
             }
+            _ => unreachable!("this bed has spheres and ellipsoids"),
         }
     }
     println!(

@@ -66,6 +66,7 @@ fn max_radius_of_curvature(s: &Shape) -> f64 {
     match *s {
         Shape::Sphere { radius } => radius,
         Shape::Ellipsoid { semi_axes } => semi_axes.max_element().powi(2) / semi_axes.min_element(),
+        _ => unreachable!("this bed has spheres and ellipsoids"),
     }
 }
 
@@ -73,6 +74,7 @@ fn ellipsoid(s: &Shape, c: DVec3, q: DQuat) -> Ellipsoid {
     match *s {
         Shape::Sphere { radius } => Ellipsoid::sphere(c, radius),
         Shape::Ellipsoid { semi_axes } => Ellipsoid::new(c, q, semi_axes),
+        _ => unreachable!("this bed has spheres and ellipsoids"),
     }
 }
 

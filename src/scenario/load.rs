@@ -110,7 +110,9 @@ pub fn apply_length_scale(s: &mut Scenario) {
         }
         match &mut p.shape {
             ShapeSpec::Sphere { radius } => *radius *= f,
-            ShapeSpec::Ellipsoid { semi_axes } => semi_axes.iter_mut().for_each(|v| *v *= f),
+            ShapeSpec::Ellipsoid { semi_axes } | ShapeSpec::Superellipsoid { semi_axes, .. } => {
+                semi_axes.iter_mut().for_each(|v| *v *= f)
+            }
             ShapeSpec::Spheroid { diameter, .. } => *diameter *= f,
         }
     }

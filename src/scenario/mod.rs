@@ -439,6 +439,11 @@ pub enum ShapeSpec {
     /// α > 1 prolate, α < 1 oblate, α = 1 a sphere): a = α b, b = (d/2) α^(−1/3). The symmetry axis
     /// is the body x axis.
     Spheroid { diameter: f64, aspect_ratio: f64 },
+    /// A superellipsoid |x/a|^p + |y/b|^p + |z/c|^p ≤ 1 with semi-axes (a, b, c) [m] along its
+    /// body x, y, z axes and exponent p in [2, 10] [-]: 2 is the ellipsoid, larger p more box-like
+    /// with rounded edges. Its pairs take the generic convex-shape narrowphase, and the gas-gap
+    /// models their equivalent-sphere form.
+    Superellipsoid { semi_axes: [f64; 3], exponent: f64 },
 }
 
 impl ShapeSpec {
@@ -446,7 +451,7 @@ impl ShapeSpec {
     pub fn semi_axes(&self) -> [f64; 3] {
         match *self {
             ShapeSpec::Sphere { radius } => [radius; 3],
-            ShapeSpec::Ellipsoid { semi_axes } => semi_axes,
+            ShapeSpec::Ellipsoid { semi_axes } | ShapeSpec::Superellipsoid { semi_axes, .. } => semi_axes,
             ShapeSpec::Spheroid { diameter, aspect_ratio } => {
                 let b = 0.5 * diameter * aspect_ratio.powf(-1.0 / 3.0);
                 [aspect_ratio * b, b, b]
@@ -460,23 +465,35 @@ impl ShapeSpec {
         use thermobed_systems::shape::Shape;
         match *self {
             ShapeSpec::Sphere { radius } => Shape::Sphere { radius },
+            ShapeSpec::Superellipsoid { semi_axes, exponent } => {
+                Shape::Superellipsoid { semi_axes: thermobed_systems::glam::DVec3::from_array(semi_axes), exponent }
+            }
             _ => Shape::Ellipsoid { semi_axes: thermobed_systems::glam::DVec3::from_array(self.semi_axes()) },
         }
     }
 
     /// Radius of the bounding sphere [m].
     pub fn bounding_radius(&self) -> f64 {
+        if let ShapeSpec::Superellipsoid { .. } = self {
+            return self.shape().bounding_radius();
+        }
         self.semi_axes().into_iter().fold(0.0, f64::max)
     }
 
     /// Volume [m³].
     pub fn volume(&self) -> f64 {
+        if let ShapeSpec::Superellipsoid { .. } = self {
+            return self.shape().volume();
+        }
         let [a, b, c] = self.semi_axes();
         4.0 / 3.0 * std::f64::consts::PI * a * b * c
     }
 
     /// Diameter of the sphere of equal volume [m].
     pub fn equivalent_diameter(&self) -> f64 {
+        if let ShapeSpec::Superellipsoid { .. } = self {
+            return 2.0 * self.shape().equivalent_radius();
+        }
         let [a, b, c] = self.semi_axes();
         2.0 * (a * b * c).cbrt()
     }

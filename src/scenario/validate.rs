@@ -212,6 +212,31 @@ fn validate_particles(s: &Scenario) -> Checked {
                     ),
                 )?;
             }
+            ShapeSpec::Superellipsoid { semi_axes, exponent } => {
+                for (a, v) in semi_axes.iter().enumerate() {
+                    positive(*v, &format!("{f}.shape.Superellipsoid.semi_axes[{a}]"))?;
+                }
+                let (lo, hi) = (
+                    semi_axes.iter().copied().fold(f64::INFINITY, f64::min),
+                    semi_axes.iter().copied().fold(0.0, f64::max),
+                );
+                check(
+                    hi / lo <= MAX_ASPECT,
+                    &format!("{f}.shape.Superellipsoid.semi_axes"),
+                    format_args!(
+                        "the longest semi-axis is {:.3}× the shortest; at most {MAX_ASPECT} is supported",
+                        hi / lo
+                    ),
+                )?;
+                check(
+                    (2.0..=10.0).contains(&exponent),
+                    &format!("{f}.shape.Superellipsoid.exponent"),
+                    format_args!(
+                        "must be between 2 (an ellipsoid) and 10 (near a box; the edges' radius of curvature, and \
+                         with it the time step, shrinks as p grows), got {exponent}"
+                    ),
+                )?;
+            }
             ShapeSpec::Spheroid { diameter, aspect_ratio } => {
                 positive(diameter, &format!("{f}.shape.Spheroid.diameter"))?;
                 positive(aspect_ratio, &format!("{f}.shape.Spheroid.aspect_ratio"))?;
@@ -716,9 +741,10 @@ pub(super) fn check_region_fits(s: &Scenario, r: &Region, field: &str, noun: &st
     let equal =
         first.as_ref().is_some_and(|f| f.1 == SizeDistribution::Mono) && radii.all(|r| Some(&r) == first.as_ref());
     let spheres = s.particles.iter().all(|p| matches!(p.shape, ShapeSpec::Sphere { .. }));
+    let quadrics = s.particles.iter().all(|p| !matches!(p.shape, ShapeSpec::Superellipsoid { .. }));
     let (bound, limit) = if equal && spheres {
         (DENSEST_PACKING, "no packing of equal spheres fills more than 74%")
-    } else if equal {
+    } else if equal && quadrics {
         (0.7707, "no packing of equal ellipsoids is known to fill more than 77% (Donev et al. 2004)")
     } else {
         (1.0, "that is more than all of it")

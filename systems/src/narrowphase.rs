@@ -48,6 +48,7 @@ use crate::bodies::{Bodies, Orientations, Poses, Positions};
 use crate::broadphase::{NeighborList, SlotMemory, NEAR_NOT_TOUCHING};
 use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
+use crate::geometry::convex::{convex_contact, convex_plane_contact, Placed};
 use crate::geometry::{
     ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, ShapeMatrices, SupportSeed,
 };
@@ -262,12 +263,14 @@ pub fn sphere_wall(r: f64, x: DVec3, wall: &Wall) -> PairGeometry {
     }
 }
 
-/// The shape as an [`Ellipsoid`] centred at `center` with orientation `q`.
+/// The shape as an [`Ellipsoid`] centred at `center` with orientation `q`; `None` for a shape that
+/// is not a quadric (it takes the generic [`crate::geometry::convex::ConvexShape`] paths).
 #[inline]
-pub fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Ellipsoid {
+pub fn as_ellipsoid(shape: &Shape, center: DVec3, q: DQuat) -> Option<Ellipsoid> {
     match *shape {
-        Shape::Sphere { radius } => Ellipsoid::sphere(center, radius),
-        Shape::Ellipsoid { semi_axes } => Ellipsoid::new(center, q, semi_axes),
+        Shape::Sphere { radius } => Some(Ellipsoid::sphere(center, radius)),
+        Shape::Ellipsoid { semi_axes } => Some(Ellipsoid::new(center, q, semi_axes)),
+        _ => None,
     }
 }
 
@@ -280,8 +283,14 @@ pub struct BodyShape {
 }
 
 impl BodyShape {
+    /// The body's data; a shape that is not a quadric has no shape matrices (a sphere's stand in,
+    /// unused: its pairs take [`convex_contact`]).
     pub fn of(shape: &Shape, q: DQuat) -> Self {
-        BodyShape { matrices: ShapeMatrices::of(&as_ellipsoid(shape, DVec3::ZERO, q)), r_eq: shape.equivalent_radius() }
+        let matrices = match as_ellipsoid(shape, DVec3::ZERO, q) {
+            Some(e) => ShapeMatrices::of(&e),
+            None => ShapeMatrices::of(&Ellipsoid::sphere(DVec3::ZERO, shape.bounding_radius())),
+        };
+        BodyShape { matrices, r_eq: shape.equivalent_radius() }
     }
 }
 
@@ -368,6 +377,9 @@ fn pair_outcome(
     if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (si, sj) {
         return PairOutcome::Near { geometry: sphere_sphere(*ri, *rj, branch), r_eff: None };
     }
+    if si.quadric_semi_axes().is_none() || sj.quadric_semi_axes().is_none() {
+        return convex_pair_outcome(si, sj, qi, qj, bi.r_eq, bj.r_eq, branch, bound_normal, warm, near, cap, stats);
+    }
     let dl = branch.length();
     let centre = if dl > 0.0 { branch / dl } else { DVec3::Z };
     let n0 = warm.or(bound_normal).unwrap_or(centre);
@@ -383,8 +395,8 @@ fn pair_outcome(
         // A cold solve starts from the centre line, whatever direction the reject was tried along.
         seed = SupportSeed::of(&bi.matrices, &bj.matrices, centre);
     }
-    let ei = as_ellipsoid(si, DVec3::ZERO, qi);
-    let ej = as_ellipsoid(sj, branch, qj);
+    let ei = as_ellipsoid(si, DVec3::ZERO, qi).expect("a quadric");
+    let ej = as_ellipsoid(sj, branch, qj).expect("a quadric");
     // The iteration starts from the support values of the bound.
     let c =
         ellipsoid_pair_lean_seeded(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm, Some(&seed), normal_tolerance);
@@ -408,6 +420,62 @@ fn pair_outcome(
             lever_i: c.lever_i,
             r_eff: 0.0,
             relative_curvature: c.relative_curvature,
+            surface_curvature: c.surface_curvature,
+        },
+        r_eff: Some(r_eff),
+    }
+}
+
+/// [`pair_outcome`] for a pair with a shape that is not a quadric, through [`crate::geometry::convex::ConvexShape`] alone:
+/// the same support-distance reject along the stored (or warm) normal, then [`convex_contact`]
+/// from the warm normal or the centre line. `r_eq_i`, `r_eq_j`: the equivalent radii (the cap).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn convex_pair_outcome(
+    si: &Shape,
+    sj: &Shape,
+    qi: DQuat,
+    qj: DQuat,
+    r_eq_i: f64,
+    r_eq_j: f64,
+    branch: DVec3,
+    bound_normal: Option<DVec3>,
+    warm: Option<DVec3>,
+    near: f64,
+    cap: f64,
+    stats: &mut NarrowphaseStats,
+) -> PairOutcome {
+    let pi = Placed { shape: si, orientation: qi, center: DVec3::ZERO };
+    let pj = Placed { shape: sj, orientation: qj, center: branch };
+    let dl = branch.length();
+    let centre = if dl > 0.0 { branch / dl } else { DVec3::Z };
+    let n0 = warm.or(bound_normal).unwrap_or(centre);
+    // Exact lower bound of the separation along n0.
+    let (hi, hj) = (n0.dot(pi.support(n0)), -n0.dot(pj.support(-n0)));
+    let bound = n0.dot(branch) - hi - hj;
+    if bound >= near.max(0.0) {
+        stats.rejected += 1;
+        return PairOutcome::Rejected { normal: n0, margin: bound - near.max(0.0), scale: dl + hi + hj };
+    }
+    let c = convex_contact(&pi, &pj, warm);
+    stats.solves += 1;
+    stats.iterations += c.iterations as u64;
+    stats.unconverged += (!c.converged) as u64;
+    if c.gap >= near {
+        return PairOutcome::Far(c.normal);
+    }
+    let k = c.relative_curvature;
+    let r_eff = LazyReff { product: k[0] * k[1], cap, ri: r_eq_i, rj: r_eq_j };
+    if r_eff.capped() {
+        stats.capped += 1;
+    }
+    PairOutcome::Near {
+        geometry: PairGeometry {
+            normal: c.normal,
+            gap: c.gap,
+            lever_i: 0.5 * (c.point_i + c.point_j),
+            r_eff: 0.0,
+            relative_curvature: k,
             surface_curvature: c.surface_curvature,
         },
         r_eff: Some(r_eff),
@@ -462,10 +530,23 @@ pub fn wall_geometry(shape: &Shape, x: DVec3, q: DQuat, wall: &Wall, r_eff_cap: 
     match *shape {
         Shape::Sphere { radius } => (sphere_wall(radius, x, wall), false),
         Shape::Ellipsoid { .. } => {
-            let e = as_ellipsoid(shape, x, q);
+            let e = as_ellipsoid(shape, x, q).expect("a quadric");
             let c = ellipsoid_wall(&e, wall);
             let cap = r_eff_cap * shape.equivalent_radius();
             (c.pair_geometry(cap), c.r_eff > cap)
+        }
+        _ => {
+            let c = convex_plane_contact(&Placed { shape, orientation: q, center: x }, wall.point, wall.normal);
+            let cap = r_eff_cap * shape.equivalent_radius();
+            let g = PairGeometry {
+                normal: c.normal,
+                gap: c.gap,
+                lever_i: 0.5 * (c.point_i + c.point_j),
+                r_eff: c.r_eff.min(cap),
+                relative_curvature: c.relative_curvature,
+                surface_curvature: c.surface_curvature,
+            };
+            (g, c.r_eff > cap)
         }
     }
 }
@@ -524,10 +605,8 @@ impl MotionLedger {
                 .map(|(((travel, pose), before), shape)| {
                     let (p, p0, q0) = (pose.position, before.position, before.orientation);
                     let dx = domain.min_image(p - p0).length();
-                    let a = match shape {
-                        Shape::Sphere { .. } => 0.0,
-                        Shape::Ellipsoid { semi_axes } => semi_axes.max_element(),
-                    };
+                    // (The bounding radius: an ellipsoid's largest semi-axis.)
+                    let a = if shape.is_sphere() { 0.0 } else { shape.bounding_radius() };
                     let rel = q0.conjugate() * pose.orientation;
                     let chord = 2.0 * DVec3::new(rel.x, rel.y, rel.z).length();
                     let pad = 8.0 * f64::EPSILON * (p.abs().max_element() + p0.abs().max_element() + wrap);
@@ -617,8 +696,12 @@ pub fn narrowphase(
                 }
                 // Same shape as last step: only the orientation is new (a spheroid keeps its axial
                 // constants; the values are those of `ShapeMatrices::of`).
-                s if keep => b.matrices.reorient(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
-                s => b.matrices = ShapeMatrices::of(&as_ellipsoid(&s, DVec3::ZERO, orient[i])),
+                s => match as_ellipsoid(&s, DVec3::ZERO, orient[i]) {
+                    Some(e) if keep => b.matrices.reorient(&e),
+                    Some(e) => b.matrices = ShapeMatrices::of(&e),
+                    // Not a quadric: its pairs take `convex_contact` (no shape matrices).
+                    None => b.matrices = sphere_stub.matrices,
+                },
             }
         });
     } else {

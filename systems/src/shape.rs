@@ -15,6 +15,11 @@ pub enum Shape {
     Sphere { radius: f64 },
     /// An ellipsoid with semi-axes (a, b, c) [m] along the body x, y, z axes.
     Ellipsoid { semi_axes: DVec3 },
+    /// A superellipsoid |x/a|^p + |y/b|^p + |z/c|^p ≤ 1 with semi-axes (a, b, c) [m] along the body
+    /// x, y, z axes and exponent p ≥ 2 [-] (2: the ellipsoid; larger: more box-like, with rounded
+    /// edges). It goes through the generic convex-shape paths only
+    /// ([`crate::geometry::superellipsoid`]).
+    Superellipsoid { semi_axes: DVec3, exponent: f64 },
 }
 
 impl Shape {
@@ -106,5 +111,27 @@ impl Shape {
 
     pub fn is_sphere(&self) -> bool {
         matches!(self, Shape::Sphere { .. })
+    }
+
+    /// The shape with every length multiplied by `f`.
+    pub fn scaled(&self, f: f64) -> Shape {
+        match *self {
+            Shape::Sphere { radius } => Shape::Sphere { radius: radius * f },
+            Shape::Ellipsoid { semi_axes } => Shape::Ellipsoid { semi_axes: semi_axes * f },
+            Shape::Superellipsoid { semi_axes, exponent } => {
+                Shape::Superellipsoid { semi_axes: semi_axes * f, exponent }
+            }
+        }
+    }
+
+    /// The shape as a quadric (`Some` for spheres and ellipsoids): the shapes with the specialised
+    /// ellipsoid paths (narrowphase solver, gas-gap surface forms). `None`: the generic
+    /// [`ConvexShape`] paths.
+    pub fn quadric_semi_axes(&self) -> Option<DVec3> {
+        match *self {
+            Shape::Sphere { radius } => Some(DVec3::splat(radius)),
+            Shape::Ellipsoid { semi_axes } => Some(semi_axes),
+            _ => None,
+        }
     }
 }

@@ -181,13 +181,17 @@ fn default_spreading() -> Option<f64> {
 
 impl GasGapModel {
     /// The model with `faces: Auto` resolved for a bed whose shapes are `shapes`.
+    /// A bed with a shape that is not a quadric (no surface form) takes `EquivalentSpheres` for
+    /// its non-spherical pairs.
     pub fn resolved(self, shapes: &[Shape]) -> Self {
         let spheres = shapes.iter().all(|s| matches!(s, Shape::Sphere { .. }));
+        let quadrics = shapes.iter().all(|s| s.quadric_semi_axes().is_some());
+        let surface = |e: EllipsoidGasGap| if quadrics { e } else { EllipsoidGasGap::EquivalentSpheres };
         match self {
             GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, faces, tubes } => GasGapModel::VoronoiCone {
                 porosity,
                 cutoff_gap,
-                ellipsoids,
+                ellipsoids: surface(ellipsoids),
                 tubes: tubes.resolved(spheres),
                 faces: match faces {
                     VoronoiFaces::Auto if spheres => VoronoiFaces::Tessellation,
@@ -195,7 +199,9 @@ impl GasGapModel {
                     f => f,
                 },
             },
-            m => m,
+            GasGapModel::FluidLens { shell_thickness, min_gap, ellipsoids } => {
+                GasGapModel::FluidLens { shell_thickness, min_gap, ellipsoids: surface(ellipsoids) }
+            }
         }
     }
 }
@@ -557,8 +563,9 @@ pub fn gas_gap_link(
         };
     }
     let local = gas_gap_local(c, rc);
-    let ei = as_ellipsoid(si, DVec3::ZERO, qi);
-    let ej = as_ellipsoid(sj, branch, qj);
+    // The surface forms are the ellipsoids'; a pair with another shape takes the equivalent spheres
+    // of its local curvatures (`GasGapModel::resolved` says so for the bed).
+    let quadrics = as_ellipsoid(si, DVec3::ZERO, qi).zip(as_ellipsoid(sj, branch, qj));
     let point_i = c.lever_i - 0.5 * c.gap * c.normal;
     match model.model {
         GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, .. } => {
@@ -567,19 +574,17 @@ pub fn gas_gap_link(
                 return 0.0;
             }
             let eps = porosity.unwrap_or(model.bed_porosity);
-            match ellipsoids {
-                EllipsoidGasGap::Surface => {
+            match (ellipsoids, quadrics) {
+                (EllipsoidGasGap::Surface, Some((ei, ej))) => {
                     voronoi_cone_ellipsoid(&ei, &ej, point_i, c.normal, &local, k_i, k_j, k_f, eps)
                 }
-                EllipsoidGasGap::EquivalentSpheres => {
-                    crate::heat::gas_gap::voronoi_cone_local(&local, k_i, k_j, k_f, eps)
-                }
+                _ => crate::heat::gas_gap::voronoi_cone_local(&local, k_i, k_j, k_f, eps),
             }
         }
         GasGapModel::FluidLens { shell_thickness, min_gap, ellipsoids } => {
             let l = FluidLens { shell_thickness, min_gap };
-            match ellipsoids {
-                EllipsoidGasGap::Surface => fluid_lens_ellipsoid(
+            match (ellipsoids, quadrics) {
+                (EllipsoidGasGap::Surface, Some((ei, ej))) => fluid_lens_ellipsoid(
                     &ei,
                     &ej,
                     point_i,
@@ -590,9 +595,7 @@ pub fn gas_gap_link(
                     l.min_gap,
                     larger_i,
                 ),
-                EllipsoidGasGap::EquivalentSpheres => {
-                    crate::heat::gas_gap::fluid_lens_local(&local, k_f, l.shell(r_large), l.min_gap, larger_i)
-                }
+                _ => crate::heat::gas_gap::fluid_lens_local(&local, k_f, l.shell(r_large), l.min_gap, larger_i),
             }
         }
     }
@@ -803,18 +806,13 @@ pub fn radiation_exchange(
         count[c.i as usize] += 1;
         count[c.j as usize] += 1;
     }
+    // Each body's area once (a quadrature for shapes without a closed form).
+    let area: Vec<f64> = bodies.shape.iter().map(|s| s.surface_area()).collect();
     let mut set = LinkSet::new(RADIATION);
     for c in contacts.iter().filter(|c| within(c)) {
         let (i, j) = (c.i as usize, c.j as usize);
         let (mi, mj) = (bodies.material[i] as usize, bodies.material[j] as usize);
-        let mut w = pair_weight(
-            table.emissivity[mi],
-            bodies.shape[i].surface_area(),
-            count[i],
-            table.emissivity[mj],
-            bodies.shape[j].surface_area(),
-            count[j],
-        );
+        let mut w = pair_weight(table.emissivity[mi], area[i], count[i], table.emissivity[mj], area[j], count[j]);
         if params.solid_resistance {
             // Series with the solids at the pair's current mean temperature (rebuilt with the
             // temperatures by the steady solve's outer iteration).

@@ -15,6 +15,7 @@
 
 use glam::{DQuat, DVec3};
 
+use crate::geometry::superellipsoid::SuperellipsoidGeometry;
 use crate::shape::Shape;
 
 /// How the recorder draws a shape (rerun archetypes).
@@ -203,6 +204,10 @@ macro_rules! each_shape {
                 let $g = EllipsoidGeometry(semi_axes);
                 $e
             }
+            Shape::Superellipsoid { semi_axes, exponent } => {
+                let $g = SuperellipsoidGeometry { semi_axes, exponent };
+                $e
+            }
         }
     };
 }
@@ -256,7 +261,7 @@ pub struct Placed<'a> {
 
 impl Placed<'_> {
     /// World support point of the world normal `n`, relative to the centre.
-    fn support(&self, n: DVec3) -> DVec3 {
+    pub fn support(&self, n: DVec3) -> DVec3 {
         self.orientation * self.shape.support(self.orientation.inverse() * n)
     }
     /// Radii-of-curvature tensor at the support point of the world normal `n`, world tangents.
@@ -278,6 +283,10 @@ pub struct ConvexContact {
     pub point_j: DVec3,
     /// 1/√(det K) of the relative curvature K = C_i⁻¹ + C_j⁻¹ of the gap [m] (Hertz's R*).
     pub r_eff: f64,
+    /// Principal values of K, ascending [1/m].
+    pub relative_curvature: [f64; 2],
+    /// √(Gaussian curvature) = 1/√(det C) of surface i and of surface j [1/m] (0 for a plane).
+    pub surface_curvature: [f64; 2],
     pub iterations: u32,
     /// The tangential gradient reached 1e-12 of the pair's size.
     pub converged: bool,
@@ -349,14 +358,61 @@ pub fn convex_contact(i: &Placed, j: &Placed, start: Option<DVec3>) -> ConvexCon
     let (p2, q2, r2) = inv(a2, b2, c2);
     let (k11, k12, k22) = (p1 + p2, q1 + q2, r1 + r2);
     let r_eff = 1.0 / (k11 * k22 - k12 * k12).sqrt();
-    ConvexContact { normal: n, gap: g, point_i: xi, point_j: xj, r_eff, iterations, converged }
+    ConvexContact {
+        normal: n,
+        gap: g,
+        point_i: xi,
+        point_j: xj,
+        r_eff,
+        relative_curvature: eigenvalues_2x2(k11, k12, k22),
+        surface_curvature: [(p1 * r1 - q1 * q1).max(0.0).sqrt(), (p2 * r2 - q2 * q2).max(0.0).sqrt()],
+        iterations,
+        converged,
+    }
+}
+
+/// Eigenvalues of the symmetric 2×2 matrix ((a, b), (b, c)), ascending.
+fn eigenvalues_2x2(a: f64, b: f64, c: f64) -> [f64; 2] {
+    let m = 0.5 * (a + c);
+    let r = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    [m - r, m + r]
+}
+
+/// Contact of a convex body with the plane through `point` of unit normal `normal` (pointing to the
+/// side where the body is meant to be), through [`ConvexShape`] alone. Exact: the deepest point is
+/// the support point of −`normal`. In the result the plane is body j: `normal` is −`normal` (from
+/// the body to the plane), `point_i` the body's surface point and `point_j` = `point_i` + gap ·
+/// normal, both relative to the body's centre; the relative curvature is the body's own (C⁻¹), and
+/// `r_eff` = √(det C).
+pub fn convex_plane_contact(body: &Placed, point: DVec3, normal: DVec3) -> ConvexContact {
+    let out = -normal;
+    let x = body.support(out);
+    let gap = (body.center - point).dot(normal) - out.dot(x);
+    let (t1, t2) = out.any_orthonormal_pair();
+    let (a, b, c) = body.radii(out, t1, t2);
+    let det = a * c - b * b;
+    let (p, q, r) = (c / det, -b / det, a / det);
+    ConvexContact {
+        normal: out,
+        gap,
+        point_i: x,
+        point_j: x + gap * out,
+        r_eff: det.sqrt(),
+        relative_curvature: eigenvalues_2x2(p, q, r),
+        surface_curvature: [(1.0 / det).sqrt(), 0.0],
+        iterations: 0,
+        converged: true,
+    }
 }
 
 /// The conformance check a shape implementation must pass (the shape recipe's test, docs/shapes.md),
 /// through the interface alone, on `n` quasi-random directions:
 /// - the support point of n lies on the surface with outward normal n: a ray from x + L n along
 ///   −n hits at L, and no other support point lies beyond x along n;
-/// - the radii of curvature equal the derivative of the support map (central differences);
+/// - the radii of curvature equal the derivative of the support map (central differences at two
+///   steps, Richardson-extrapolated), except at directions where the two steps disagree by more
+///   than the tolerance (the support map is not differentiable there at the step's scale: a zero
+///   curvature, as at the flat face centres of a superellipsoid), which may be at most 1 % of them;
 /// - volume, inertia and the equivalent radius match the integrals over directions of the ray
 ///   distance from the centre (r³/3 and r⁵/5 per unit solid angle);
 /// - the bounding radius bounds every support point, and the drawing's half sizes are positive.
@@ -374,6 +430,7 @@ pub fn check_convex_shape(shape: &dyn ConvexShape, n_dirs: usize) -> Result<(), 
         .collect();
     let size = shape.bounding_radius();
     let supports: Vec<DVec3> = dirs.iter().map(|&n| shape.support(n)).collect();
+    let mut not_differentiable = 0;
     for (k, (&n, &x)) in dirs.iter().zip(&supports).enumerate() {
         if x.length() > size * (1.0 + 1e-12) {
             return Err(format!(
@@ -394,18 +451,37 @@ pub fn check_convex_shape(shape: &dyn ConvexShape, n_dirs: usize) -> Result<(), 
         }
         let (t1, t2) = n.any_orthonormal_pair();
         let (c11, c12, c22) = shape.radii_of_curvature(n, t1, t2);
-        let e = 1e-5;
-        let dx =
-            |t: DVec3| (shape.support((n + e * t).normalize()) - shape.support((n - e * t).normalize())) / (2.0 * e);
-        let (d1, d2) = (dx(t1), dx(t2));
-        let fd = (d1.dot(t1), 0.5 * (d1.dot(t2) + d2.dot(t1)), d2.dot(t2));
-        let err = (fd.0 - c11).abs().max((fd.1 - c12).abs()).max((fd.2 - c22).abs());
-        if err > 1e-5 * size.max(c11.abs()).max(c22.abs()) {
+        let fd = |e: f64| {
+            let dx = |t: DVec3| {
+                (shape.support((n + e * t).normalize()) - shape.support((n - e * t).normalize())) / (2.0 * e)
+            };
+            let (d1, d2) = (dx(t1), dx(t2));
+            [d1.dot(t1), 0.5 * (d1.dot(t2) + d2.dot(t1)), d2.dot(t2)]
+        };
+        // Central differences at steps e and e/2 and their Richardson extrapolation (error O(e⁴)).
+        let (f1, f2) = (fd(1e-5), fd(0.5e-5));
+        let rich = [0, 1, 2].map(|k| (4.0 * f2[k] - f1[k]) / 3.0);
+        let tol = 1e-5 * size.max(c11.abs()).max(c22.abs());
+        let spread = (0..3).map(|k| (f2[k] - f1[k]).abs()).fold(0.0, f64::max);
+        if spread > tol {
+            // The two steps disagree: the support map is not differentiable at this scale (a zero
+            // curvature, i.e. an infinite radius, as at the centre of a flat face), so no finite
+            // difference can test the radii here.
+            not_differentiable += 1;
+            continue;
+        }
+        let err = (rich[0] - c11).abs().max((rich[1] - c12).abs()).max((rich[2] - c22).abs());
+        if err > tol {
             return Err(format!(
                 "radii of curvature at n = {n}: ({c11:e}, {c12:e}, {c22:e}), from the support map ({:e}, {:e}, {:e})",
-                fd.0, fd.1, fd.2
+                rich[0], rich[1], rich[2]
             ));
         }
+    }
+    if not_differentiable * 100 > n_dirs {
+        return Err(format!(
+            "the support map is not differentiable (by finite differences) at {not_differentiable} of {n_dirs} directions"
+        ));
     }
     // Integrals over directions (the shape is star-shaped from its centre, being convex around it).
     let w = 4.0 * std::f64::consts::PI / n_dirs as f64;

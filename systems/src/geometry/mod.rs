@@ -5,9 +5,12 @@
 //! [`ellipsoid`]: the ellipsoid itself (implicit function, normals, support map, principal
 //! curvatures), ellipsoid–plane contact and ellipsoid–ellipsoid contact by the common normal
 //! (PHYSICS.md §2).
+//! [`superellipsoid`]: the superellipsoid |x/a|ᵖ + |y/b|ᵖ + |z/c|ᵖ ≤ 1 through the convex-shape
+//! interface (support map, radii of curvature, mass properties, ray intersection).
 
 pub mod convex;
 pub mod ellipsoid;
+pub mod superellipsoid;
 
 pub use ellipsoid::{
     ellipsoid_ellipsoid, ellipsoid_ellipsoid_branch, ellipsoid_ellipsoid_with, ellipsoid_pair_lean,

@@ -1,0 +1,124 @@
+//! The narrowphase's generic arm: a shape that is not a quadric takes the convex-shape paths
+//! (`convex_contact` for pairs, the support point for walls) through the same dispatch as spheres
+//! and ellipsoids. A superellipsoid of exponent 2 is an ellipsoid, so through the generic arm it
+//! must give what the specialised ellipsoid solver gives for the same pair.
+
+use thermobed_systems::glam::{DQuat, DVec3};
+use thermobed_systems::narrowphase::{pair_geometry, wall_geometry, PairGeometry, DEFAULT_NORMAL_TOLERANCE};
+use thermobed_systems::shape::Shape;
+use thermobed_systems::walls::Wall;
+
+/// A small deterministic generator (xorshift), so that the pairs are the same on every run.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn unit(&mut self) -> DVec3 {
+        loop {
+            let v = DVec3::new(2.0 * self.next() - 1.0, 2.0 * self.next() - 1.0, 2.0 * self.next() - 1.0);
+            if v.length_squared() > 1e-3 && v.length_squared() <= 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+    fn quat(&mut self) -> DQuat {
+        DQuat::from_axis_angle(self.unit(), std::f64::consts::PI * self.next())
+    }
+    fn axes(&mut self) -> DVec3 {
+        DVec3::new(0.4 + 1.2 * self.next(), 0.4 + 1.2 * self.next(), 0.4 + 1.2 * self.next()) * 1e-3
+    }
+}
+
+fn superellipsoid(semi_axes: DVec3) -> Shape {
+    Shape::Superellipsoid { semi_axes, exponent: 2.0 }
+}
+
+/// Largest differences (normal, gap / size, r_eff relative, lever / size, curvatures relative).
+fn compare(a: &PairGeometry, b: &PairGeometry, size: f64) -> [f64; 5] {
+    let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-300);
+    [
+        (a.normal - b.normal).length(),
+        (a.gap - b.gap).abs() / size,
+        rel(a.r_eff, b.r_eff),
+        (a.lever_i - b.lever_i).length() / size,
+        rel(a.relative_curvature[0], b.relative_curvature[0])
+            .max(rel(a.relative_curvature[1], b.relative_curvature[1]))
+            .max(rel(a.surface_curvature[0], b.surface_curvature[0]))
+            .max(rel(a.surface_curvature[1], b.surface_curvature[1])),
+    ]
+}
+
+#[test]
+fn a_p2_superellipsoid_through_the_generic_arm_matches_the_ellipsoid_solver() {
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    let mut worst = [0.0f64; 5];
+    let (mut near, mut far) = (0, 0);
+    for k in 0..300 {
+        let (si, sj) = (rng.axes(), rng.axes());
+        let (qi, qj) = (rng.quat(), rng.quat());
+        // Every third pair has a sphere for j: the mixed pair takes the generic arm too.
+        let (ell_j, sup_j) = if k % 3 == 2 {
+            let r = sj.x;
+            (Shape::Sphere { radius: r }, Shape::Sphere { radius: r })
+        } else {
+            (Shape::Ellipsoid { semi_axes: sj }, superellipsoid(sj))
+        };
+        // Centre distance from a little overlap to a gap of a fifth of the smaller semi-axis.
+        let u = rng.unit();
+        let reach = (qi * (si * si * (qi.inverse() * u))).dot(u) / (si * (qi.inverse() * u)).length()
+            + (qj * (sj * sj * (qj.inverse() * u))).dot(u) / (sj * (qj.inverse() * u)).length();
+        let branch = u * (reach + (-0.02 + 0.22 * rng.next()) * si.min_element().min(sj.min_element()));
+        let near_gap = 0.1 * si.min_element();
+        let cap = 1e9;
+        let fast = pair_geometry(&Shape::Ellipsoid { semi_axes: si }, &ell_j, qi, qj, branch, None, near_gap, cap);
+        let generic = pair_geometry(&superellipsoid(si), &sup_j, qi, qj, branch, None, near_gap, cap);
+        match (fast, generic) {
+            (Some(a), Some(b)) => {
+                near += 1;
+                let d = compare(&b, &a, si.max_element() + sj.max_element());
+                // The ellipsoid solver stops once its next step would turn the normal by at most
+                // DEFAULT_NORMAL_TOLERANCE (1e-6 rad): its normal, contact point and curvatures are
+                // that close, its gap second-order closer; the generic solve goes to round-off.
+                let eps = 3.0 * DEFAULT_NORMAL_TOLERANCE;
+                assert!(
+                    d[0] < eps && d[1] < 1e-11 && d[2] < eps && d[3] < eps && d[4] < eps,
+                    "pair {k}: generic {b:?}\nellipsoid {a:?}\ndifferences {d:?}"
+                );
+                for (w, x) in worst.iter_mut().zip(d) {
+                    *w = w.max(x);
+                }
+            }
+            (None, None) => far += 1,
+            (a, b) => panic!("pair {k}: the ellipsoid solver gives {a:?}, the generic arm {b:?}"),
+        }
+    }
+    println!(
+        "{near} pairs in range, {far} out of range; worst: normal {:.1e}, gap {:.1e} of the size, r_eff {:.1e}, \
+         lever {:.1e} of the size, curvatures {:.1e}",
+        worst[0], worst[1], worst[2], worst[3], worst[4]
+    );
+    assert!(near > 60 && far > 60, "both branches are exercised ({near} near, {far} far)");
+}
+
+#[test]
+fn a_p2_superellipsoid_on_a_wall_matches_the_ellipsoid() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let wall = Wall { point: DVec3::ZERO, normal: DVec3::Z };
+    for k in 0..200 {
+        let s = rng.axes();
+        let q = rng.quat();
+        let x = DVec3::new(0.3e-3, -0.2e-3, s.max_element() * (0.2 + 1.0 * rng.next()));
+        let cap = 10.0;
+        let (a, ca) = wall_geometry(&Shape::Ellipsoid { semi_axes: s }, x, q, &wall, cap);
+        let (b, cb) = wall_geometry(&superellipsoid(s), x, q, &wall, cap);
+        let d = compare(&b, &a, s.max_element());
+        assert!(
+            d[0] < 1e-12 && d[1] < 1e-12 && d[2] < 1e-9 && d[3] < 1e-12 && d[4] < 1e-9 && ca == cb,
+            "wall {k}: generic {b:?}\nellipsoid {a:?}\ndifferences {d:?}"
+        );
+    }
+}
