@@ -252,8 +252,8 @@ pub struct PackingRow {
     pub radius: f64,
     /// Ellipsoid semi-axes (a, b, c) [m] and orientation (body to world); `None` for a sphere.
     pub ellipsoid: Option<(DVec3, DQuat)>,
-    /// Superellipsoid exponent p [-] of a row with semi-axes (column `p`); 2 (an ellipsoid) if the
-    /// file has no such column.
+    /// Superellipsoid exponent p [-] of a row with semi-axes (column `p` or `exponent`); 2 (an
+    /// ellipsoid) if the file has no such column.
     pub exponent: f64,
 }
 
@@ -397,9 +397,10 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         let mut exponent = 2.0;
         if let Some(c) = row_p {
             exponent = f[c].parse::<f64>().ok().filter(|p| p.is_finite()).unwrap_or(f64::NAN);
-            if !(2.0..=10.0).contains(&exponent) {
+            let max = thermobed_systems::geometry::superellipsoid::MAX_EXPONENT;
+            if !(2.0..=max).contains(&exponent) {
                 bail!(
-                    "{}:{}: the superellipsoid exponent p must be in [2, 10], got `{}`",
+                    "{}:{}: the superellipsoid exponent p must be in [2, {max}], got `{}`",
                     path.display(),
                     ln + 1,
                     f[c]

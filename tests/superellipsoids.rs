@@ -59,7 +59,7 @@ fn a_rounded_cube_dropped_at_a_tilt_comes_to_rest_on_a_face() {
     let (s, c) = ((15f64).to_radians().sin(), (15f64).to_radians().cos());
     let (ux, uy) = (0.8f64, 0.6f64);
     let set = format!(
-        "(material: \"glass\", shape: Superellipsoid(semi_axes: ({a:?}, {a:?}, {a:?}), exponent: 8.0), count: 1, \
+        "(material: \"glass\", shape: Superellipsoid(semi_axes: ({a:?}, {a:?}, {a:?}), exponent: 4.0), count: 1, \
          temperature: 300.0, orientation: Quaternion(({c:?}, {:?}, {:?}, 0.0)))",
         s * ux,
         s * uy
@@ -77,7 +77,7 @@ fn a_rounded_cube_dropped_at_a_tilt_comes_to_rest_on_a_face() {
     let up = [DVec3::X, DVec3::Y, DVec3::Z].map(|e| (p.orientation * e).z.abs()).into_iter().fold(0.0, f64::max);
     let tilt = up.min(1.0).acos().to_degrees();
     println!(
-        "rounded cube (p = 8): settled {settled} after {} steps; tilt of the nearest body axis {tilt:.3}°, centre height \
+        "rounded cube (p = 4): settled {settled} after {} steps; tilt of the nearest body axis {tilt:.3}°, centre height \
          {:.6} mm (semi-axis 1 mm)",
         out.sim.steps,
         p.position.z * 1e3

@@ -440,7 +440,7 @@ pub enum ShapeSpec {
     /// is the body x axis.
     Spheroid { diameter: f64, aspect_ratio: f64 },
     /// A superellipsoid |x/a|^p + |y/b|^p + |z/c|^p ≤ 1 with semi-axes (a, b, c) [m] along its
-    /// body x, y, z axes and exponent p in [2, 10] [-]: 2 is the ellipsoid, larger p more box-like
+    /// body x, y, z axes and exponent p in [2, 4] [-]: 2 is the ellipsoid, larger p more box-like
     /// with rounded edges. Its pairs take the generic convex-shape narrowphase, and the gas-gap
     /// models their equivalent-sphere form.
     Superellipsoid { semi_axes: [f64; 3], exponent: f64 },

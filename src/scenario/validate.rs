@@ -228,12 +228,13 @@ fn validate_particles(s: &Scenario) -> Checked {
                         hi / lo
                     ),
                 )?;
+                let max = thermobed_systems::geometry::superellipsoid::MAX_EXPONENT;
                 check(
-                    (2.0..=10.0).contains(&exponent),
+                    (2.0..=max).contains(&exponent),
                     &format!("{f}.shape.Superellipsoid.exponent"),
                     format_args!(
-                        "must be between 2 (an ellipsoid) and 10 (near a box; the edges' radius of curvature, and \
-                         with it the time step, shrinks as p grows), got {exponent}"
+                        "must be between 2 (an ellipsoid) and {max} (boxier shapes have face contacts that the \
+                         contact solve does not yet resolve), got {exponent}"
                     ),
                 )?;
             }

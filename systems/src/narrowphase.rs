@@ -48,7 +48,7 @@ use crate::bodies::{Bodies, Orientations, Poses, Positions};
 use crate::broadphase::{NeighborList, SlotMemory, NEAR_NOT_TOUCHING};
 use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
-use crate::geometry::convex::{convex_contact, convex_plane_contact, Placed};
+use crate::geometry::convex::{convex_contact_with, convex_plane_contact, Placed};
 use crate::geometry::{
     ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, ShapeMatrices, SupportSeed,
 };
@@ -284,7 +284,7 @@ pub struct BodyShape {
 
 impl BodyShape {
     /// The body's data; a shape that is not a quadric has no shape matrices (a sphere's stand in,
-    /// unused: its pairs take [`convex_contact`]).
+    /// unused: its pairs take [`crate::geometry::convex::convex_contact`]).
     pub fn of(shape: &Shape, q: DQuat) -> Self {
         let matrices = match as_ellipsoid(shape, DVec3::ZERO, q) {
             Some(e) => ShapeMatrices::of(&e),
@@ -378,7 +378,21 @@ fn pair_outcome(
         return PairOutcome::Near { geometry: sphere_sphere(*ri, *rj, branch), r_eff: None };
     }
     if si.quadric_semi_axes().is_none() || sj.quadric_semi_axes().is_none() {
-        return convex_pair_outcome(si, sj, qi, qj, bi.r_eq, bj.r_eq, branch, bound_normal, warm, near, cap, stats);
+        return convex_pair_outcome(
+            si,
+            sj,
+            qi,
+            qj,
+            bi.r_eq,
+            bj.r_eq,
+            branch,
+            bound_normal,
+            warm,
+            near,
+            cap,
+            normal_tolerance,
+            stats,
+        );
     }
     let dl = branch.length();
     let centre = if dl > 0.0 { branch / dl } else { DVec3::Z };
@@ -427,8 +441,8 @@ fn pair_outcome(
 }
 
 /// [`pair_outcome`] for a pair with a shape that is not a quadric, through [`crate::geometry::convex::ConvexShape`] alone:
-/// the same support-distance reject along the stored (or warm) normal, then [`convex_contact`]
-/// from the warm normal or the centre line. `r_eq_i`, `r_eq_j`: the equivalent radii (the cap).
+/// the same support-distance reject along the stored (or warm) normal, then the common-normal
+/// solve [`convex_contact_with`] from the warm normal or the centre line, to `normal_tolerance`. `r_eq_i`, `r_eq_j`: the equivalent radii (the cap).
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
 fn convex_pair_outcome(
@@ -443,6 +457,7 @@ fn convex_pair_outcome(
     warm: Option<DVec3>,
     near: f64,
     cap: f64,
+    normal_tolerance: f64,
     stats: &mut NarrowphaseStats,
 ) -> PairOutcome {
     let pi = Placed { shape: si, orientation: qi, center: DVec3::ZERO };
@@ -457,7 +472,7 @@ fn convex_pair_outcome(
         stats.rejected += 1;
         return PairOutcome::Rejected { normal: n0, margin: bound - near.max(0.0), scale: dl + hi + hj };
     }
-    let c = convex_contact(&pi, &pj, warm);
+    let c = convex_contact_with(&pi, &pj, warm, normal_tolerance);
     stats.solves += 1;
     stats.iterations += c.iterations as u64;
     stats.unconverged += (!c.converged) as u64;

@@ -16,8 +16,8 @@ pub enum Shape {
     /// An ellipsoid with semi-axes (a, b, c) [m] along the body x, y, z axes.
     Ellipsoid { semi_axes: DVec3 },
     /// A superellipsoid |x/a|^p + |y/b|^p + |z/c|^p ≤ 1 with semi-axes (a, b, c) [m] along the body
-    /// x, y, z axes and exponent p ≥ 2 [-] (2: the ellipsoid; larger: more box-like, with rounded
-    /// edges). It goes through the generic convex-shape paths only
+    /// x, y, z axes and exponent p, 2 ≤ p ≤ 4 in scenarios [-] (2: the ellipsoid; larger: more box-like, with
+    /// rounded edges). It goes through the generic convex-shape paths only
     /// ([`crate::geometry::superellipsoid`]).
     Superellipsoid { semi_axes: DVec3, exponent: f64 },
 }

@@ -496,6 +496,23 @@ pub fn gas_gap_pair(c: &Contact, branch: DVec3, si: &Shape, sj: &Shape, contact_
     }
 }
 
+/// Largest radius of a gas-gap equivalent sphere for a pair with a shape that is not a quadric, in
+/// equivalent radii of its particle [-] (the default Hertz cap `contact.r_eff_cap`). A flat face
+/// centre (a superellipsoid's) has no curvature: its local sphere would be arbitrarily large, and
+/// the Voronoi cone's face with it; the cap bounds both.
+pub const EQUIVALENT_SPHERE_CAP: f64 = 10.0;
+
+/// `local` with the surface curvatures floored at 1/(cap R_eq) of each particle and the relative
+/// curvatures at the sum of the two floors, so that [`LocalPair::equivalent_spheres`] gives radii
+/// of about `EQUIVALENT_SPHERE_CAP` R_eq at most (two flat faces: exactly that).
+fn capped_local(mut local: LocalPair, r_eq_i: f64, r_eq_j: f64) -> LocalPair {
+    let (fi, fj) = (1.0 / (EQUIVALENT_SPHERE_CAP * r_eq_i), 1.0 / (EQUIVALENT_SPHERE_CAP * r_eq_j));
+    local.curvature_i = local.curvature_i.map(|k| k.max(fi));
+    local.curvature_j = local.curvature_j.map(|k| k.max(fj));
+    local.relative_curvature = local.relative_curvature.map(|k| k.max(fi + fj));
+    local
+}
+
 /// The local geometry of a contact record for the gas-gap models.
 #[inline]
 fn gas_gap_local(c: &Contact, contact_radius: f64) -> LocalPair {
@@ -562,10 +579,14 @@ pub fn gas_gap_link(
             }
         };
     }
-    let local = gas_gap_local(c, rc);
+    let mut local = gas_gap_local(c, rc);
     // The surface forms are the ellipsoids'; a pair with another shape takes the equivalent spheres
-    // of its local curvatures (`GasGapModel::resolved` says so for the bed).
+    // of its local curvatures (`GasGapModel::resolved` says so for the bed), with radii of at most
+    // `EQUIVALENT_SPHERE_CAP` equivalent radii.
     let quadrics = as_ellipsoid(si, DVec3::ZERO, qi).zip(as_ellipsoid(sj, branch, qj));
+    if quadrics.is_none() {
+        local = capped_local(local, si.equivalent_radius(), sj.equivalent_radius());
+    }
     let point_i = c.lever_i - 0.5 * c.gap * c.normal;
     match model.model {
         GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, .. } => {

@@ -122,3 +122,44 @@ fn a_p2_superellipsoid_on_a_wall_matches_the_ellipsoid() {
         );
     }
 }
+
+/// Superellipsoid pairs through the narrowphase (the generic arm, stopping at the default normal
+/// tolerance) against the common-normal solve to round-off: the same normal within a few times the
+/// tolerance and the same gap to 1e-12 of the size.
+#[test]
+fn superellipsoid_pairs_through_the_narrowphase_match_the_solve_to_round_off() {
+    use thermobed_systems::geometry::convex::{convex_contact, ConvexShape, Placed};
+    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let (mut worst_n, mut worst_g, mut near) = (0.0f64, 0.0f64, 0);
+    for k in 0..300 {
+        let p = [2.5, 3.0, 4.0][k % 3];
+        let (si, sj) = (rng.axes(), rng.axes());
+        let (shi, shj) = (
+            Shape::Superellipsoid { semi_axes: si, exponent: p },
+            Shape::Superellipsoid { semi_axes: sj, exponent: p },
+        );
+        let (qi, qj) = (rng.quat(), rng.quat());
+        let u = rng.unit();
+        let h = |s: &Shape, q: DQuat, n: DVec3| n.dot(q * s.support(q.inverse() * n));
+        let reach = h(&shi, qi, u) + h(&shj, qj, -u);
+        let branch = u * (reach + (-0.02 + 0.12 * rng.next()) * si.min_element().min(sj.min_element()));
+        let near_gap = 0.2 * si.max_element().max(sj.max_element());
+        let Some(g) = pair_geometry(&shi, &shj, qi, qj, branch, None, near_gap, 1e9) else { continue };
+        let c = convex_contact(
+            &Placed { shape: &shi, orientation: qi, center: DVec3::ZERO },
+            &Placed { shape: &shj, orientation: qj, center: branch },
+            None,
+        );
+        if !c.converged {
+            continue;
+        }
+        near += 1;
+        let size = si.max_element() + sj.max_element();
+        let (dn, dg) = ((g.normal - c.normal).length(), (g.gap - c.gap).abs() / size);
+        assert!(dn < 5e-6 && dg < 1e-12, "pair {k} (p = {p}): normal off by {dn:e}, gap by {dg:e} of the size");
+        worst_n = worst_n.max(dn);
+        worst_g = worst_g.max(dg);
+    }
+    println!("{near} superellipsoid pairs in range: worst normal {worst_n:.1e}, gap {worst_g:.1e} of the size");
+    assert!(near > 200, "{near} pairs compared");
+}

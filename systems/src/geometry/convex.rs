@@ -297,8 +297,20 @@ pub struct ConvexContact {
 /// −(C_i + C_j) − g I), from `start` (for example last step's normal) or the centre line, with a
 /// Levenberg shift where the Hessian is not negative definite and halving of a step that lowers g.
 /// Valid for strictly convex bodies that are apart or overlap by less than their smallest radius
-/// of curvature (a DEM contact).
+/// of curvature (a DEM contact). It stops where the tangential gradient is at round-off (1e-12 of
+/// the pair's size); [`convex_contact_with`] may stop earlier.
 pub fn convex_contact(i: &Placed, j: &Placed, start: Option<DVec3>) -> ConvexContact {
+    convex_contact_with(i, j, start, 0.0)
+}
+
+/// [`convex_contact`] that also stops where the Hessian is negative definite without a shift and
+/// the next Newton step s would turn the normal by at most `normal_tolerance` [rad] and raise the
+/// separation by at most 1e-14 of the pair's size (the Newton decrement ½ ∇g·s, the first-order
+/// distance to the maximum): the gap is then within about that of the separation and the normal
+/// within the tolerance (the narrowphase passes `contact.normal_tolerance`). The step is not taken;
+/// the support points then differ by the gap along the normal plus the tangential gradient ∇g.
+/// `normal_tolerance` = 0 keeps the round-off criterion alone.
+pub fn convex_contact_with(i: &Placed, j: &Placed, start: Option<DVec3>, normal_tolerance: f64) -> ConvexContact {
     let d = j.center - i.center;
     let scale = d.length() + i.shape.bounding_radius() + j.shape.bounding_radius();
     let tol = 1e-12 * scale;
@@ -328,13 +340,22 @@ pub fn convex_contact(i: &Placed, j: &Placed, start: Option<DVec3>) -> ConvexCon
         // Minus the Hessian: C_i + C_j + g I, made positive definite if it is not.
         let (mut h11, h12, mut h22) = (a1 + a2 + g, b1 + b2, c1 + c2 + g);
         let lam_min = 0.5 * (h11 + h22) - (0.25 * (h11 - h22).powi(2) + h12 * h12).sqrt();
-        if lam_min <= 1e-9 * scale {
+        let shifted = lam_min <= 1e-9 * scale;
+        if shifted {
             let shift = 1e-3 * scale - lam_min.min(0.0);
             h11 += shift;
             h22 += shift;
         }
         let det = h11 * h22 - h12 * h12;
         let (mut s1, mut s2) = ((h22 * g1 - h12 * g2) / det, (h11 * g2 - h12 * g1) / det);
+        if normal_tolerance > 0.0
+            && !shifted
+            && s1 * s1 + s2 * s2 <= normal_tolerance * normal_tolerance
+            && 0.5 * (g1 * s1 + g2 * s2) <= 1e-14 * scale
+        {
+            converged = true;
+            break;
+        }
         loop {
             let m = (n + s1 * t1 + s2 * t2).normalize();
             let (gm, xim, xjm) = eval(m);

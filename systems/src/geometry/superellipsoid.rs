@@ -43,6 +43,13 @@ use super::convex::{ConvexShape, Drawing, EllipsoidGeometry};
 /// p = 10, where the exact radius already exceeds the cap).
 pub const RADIUS_CAP: f64 = 1e6;
 
+/// The largest exponent a scenario or packing file may give. The geometry holds to p = 10, but the
+/// common-normal solve (`convex_contact`) stalls near the flat face centres of boxier shapes: of 200
+/// near face-to-face pairs, 199 converge at p = 4 and 90 at p = 8, whose contact points along the
+/// face are then not resolved (`cargo test --release -p thermobed-systems --test superellipsoid --
+/// --nocapture`).
+pub const MAX_EXPONENT: f64 = 4.0;
+
 /// Gauss–Legendre points per angle of [`SuperellipsoidGeometry::surface_area`].
 pub const AREA_POINTS: usize = 24;
 
