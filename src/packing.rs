@@ -261,7 +261,9 @@ impl PackingRow {
     /// The particle's shape.
     pub fn shape(&self) -> Shape {
         match self.ellipsoid {
-            Some((s, _)) if self.exponent != 2.0 => Shape::Superellipsoid { semi_axes: s, exponent: self.exponent },
+            Some((s, _)) if self.exponent != 2.0 => {
+                Shape::Superellipsoid { semi_axes: s, exponent: self.exponent as f32 }
+            }
             Some((s, _)) => Shape::Ellipsoid { semi_axes: s },
             None => Shape::Sphere { radius: self.radius },
         }
@@ -648,7 +650,7 @@ pub fn export_packing(world: &mut World, path: &Path) -> Result<()> {
                 let (a, q, e) = match shape {
                     Shape::Sphere { radius } => (DVec3::splat(radius), DQuat::IDENTITY, 2.0),
                     Shape::Ellipsoid { semi_axes } => (semi_axes, q, 2.0),
-                    Shape::Superellipsoid { semi_axes, exponent } => (semi_axes, q, exponent),
+                    Shape::Superellipsoid { semi_axes, exponent } => (semi_axes, q, exponent as f64),
                 };
                 out += &format!(
                     "{} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e}",
@@ -935,7 +937,7 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
         match *s {
             Shape::Sphere { .. } => (true, [0; 4]),
             Shape::Ellipsoid { semi_axes: a } => (false, ratios(a, 2.0)),
-            Shape::Superellipsoid { semi_axes: a, exponent } => (false, ratios(a, exponent)),
+            Shape::Superellipsoid { semi_axes: a, exponent } => (false, ratios(a, exponent as f64)),
         }
     };
     let mut shapes: Vec<Shape> = Vec::new();

@@ -206,7 +206,7 @@ impl Simulation {
             let key = match *shape {
                 Shape::Sphere { .. } => [0; 4],
                 Shape::Ellipsoid { semi_axes: a } => ratios(a, 2.0),
-                Shape::Superellipsoid { semi_axes: a, exponent } => ratios(a, exponent),
+                Shape::Superellipsoid { semi_axes: a, exponent } => ratios(a, exponent as f64),
             };
             let mob = match mob_cache.iter().find(|(k, _)| *k == key) {
                 Some(&(_, m)) => m,

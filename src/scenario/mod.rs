@@ -465,9 +465,10 @@ impl ShapeSpec {
         use thermobed_systems::shape::Shape;
         match *self {
             ShapeSpec::Sphere { radius } => Shape::Sphere { radius },
-            ShapeSpec::Superellipsoid { semi_axes, exponent } => {
-                Shape::Superellipsoid { semi_axes: thermobed_systems::glam::DVec3::from_array(semi_axes), exponent }
-            }
+            ShapeSpec::Superellipsoid { semi_axes, exponent } => Shape::Superellipsoid {
+                semi_axes: thermobed_systems::glam::DVec3::from_array(semi_axes),
+                exponent: exponent as f32,
+            },
             _ => Shape::Ellipsoid { semi_axes: thermobed_systems::glam::DVec3::from_array(self.semi_axes()) },
         }
     }

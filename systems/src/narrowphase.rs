@@ -443,7 +443,10 @@ fn pair_outcome(
 /// [`pair_outcome`] for a pair with a shape that is not a quadric, through [`crate::geometry::convex::ConvexShape`] alone:
 /// the same support-distance reject along the stored (or warm) normal, then the common-normal
 /// solve [`convex_contact_with`] from the warm normal or the centre line, to `normal_tolerance`. `r_eq_i`, `r_eq_j`: the equivalent radii (the cap).
+// Out of line and marked cold, so that the quadric path it branches from stays as compiled
+// without it.
 #[allow(clippy::too_many_arguments)]
+#[cold]
 #[inline(never)]
 fn convex_pair_outcome(
     si: &Shape,

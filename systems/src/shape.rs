@@ -19,8 +19,13 @@ pub enum Shape {
     /// x, y, z axes and exponent p, 2 ≤ p ≤ 4 in scenarios [-] (2: the ellipsoid; larger: more box-like, with
     /// rounded edges). It goes through the generic convex-shape paths only
     /// ([`crate::geometry::superellipsoid`]).
-    Superellipsoid { semi_axes: DVec3, exponent: f64 },
+    /// The exponent is kept in single precision, so that a `Shape` stays 32 bytes like the others
+    /// (the geometry takes it as the f64 of that value).
+    Superellipsoid { semi_axes: DVec3, exponent: f32 },
 }
+
+// Every pair loop reads shapes: keep them at four words.
+const _: () = assert!(std::mem::size_of::<Shape>() == 32);
 
 impl Shape {
     // The shape's properties come from its `ConvexShape` implementation, through the one dispatch

@@ -135,8 +135,8 @@ fn superellipsoid_pairs_through_the_narrowphase_match_the_solve_to_round_off() {
         let p = [2.5, 3.0, 4.0][k % 3];
         let (si, sj) = (rng.axes(), rng.axes());
         let (shi, shj) = (
-            Shape::Superellipsoid { semi_axes: si, exponent: p },
-            Shape::Superellipsoid { semi_axes: sj, exponent: p },
+            Shape::Superellipsoid { semi_axes: si, exponent: p as f32 },
+            Shape::Superellipsoid { semi_axes: sj, exponent: p as f32 },
         );
         let (qi, qj) = (rng.quat(), rng.quat());
         let u = rng.unit();

@@ -205,7 +205,7 @@ macro_rules! each_shape {
                 $e
             }
             Shape::Superellipsoid { semi_axes, exponent } => {
-                let $g = SuperellipsoidGeometry { semi_axes, exponent };
+                let $g = SuperellipsoidGeometry { semi_axes, exponent: exponent as f64 };
                 $e
             }
         }
