@@ -534,7 +534,9 @@ fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file:
     let keys: Vec<(i64, i64, i64)> = pos.iter().map(|p| key(*p)).collect();
     let lo = keys.iter().fold((i64::MAX, i64::MAX, i64::MAX), |a, k| (a.0.min(k.0), a.1.min(k.1), a.2.min(k.2)));
     let hi = keys.iter().fold((i64::MIN, i64::MIN, i64::MIN), |a, k| (a.0.max(k.0), a.1.max(k.1), a.2.max(k.2)));
-    let dims = [hi.0 - lo.0 + 1, hi.1 - lo.1 + 1, hi.2 - lo.2 + 1];
+    // (Far-flung rows saturate the cell keys at the ends of i64: the extents are taken in i128.)
+    let extent = |a: i64, b: i64| (b as i128 - a as i128 + 1).min(i64::MAX as i128) as i64;
+    let dims = [extent(lo.0, hi.0), extent(lo.1, hi.1), extent(lo.2, hi.2)];
     let cells = dims.iter().try_fold(1i64, |a, &d| a.checked_mul(d)).unwrap_or(i64::MAX);
     let dense = cells <= 8 * pos.len() as i64 + 64;
     let cell_index = |c: (i64, i64, i64)| -> Option<usize> {
