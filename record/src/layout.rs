@@ -8,7 +8,7 @@ use rerun::blueprint::{
     TimeSeriesView, Vertical,
 };
 
-use crate::recorder::{RESULTS_ENTITY, STEP_TIMELINE, TEXT_ENTITY};
+use crate::names::{RESULTS_ENTITY, STEP_TIMELINE, TEXT_ENTITY};
 
 /// The layout (blueprint) of a thermobed recording. Entity paths are those the `thermobed` binary
 /// logs: `bed/**` (particles, box, layers, heat network), `results`, `thermal/**`, `stats/**` and

@@ -22,16 +22,18 @@
 mod colormap;
 pub mod inspect;
 mod layout;
+mod names;
 mod recorder;
 mod system;
 
 pub use colormap::{inferno, viridis, ColorScale, TemperatureScale};
 pub use inspect::{summarize, RrdSummary};
 pub use layout::thermobed_layout;
-pub use recorder::{
-    half_size, Colouring, Level, Recorder, COLOUR_NOTE_ENTITY, CONTACTS_FIELD, CONTACTS_SCALE_MAX, RESULTS_ENTITY,
-    SIM_TIME_TIMELINE, STEP_TIMELINE, TEMPERATURE_FIELD, TEXT_ENTITY, VALUE_FIELD,
+pub use names::{
+    COLOUR_NOTE_ENTITY, CONTACTS_FIELD, RESULTS_ENTITY, SIM_TIME_TIMELINE, STEP_TIMELINE, TEMPERATURE_FIELD,
+    TEXT_ENTITY, VALUE_FIELD,
 };
+pub use recorder::{half_size, Colouring, Level, Recorder, CONTACTS_SCALE_MAX};
 pub use system::{contacts_per_particle, record_bodies, record_frame, RecordSettings};
 
 /// The rerun SDK this crate is built on (for logging other archetypes via [`Recorder::stream`]).

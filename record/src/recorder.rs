@@ -16,25 +16,8 @@ use thermobed_systems::walls::Domain;
 
 use crate::colormap::ColorScale;
 
-/// Name of the sequence timeline: the simulation step count.
-pub const STEP_TIMELINE: &str = "step";
-/// Name of the duration timeline: the simulated time [s].
-pub const SIM_TIME_TIMELINE: &str = "sim_time";
-/// Entity of [`Recorder::log_text`].
-pub const TEXT_ENTITY: &str = "log";
-/// Entity of the line that says what the particles' colour shows ([`Recorder::note_colouring`]),
-/// under [`TEXT_ENTITY`] so that the log view shows it with the run's lines.
-pub const COLOUR_NOTE_ENTITY: &str = "log/colour";
-/// Field of the per-contact values logged next to a contact network ([`Recorder::log_contacts`]),
-/// shown per instance in the viewer's selection panel.
-pub const VALUE_FIELD: &str = "value";
-/// Field of the per-particle temperatures [K] on the particles' entity.
-pub const TEMPERATURE_FIELD: &str = "temperature";
-/// Field of the per-particle number of touching contacts on the particles' entity (logged when the
-/// particles are coloured by it, see [`Colouring`]).
-pub const CONTACTS_FIELD: &str = "contacts";
-/// Entity of the run's results document ([`Recorder::log_document`]).
-pub const RESULTS_ENTITY: &str = "results";
+use crate::names::*;
+
 /// Contacts per particle at the bright end of the [`Colouring::Contacts`] scale.
 pub const CONTACTS_SCALE_MAX: f64 = 10.0;
 

@@ -1,12 +1,13 @@
-//! Particle shapes. `Shape` is an enum so that spheres and ellipsoids share one ECS table; each
-//! variant's geometry is a [`ConvexShape`] implementation, reached through the dispatch table in
-//! [`crate::geometry::convex`].
+//! Particle shapes. `Shape` is an enum so that every particle shares one ECS table; each variant's
+//! geometry is a [`ConvexShape`] implementation (`crate::geometry`), reached through the dispatch
+//! table `each_shape!` at the end of this file.
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::convex::ConvexShape;
+use crate::geometry::convex::{ConvexShape, Drawing, EllipsoidGeometry, SphereGeometry};
+use crate::geometry::superellipsoid::SuperellipsoidGeometry;
 
 /// Geometry of a particle in its body frame.
 #[derive(Component, Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -138,5 +139,65 @@ impl Shape {
             Shape::Ellipsoid { semi_axes } => Some(semi_axes),
             _ => None,
         }
+    }
+}
+
+/// The dispatch table: `each_shape!(shape, g => expr)` evaluates `expr` with `g` bound to the
+/// shape's [`ConvexShape`] implementation. A new shape adds its line here.
+macro_rules! each_shape {
+    ($shape:expr, $g:ident => $e:expr) => {
+        match *$shape {
+            Shape::Sphere { radius } => {
+                let $g = SphereGeometry(radius);
+                $e
+            }
+            Shape::Ellipsoid { semi_axes } => {
+                let $g = EllipsoidGeometry(semi_axes);
+                $e
+            }
+            Shape::Superellipsoid { semi_axes, exponent } => {
+                let $g = SuperellipsoidGeometry { semi_axes, exponent: exponent as f64 };
+                $e
+            }
+        }
+    };
+}
+
+impl ConvexShape for Shape {
+    fn volume(&self) -> f64 {
+        each_shape!(self, g => g.volume())
+    }
+    fn inertia_per_mass(&self) -> DVec3 {
+        each_shape!(self, g => g.inertia_per_mass())
+    }
+    fn bounding_radius(&self) -> f64 {
+        each_shape!(self, g => g.bounding_radius())
+    }
+    fn equivalent_radius(&self) -> f64 {
+        each_shape!(self, g => g.equivalent_radius())
+    }
+    fn surface_area(&self) -> f64 {
+        each_shape!(self, g => g.surface_area())
+    }
+    fn min_curvature_radius(&self) -> f64 {
+        each_shape!(self, g => g.min_curvature_radius())
+    }
+    fn max_contact_radius(&self) -> f64 {
+        each_shape!(self, g => g.max_contact_radius())
+    }
+    fn min_half_width(&self) -> f64 {
+        each_shape!(self, g => g.min_half_width())
+    }
+    fn support(&self, n: DVec3) -> DVec3 {
+        each_shape!(self, g => g.support(n))
+    }
+    fn radii_of_curvature(&self, n: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+        each_shape!(self, g => g.radii_of_curvature(n, t1, t2))
+    }
+    fn ray_intersection(&self, origin: DVec3, dir: DVec3) -> Option<f64> {
+        each_shape!(self, g => g.ray_intersection(origin, dir))
+    }
+    fn drawing(&self) -> Drawing {
+        each_shape!(self, g => g.drawing())
     }
 }

@@ -1,22 +1,20 @@
-//! One door for particle shapes: the convex-shape interface and its dispatch table.
+//! One door for particle shapes: the convex-shape interface.
 //!
 //! Every particle shape implements [`ConvexShape`] in its body frame (centre at the origin): the
 //! mass properties (volume, inertia, area, equivalent and bounding radii), the curvature bounds that
 //! set the time step, the support map and its radii of curvature (what a contact needs), a ray
-//! intersection, and how the recorder draws it. [`Shape`] reaches the implementations through one
-//! table, the macro `each_shape!` below: adding a shape is one geometry file implementing the trait,
-//! one `Shape` variant and one line in that table (docs/shapes.md gives the steps).
+//! intersection, and how the recorder draws it. `crate::shape::Shape` reaches the implementations
+//! through one table, the macro `each_shape!` in `shape.rs`: adding a shape is one geometry file
+//! implementing the trait, one `Shape` variant and its line in that table (docs/shapes.md gives
+//! the steps). This file depends on no shape but the two it defines.
 //!
 //! [`convex_contact`] is the narrowphase of any two convex shapes through the interface alone: the
 //! common normal that maximises the support-function separation g(n) = n·d − h_i(n) − h_j(−n)
 //! (PHYSICS.md §2), by Newton's method on the unit sphere with the radii of curvature as the
 //! Hessian. Pairs of spheres and of ellipsoids keep their closed-form and specialised paths
-//! (`narrowphase::pair_geometry`); a new shape gets this one until it has its own.
+//! (`narrowphase::pair_geometry`); every other pair takes this one.
 
 use glam::{DQuat, DVec3};
-
-use crate::geometry::superellipsoid::SuperellipsoidGeometry;
-use crate::shape::Shape;
 
 /// How the recorder draws a shape (rerun archetypes).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -188,66 +186,6 @@ fn quadric_ray(o: DVec3, u: DVec3, s: DVec3) -> Option<f64> {
         Some(t1)
     } else {
         None
-    }
-}
-
-/// The dispatch table: `each_shape!(shape, g => expr)` evaluates `expr` with `g` bound to the
-/// shape's [`ConvexShape`] implementation. A new shape adds its line here.
-macro_rules! each_shape {
-    ($shape:expr, $g:ident => $e:expr) => {
-        match *$shape {
-            Shape::Sphere { radius } => {
-                let $g = SphereGeometry(radius);
-                $e
-            }
-            Shape::Ellipsoid { semi_axes } => {
-                let $g = EllipsoidGeometry(semi_axes);
-                $e
-            }
-            Shape::Superellipsoid { semi_axes, exponent } => {
-                let $g = SuperellipsoidGeometry { semi_axes, exponent: exponent as f64 };
-                $e
-            }
-        }
-    };
-}
-
-impl ConvexShape for Shape {
-    fn volume(&self) -> f64 {
-        each_shape!(self, g => g.volume())
-    }
-    fn inertia_per_mass(&self) -> DVec3 {
-        each_shape!(self, g => g.inertia_per_mass())
-    }
-    fn bounding_radius(&self) -> f64 {
-        each_shape!(self, g => g.bounding_radius())
-    }
-    fn equivalent_radius(&self) -> f64 {
-        each_shape!(self, g => g.equivalent_radius())
-    }
-    fn surface_area(&self) -> f64 {
-        each_shape!(self, g => g.surface_area())
-    }
-    fn min_curvature_radius(&self) -> f64 {
-        each_shape!(self, g => g.min_curvature_radius())
-    }
-    fn max_contact_radius(&self) -> f64 {
-        each_shape!(self, g => g.max_contact_radius())
-    }
-    fn min_half_width(&self) -> f64 {
-        each_shape!(self, g => g.min_half_width())
-    }
-    fn support(&self, n: DVec3) -> DVec3 {
-        each_shape!(self, g => g.support(n))
-    }
-    fn radii_of_curvature(&self, n: DVec3, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
-        each_shape!(self, g => g.radii_of_curvature(n, t1, t2))
-    }
-    fn ray_intersection(&self, origin: DVec3, dir: DVec3) -> Option<f64> {
-        each_shape!(self, g => g.ray_intersection(origin, dir))
-    }
-    fn drawing(&self) -> Drawing {
-        each_shape!(self, g => g.drawing())
     }
 }
 
