@@ -196,6 +196,7 @@ pub fn parameter_words(path: &str) -> (String, bool) {
         "conductivity" => ("solid conductivity k_s [W/(m K)]", false),
         "length_scale" => ("length scale (sizes relative to the scenario's) [-]", true),
         "aspect_ratio" => ("aspect ratio α = a/b [-]", true),
+        "exponent" if path.contains("Superellipsoid") => ("superellipsoid exponent p (blockiness) [-]", false),
         "temperature" if path.contains("Thermal") => ("mean bed temperature [K]", false),
         "temperature" => ("initial temperature [K]", false),
         "hot" => ("hot layer temperature [K]", false),
