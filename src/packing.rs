@@ -930,20 +930,9 @@ pub fn packing_stats(world: &mut World) -> PackingStats {
     }
     // Shape groups, in order of first appearance.
     // Shapes are grouped up to size (a size distribution is one group): by kind and axis ratios.
-    let key = |s: &Shape| -> (bool, [i64; 4]) {
-        let ratios = |a: DVec3, p: f64| {
-            let m = a.max_element();
-            let r = |x: f64| (x / m * 1e6).round() as i64;
-            [r(a.x), r(a.y), r(a.z), (p * 1e6).round() as i64]
-        };
-        match *s {
-            Shape::Sphere { .. } => (true, [0; 4]),
-            Shape::Ellipsoid { semi_axes: a } => (false, ratios(a, 2.0)),
-            Shape::Superellipsoid { semi_axes: a, exponent } => (false, ratios(a, exponent as f64)),
-        }
-    };
+    let key = |s: &Shape| s.proportions(1e6);
     let mut shapes: Vec<Shape> = Vec::new();
-    let mut keys: Vec<(bool, [i64; 4])> = Vec::new();
+    let mut keys: Vec<Option<[i64; 4]>> = Vec::new();
     let group: Vec<usize> = bodies
         .shape
         .iter()

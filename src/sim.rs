@@ -195,19 +195,10 @@ impl Simulation {
         let mut non_spherical = false;
         // Mobility factors do not depend on size (r scales with L, I/m with L²): cached by the axis
         // ratios, so a size distribution computes them once per shape kind.
-        let mut mob_cache: Vec<([i64; 4], (f64, f64))> = Vec::new();
+        let mut mob_cache: Vec<(Option<[i64; 4]>, (f64, f64))> = Vec::new();
         for (shape, mass, mat) in q.iter(&self.world) {
             non_spherical |= !shape.is_sphere();
-            let ratios = |a: DVec3, p: f64| {
-                let m = a.max_element();
-                let r = |x: f64| (x / m * 1e9).round() as i64;
-                [r(a.x), r(a.y), r(a.z), (p * 1e9).round() as i64]
-            };
-            let key = match *shape {
-                Shape::Sphere { .. } => [0; 4],
-                Shape::Ellipsoid { semi_axes: a } => ratios(a, 2.0),
-                Shape::Superellipsoid { semi_axes: a, exponent } => ratios(a, exponent as f64),
-            };
+            let key = shape.proportions(1e9);
             let mob = match mob_cache.iter().find(|(k, _)| *k == key) {
                 Some(&(_, m)) => m,
                 None => {

@@ -377,7 +377,7 @@ fn pair_outcome(
     if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (si, sj) {
         return PairOutcome::Near { geometry: sphere_sphere(*ri, *rj, branch), r_eff: None };
     }
-    if si.quadric_semi_axes().is_none() || sj.quadric_semi_axes().is_none() {
+    if !si.is_quadric() || !sj.is_quadric() {
         return convex_pair_outcome(
             si,
             sj,

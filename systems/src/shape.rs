@@ -29,8 +29,8 @@ pub enum Shape {
 const _: () = assert!(std::mem::size_of::<Shape>() == 32);
 
 impl Shape {
-    // The shape's properties come from its `ConvexShape` implementation, through the one dispatch
-    // table in `geometry::convex`; these are shorthands so that callers need not import the trait.
+    // The shape's properties come from its `ConvexShape` implementation, through the dispatch
+    // table `each_shape!` below; these are shorthands so that callers need not import the trait.
 
     /// Volume [m³].
     pub fn volume(&self) -> f64 {
@@ -130,15 +130,24 @@ impl Shape {
         }
     }
 
-    /// The shape as a quadric (`Some` for spheres and ellipsoids): the shapes with the specialised
-    /// ellipsoid paths (narrowphase solver, gas-gap surface forms). `None`: the generic
-    /// [`ConvexShape`] paths.
-    pub fn quadric_semi_axes(&self) -> Option<DVec3> {
-        match *self {
-            Shape::Sphere { radius } => Some(DVec3::splat(radius)),
-            Shape::Ellipsoid { semi_axes } => Some(semi_axes),
-            _ => None,
-        }
+    /// A sphere or an ellipsoid: the shapes with the specialised ellipsoid paths (narrowphase
+    /// solver, gas-gap surface forms). Other shapes take the generic [`ConvexShape`] paths.
+    pub fn is_quadric(&self) -> bool {
+        matches!(self, Shape::Sphere { .. } | Shape::Ellipsoid { .. })
+    }
+
+    /// The shape up to size, for grouping particles of one kind: `None` for a sphere; else the
+    /// semi-axes over the largest one and the exponent (2 for an ellipsoid), each times
+    /// `resolution` and rounded.
+    pub fn proportions(&self, resolution: f64) -> Option<[i64; 4]> {
+        let (a, p) = match *self {
+            Shape::Sphere { .. } => return None,
+            Shape::Ellipsoid { semi_axes } => (semi_axes, 2.0),
+            Shape::Superellipsoid { semi_axes, exponent } => (semi_axes, exponent as f64),
+        };
+        let m = a.max_element();
+        let r = |x: f64| (x * resolution).round() as i64;
+        Some([r(a.x / m), r(a.y / m), r(a.z / m), r(p)])
     }
 }
 

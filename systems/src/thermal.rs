@@ -185,7 +185,7 @@ impl GasGapModel {
     /// its non-spherical pairs.
     pub fn resolved(self, shapes: &[Shape]) -> Self {
         let spheres = shapes.iter().all(|s| matches!(s, Shape::Sphere { .. }));
-        let quadrics = shapes.iter().all(|s| s.quadric_semi_axes().is_some());
+        let quadrics = shapes.iter().all(Shape::is_quadric);
         let surface = |e: EllipsoidGasGap| if quadrics { e } else { EllipsoidGasGap::EquivalentSpheres };
         match self {
             GasGapModel::VoronoiCone { porosity, cutoff_gap, ellipsoids, faces, tubes } => GasGapModel::VoronoiCone {
