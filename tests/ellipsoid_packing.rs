@@ -8,23 +8,17 @@
 
 mod common;
 
-use std::path::PathBuf;
-
 use common::*;
 use thermobed::packing::{insert_random, PackingStats};
 use thermobed::run::{run_scenario, RunOptions};
-use thermobed::scenario::{LoadedScenario, Region, Scenario};
+use thermobed::scenario::{Region, Scenario};
 use thermobed::sim::Simulation;
 use thermobed::systems::bodies::spawn_particle;
-use thermobed::systems::components::{ParticleIndex, Pose, Shape, Velocity};
+use thermobed::systems::components::{Pose, Shape, Velocity};
 use thermobed::systems::contacts::ContactList;
 use thermobed::systems::prelude::{DQuat, DVec3};
 
 const D_EQ: f64 = 2e-3;
-
-fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
-}
 
 /// A particle set of the scenario text.
 fn set_text(shape: &str, count: usize, orientation: &str) -> String {
@@ -41,15 +35,6 @@ fn text_with_sets(o: &ScenarioOpts, sets: &[String]) -> String {
     let t = scenario_text(&o);
     assert!(t.contains("particles: [],"));
     t.replace("particles: [],", &format!("particles: [{}],", sets.join(", ")))
-}
-
-/// Write the text into a fresh folder and load it (parse + validate); the folder is returned too.
-fn load_text(name: &str, text: &str) -> (LoadedScenario, PathBuf) {
-    let dir = temp_dir(name);
-    let path = dir.join(format!("{name}.ron"));
-    std::fs::write(&path, text).unwrap();
-    let ls = thermobed::scenario::load(&path).unwrap_or_else(|e| panic!("scenario does not load: {e}\n{text}"));
-    (ls, dir)
 }
 
 /// A Pack phase inserting below `top` (the whole box if None) with downward speed `v0`.
@@ -72,18 +57,6 @@ fn half_height(shape: &Shape, q: DQuat) -> f64 {
         Shape::Ellipsoid { semi_axes } => ((q.inverse() * DVec3::Z) * semi_axes).length(),
         _ => unreachable!("these beds have spheres and ellipsoids"),
     }
-}
-
-/// State of every particle, sorted by index.
-fn bed(sim: &mut Simulation) -> Vec<(u32, Pose, Velocity, Shape)> {
-    let mut v: Vec<_> = sim
-        .world
-        .query::<(&ParticleIndex, &Pose, &Velocity, &Shape)>()
-        .iter(&sim.world)
-        .map(|(i, p, v, s)| (i.0, *p, *v, *s))
-        .collect();
-    v.sort_by_key(|r| r.0);
-    v
 }
 
 /// Health of a bed during a run (exact shape geometry: the lowest and highest points from the

@@ -15,10 +15,6 @@ use thermobed::systems::contacts::WallContactList;
 use thermobed::systems::material::MaterialTable;
 use thermobed::systems::prelude::DVec3;
 
-fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
-}
-
 fn pack_phase(
     region: Option<([f64; 3], [f64; 3])>,
     velocity: [f64; 3],

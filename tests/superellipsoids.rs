@@ -7,21 +7,7 @@ mod common;
 
 use common::*;
 use thermobed::run::{run_scenario, RunOptions};
-use thermobed::scenario::LoadedScenario;
-use thermobed::systems::components::{ParticleIndex, Pose, Shape, Velocity};
 use thermobed::systems::prelude::DVec3;
-
-fn load_text(name: &str, text: &str) -> (LoadedScenario, std::path::PathBuf) {
-    let dir = temp_dir(name);
-    let path = dir.join(format!("{name}.ron"));
-    std::fs::write(&path, text).unwrap();
-    let ls = thermobed::scenario::load(&path).unwrap_or_else(|e| panic!("scenario does not load: {e}\n{text}"));
-    (ls, dir)
-}
-
-fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
-}
 
 /// A scenario of glass (softened) in air with one particle set and the given phases.
 fn scenario(name: &str, size: [f64; 3], set: &str, phases: &str) -> String {
@@ -39,17 +25,6 @@ fn scenario(name: &str, size: [f64; 3], set: &str, phases: &str) -> String {
 ",
         size[0], size[1], size[2]
     )
-}
-
-fn bed(sim: &mut thermobed::sim::Simulation) -> Vec<(u32, Pose, Velocity, Shape)> {
-    let mut v: Vec<_> = sim
-        .world
-        .query::<(&ParticleIndex, &Pose, &Velocity, &Shape)>()
-        .iter(&sim.world)
-        .map(|(i, p, v, s)| (i.0, *p, *v, *s))
-        .collect();
-    v.sort_by_key(|r| r.0);
-    v
 }
 
 #[test]

@@ -8,27 +8,8 @@ use thermobed_systems::geometry::{ellipsoid_ellipsoid_branch, Ellipsoid};
 use thermobed_systems::glam::{DQuat, DVec3};
 use thermobed_systems::shape::Shape;
 
-/// A small deterministic generator (xorshift), so that the pairs are the same on every run.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn unit(&mut self) -> DVec3 {
-        loop {
-            let v = DVec3::new(2.0 * self.next() - 1.0, 2.0 * self.next() - 1.0, 2.0 * self.next() - 1.0);
-            if v.length_squared() > 1e-3 && v.length_squared() <= 1.0 {
-                return v.normalize();
-            }
-        }
-    }
-    fn quat(&mut self) -> DQuat {
-        DQuat::from_axis_angle(self.unit(), std::f64::consts::PI * self.next())
-    }
-}
+mod common;
+use common::Rng;
 
 #[test]
 fn every_shape_passes_the_conformance_check() {

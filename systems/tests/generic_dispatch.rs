@@ -8,29 +8,12 @@ use thermobed_systems::narrowphase::{pair_geometry, wall_geometry, PairGeometry,
 use thermobed_systems::shape::Shape;
 use thermobed_systems::walls::Wall;
 
-/// A small deterministic generator (xorshift), so that the pairs are the same on every run.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn unit(&mut self) -> DVec3 {
-        loop {
-            let v = DVec3::new(2.0 * self.next() - 1.0, 2.0 * self.next() - 1.0, 2.0 * self.next() - 1.0);
-            if v.length_squared() > 1e-3 && v.length_squared() <= 1.0 {
-                return v.normalize();
-            }
-        }
-    }
-    fn quat(&mut self) -> DQuat {
-        DQuat::from_axis_angle(self.unit(), std::f64::consts::PI * self.next())
-    }
-    fn axes(&mut self) -> DVec3 {
-        DVec3::new(0.4 + 1.2 * self.next(), 0.4 + 1.2 * self.next(), 0.4 + 1.2 * self.next()) * 1e-3
-    }
+mod common;
+use common::Rng;
+
+/// Semi-axes from 0.4 to 1.6 mm.
+fn axes(rng: &mut Rng) -> DVec3 {
+    DVec3::new(0.4 + 1.2 * rng.next(), 0.4 + 1.2 * rng.next(), 0.4 + 1.2 * rng.next()) * 1e-3
 }
 
 fn superellipsoid(semi_axes: DVec3) -> Shape {
@@ -58,7 +41,7 @@ fn a_p2_superellipsoid_through_the_generic_arm_matches_the_ellipsoid_solver() {
     let mut worst = [0.0f64; 5];
     let (mut near, mut far) = (0, 0);
     for k in 0..300 {
-        let (si, sj) = (rng.axes(), rng.axes());
+        let (si, sj) = (axes(&mut rng), axes(&mut rng));
         let (qi, qj) = (rng.quat(), rng.quat());
         // Every third pair has a sphere for j: the mixed pair takes the generic arm too.
         let (ell_j, sup_j) = if k % 3 == 2 {
@@ -109,7 +92,7 @@ fn a_p2_superellipsoid_on_a_wall_matches_the_ellipsoid() {
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let wall = Wall { point: DVec3::ZERO, normal: DVec3::Z };
     for k in 0..200 {
-        let s = rng.axes();
+        let s = axes(&mut rng);
         let q = rng.quat();
         let x = DVec3::new(0.3e-3, -0.2e-3, s.max_element() * (0.2 + 1.0 * rng.next()));
         let cap = 10.0;
@@ -133,7 +116,7 @@ fn superellipsoid_pairs_through_the_narrowphase_match_the_solve_to_round_off() {
     let (mut worst_n, mut worst_g, mut near) = (0.0f64, 0.0f64, 0);
     for k in 0..300 {
         let p = [2.5, 3.0, 4.0][k % 3];
-        let (si, sj) = (rng.axes(), rng.axes());
+        let (si, sj) = (axes(&mut rng), axes(&mut rng));
         let (shi, shj) = (
             Shape::Superellipsoid { semi_axes: si, exponent: p as f32 },
             Shape::Superellipsoid { semi_axes: sj, exponent: p as f32 },

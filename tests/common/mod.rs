@@ -350,3 +350,29 @@ pub fn split_csv(line: &str) -> Vec<String> {
     }
     out
 }
+
+/// Run `f` in a rayon pool of `threads` workers.
+pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
+}
+
+/// Write the text into a fresh folder and load it (parse + validate); the folder is returned too.
+pub fn load_text(name: &str, text: &str) -> (LoadedScenario, PathBuf) {
+    let dir = temp_dir(name);
+    let path = dir.join(format!("{name}.ron"));
+    std::fs::write(&path, text).unwrap();
+    let ls = thermobed::scenario::load(&path).unwrap_or_else(|e| panic!("scenario does not load: {e}\n{text}"));
+    (ls, dir)
+}
+
+/// State of every particle, sorted by index.
+pub fn bed(sim: &mut thermobed::sim::Simulation) -> Vec<(u32, Pose, Velocity, Shape)> {
+    let mut v: Vec<_> = sim
+        .world
+        .query::<(&ParticleIndex, &Pose, &Velocity, &Shape)>()
+        .iter(&sim.world)
+        .map(|(i, p, v, s)| (i.0, *p, *v, *s))
+        .collect();
+    v.sort_by_key(|r| r.0);
+    v
+}
