@@ -15,13 +15,7 @@ for k in spheres ellipsoids; do
   if [ ! -s "$work/$k/packing.txt" ]; then
     "$bin" run "scenarios/bench_$k.ron" --out "$work/$k" --no-record | tail -1
   fi
-  python3 - "scenarios/bench_$k.ron" "$work/$k/packing.txt" "$work/imp_$k.ron" <<'PY'
-import re, sys, os
-src, packing, out = sys.argv[1:]
-s = open(src).read()
-s = re.sub(r'phases: \[.*?\n    \],', f'phases: [Import(file: "{os.path.abspath(packing)}", material: "glass")],', s, flags=re.S)
-open(out, "w").write(s)
-PY
+  python3 benches/import_scenario.py "scenarios/bench_$k.ron" "$work/$k/packing.txt" "$work/imp_$k.ron"
 done
 ratios=()
 for r in $(seq "$rounds"); do
@@ -33,12 +27,4 @@ for r in $(seq "$rounds"); do
     ratios+=("$line")
   done
 done
-printf '%s\n' "${ratios[@]}" | python3 -c "
-import re, sys, statistics
-by = {}
-for l in sys.stdin:
-    t = int(re.search(r'threads=(\d+)', l).group(1))
-    by.setdefault(t, []).append(float(re.search(r'cost_ratio=([\d.]+)', l).group(1)))
-for t, v in sorted(by.items()):
-    print(f'median threads={t} rounds={len(v)} cost_ratio={statistics.median(v):.2f} (range {min(v):.2f}-{max(v):.2f})')
-"
+printf '%s\n' "${ratios[@]}" | python3 benches/median_ratios.py

@@ -17,13 +17,7 @@ mkdir -p "$work/superellipsoids"
 awk 'BEGIN { print "id x y z a b c qw qx qy qz p" } /^#/ { next } NF == 11 { print $0 " 2.001" }' \
   "$work/ellipsoids/packing.txt" > "$work/superellipsoids/packing.txt"
 for k in ellipsoids superellipsoids; do
-  python3 - scenarios/bench_ellipsoids.ron "$work/$k/packing.txt" "$work/imp_$k.ron" <<'PY'
-import re, sys, os
-src, packing, out = sys.argv[1:]
-s = open(src).read()
-s = re.sub(r'phases: \[.*?\n    \],', f'phases: [Import(file: "{os.path.abspath(packing)}", material: "glass")],', s, flags=re.S)
-open(out, "w").write(s)
-PY
+  python3 benches/import_scenario.py scenarios/bench_ellipsoids.ron "$work/$k/packing.txt" "$work/imp_$k.ron"
 done
 lines=()
 for r in $(seq "$rounds"); do
@@ -35,12 +29,4 @@ for r in $(seq "$rounds"); do
     lines+=("$line")
   done
 done
-printf '%s\n' "${lines[@]}" | python3 -c "
-import re, sys, statistics
-by = {}
-for l in sys.stdin:
-    t = int(re.search(r'threads=(\d+)', l).group(1))
-    by.setdefault(t, []).append(float(re.search(r'cost_ratio=([\d.]+)', l).group(1)))
-for t, v in sorted(by.items()):
-    print(f'median threads={t} rounds={len(v)} cost_ratio={statistics.median(v):.2f} (range {min(v):.2f}-{max(v):.2f})')
-"
+printf '%s\n' "${lines[@]}" | python3 benches/median_ratios.py
