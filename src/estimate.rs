@@ -122,28 +122,53 @@ pub fn free_disk_bytes(dir: &Path) -> Option<(f64, PathBuf)> {
 /// it cannot be read (the run reports that). Also whether a row has more than five columns
 /// (ellipsoids), from the first thousand rows.
 fn packing_lines(path: &Path) -> Option<(u64, bool)> {
-    use std::io::BufRead;
-    let f = std::fs::File::open(path).ok()?;
-    let mut n = 0u64;
-    let mut wide = false;
-    let mut line = Vec::new();
-    let mut r = std::io::BufReader::with_capacity(1 << 16, f);
-    loop {
-        line.clear();
-        match r.read_until(b'\n', &mut line) {
-            Ok(0) => break,
-            Ok(_) => {}
-            Err(_) => return None,
-        }
-        let t = String::from_utf8_lossy(&line);
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).ok()?;
+    let (mut n, mut wide) = (0u64, false);
+    // Whole lines of a block of the file; the last, unfinished one is carried into the next block.
+    let mut buf = vec![0u8; 1 << 20];
+    let mut carry: Vec<u8> = Vec::new();
+    let mut line = |l: &[u8]| {
+        let t = match std::str::from_utf8(l) {
+            Ok(t) => std::borrow::Cow::Borrowed(t),
+            Err(_) => String::from_utf8_lossy(l),
+        };
         let t = t.trim();
         if t.is_empty() || t.starts_with('#') {
-            continue;
+            return;
         }
         n += 1;
         if n <= 1000 && t.split(|c: char| c.is_whitespace() || c == ',').filter(|w| !w.is_empty()).count() > 5 {
             wide = true;
         }
+    };
+    loop {
+        let got = match f.read(&mut buf) {
+            Ok(0) => break,
+            Ok(k) => k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(_) => return None,
+        };
+        let mut block = &buf[..got];
+        if !carry.is_empty() {
+            let Some(e) = block.iter().position(|&c| c == b'\n') else {
+                carry.extend_from_slice(block);
+                continue;
+            };
+            carry.extend_from_slice(&block[..e]);
+            line(&carry);
+            carry.clear();
+            block = &block[e + 1..];
+        }
+        let mut lines = block.split(|&c| c == b'\n');
+        let last = lines.next_back().unwrap_or(&[]);
+        for l in lines {
+            line(l);
+        }
+        carry.extend_from_slice(last);
+    }
+    if !carry.is_empty() {
+        line(&carry);
     }
     Some((n, wide))
 }

@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use thermobed_systems::bodies::{spawn_particle, Bodies};
+use thermobed_systems::bodies::{spawn_particle, spawn_particles, Bodies, NewParticle};
 use thermobed_systems::components::*;
 use thermobed_systems::contacts::ContactList;
 use thermobed_systems::prelude::{DQuat, DVec3};
@@ -270,35 +270,93 @@ impl PackingRow {
     }
 }
 
-/// Read a packing table: spheres `id x y z radius`, ellipsoids `id x y z a b c qw qx qy qz`
-/// (semi-axes [m] and the body-to-world unit quaternion), superellipsoids the same with their
-/// exponent `p` last, whitespace or commas. Without a header, rows of 12 numbers are
-/// superellipsoids, rows of 11 ellipsoids and rows of 5 spheres; other lines are skipped (LIGGGHTS/LAMMPS
-/// dump items), and so are `#` comments. A header naming the columns — `ITEM: ATOMS id type x y z
-/// radius` in a dump, or a line like `id,x,y,z,radius` or `id x y z a b c qw qx qy qz` — sets which
-/// columns are read (`diameter` is accepted in place of `radius`). A file with several snapshots, a
-/// repeated id, a bad size or a quaternion far from unit length is an error.
-pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read packing file {}", path.display()))?;
-    let mut rows = Vec::new();
-    // Column of id, x, y, z, radius; and whether the size column is a diameter.
-    let mut cols = [0usize, 1, 2, 3, 4];
-    let mut diameter = false;
-    // Columns of a b c qw qx qy qz when a header names them; `headed` once any header was seen.
-    let mut ell: Option<[usize; 7]> = None;
-    // Column of the superellipsoid exponent p.
-    let mut pcol: Option<usize> = None;
-    let mut headed = false;
-    let mut timesteps = 0;
-    // Inside a LAMMPS `ITEM:` section other than ATOMS (timestep, counts, box bounds).
-    let mut other_item = false;
-    for (ln, line) in text.lines().enumerate() {
-        if line.trim_start().starts_with('#') || line.trim().is_empty() {
-            continue; // comment (our own export writes one), blank line
+/// How a line of a packing file is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum LineKind {
+    /// A comment (`#`) or a blank line.
+    Skip,
+    /// A line that changes how the rows after it are read: an `ITEM:` line, or a header naming
+    /// the columns (no number in it, an `x` among its words).
+    Structural,
+    /// Anything else: a particle row (or an error).
+    Row,
+}
+
+fn line_kind(line: &str) -> LineKind {
+    let t = line.trim_start();
+    if t.starts_with('#') || t.trim_end().is_empty() {
+        return LineKind::Skip;
+    }
+    if t.starts_with("ITEM:") {
+        return LineKind::Structural;
+    }
+    // A row starts with a number: the usual case, told from its first field alone.
+    let first = line.split(|c: char| c == ',' || c.is_whitespace()).find(|t| !t.is_empty());
+    if first.is_some_and(|t| t.parse::<f64>().is_ok()) {
+        return LineKind::Row;
+    }
+    let mut f = Vec::new();
+    split_fields(line, &mut f);
+    let header =
+        !f.is_empty() && f.iter().all(|t| t.parse::<f64>().is_err()) && f.iter().any(|t| t.eq_ignore_ascii_case("x"));
+    if header {
+        LineKind::Structural
+    } else {
+        LineKind::Row
+    }
+}
+
+/// The fields of a line, separated by commas or white space, into `f` (cleared first).
+fn split_fields<'a>(line: &'a str, f: &mut Vec<&'a str>) {
+    f.clear();
+    if line.is_ascii() {
+        let b = line.as_bytes();
+        let sep = |c: u8| matches!(c, b',' | b' ' | b'\t' | b'\n' | b'\x0b' | b'\x0c' | b'\r');
+        let mut k = 0;
+        while k < b.len() {
+            while k < b.len() && sep(b[k]) {
+                k += 1;
+            }
+            let s = k;
+            while k < b.len() && !sep(b[k]) {
+                k += 1;
+            }
+            if k > s {
+                f.push(&line[s..k]);
+            }
         }
+    } else {
+        f.extend(line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()));
+    }
+}
+
+/// How the rows of a packing file are read at a point of it: set by its headers and `ITEM:` lines.
+#[derive(Clone, Copy, Debug)]
+struct ReadState {
+    /// Column of id, x, y, z, radius; and whether the size column is a diameter.
+    cols: [usize; 5],
+    diameter: bool,
+    /// Columns of a b c qw qx qy qz when a header names them; `headed` once any header was seen.
+    ell: Option<[usize; 7]>,
+    /// Column of the superellipsoid exponent p.
+    pcol: Option<usize>,
+    headed: bool,
+    /// Inside a LAMMPS `ITEM:` section other than ATOMS (timestep, counts, box bounds).
+    other_item: bool,
+}
+
+impl Default for ReadState {
+    fn default() -> Self {
+        ReadState { cols: [0, 1, 2, 3, 4], diameter: false, ell: None, pcol: None, headed: false, other_item: false }
+    }
+}
+
+impl ReadState {
+    /// Apply a [`LineKind::Structural`] line (number `ln`, from 0).
+    fn apply(&mut self, line: &str, ln: usize, timesteps: &mut usize, path: &Path) -> Result<()> {
         if line.trim_start().starts_with("ITEM: TIMESTEP") {
-            timesteps += 1;
-            if timesteps > 1 {
+            *timesteps += 1;
+            if *timesteps > 1 {
                 bail!(
                     "{}:{}: the file holds more than one snapshot; keep only the one to import",
                     path.display(),
@@ -307,56 +365,63 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
             }
         }
         if line.trim_start().starts_with("ITEM:") {
-            other_item = !line.trim_start().starts_with("ITEM: ATOMS");
-            if other_item {
-                continue; // the item's own line (TIMESTEP, NUMBER OF ATOMS, BOX BOUNDS …)
+            self.other_item = !line.trim_start().starts_with("ITEM: ATOMS");
+            if self.other_item {
+                return Ok(()); // the item's own line (TIMESTEP, NUMBER OF ATOMS, BOX BOUNDS …)
             }
-        } else if other_item {
-            continue;
+        } else if self.other_item {
+            return Ok(());
         }
-        let f: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
+        let mut f = Vec::new();
+        split_fields(line, &mut f);
         let names: Vec<String> = if line.trim_start().starts_with("ITEM: ATOMS") {
             f[2..].iter().map(|t| t.to_ascii_lowercase()).collect()
-        } else if !f.is_empty()
-            && f.iter().all(|t| t.parse::<f64>().is_err())
-            && f.iter().any(|t| t.eq_ignore_ascii_case("x"))
-        {
-            f.iter().map(|t| t.to_ascii_lowercase()).collect()
         } else {
-            Vec::new()
+            f.iter().map(|t| t.to_ascii_lowercase()).collect()
         };
-        if !names.is_empty() {
-            let find = |want: &[&str]| names.iter().position(|n| want.contains(&n.as_str()));
-            headed = true;
-            let e: Option<Vec<usize>> = ["a", "b", "c", "qw", "qx", "qy", "qz"].iter().map(|c| find(&[c])).collect();
-            ell = e.map(|v| std::array::from_fn(|k| v[k]));
-            pcol = ell.and(find(&["p", "exponent"]));
-            let size = find(&["radius"]).or_else(|| find(&["diameter"])).or(ell.map(|e| e[0]));
-            match (find(&["id"]), find(&["x", "xu"]), find(&["y", "yu"]), find(&["z", "zu"]), size) {
-                (Some(i), Some(x), Some(y), Some(z), Some(r)) => {
-                    cols = [i, x, y, z, r];
-                    diameter = ell.is_none() && find(&["radius"]).is_none();
-                }
-                _ => bail!(
-                    "{}:{}: the header names columns `{}`, but id, x, y, z and radius (or diameter), or id, x, y, z, \
-                     a, b, c, qw, qx, qy, qz are needed",
-                    path.display(),
-                    ln + 1,
-                    names.join(" ")
-                ),
-            }
-            continue;
+        if names.is_empty() {
+            return Ok(());
         }
+        let find = |want: &[&str]| names.iter().position(|n| want.contains(&n.as_str()));
+        self.headed = true;
+        let e: Option<Vec<usize>> = ["a", "b", "c", "qw", "qx", "qy", "qz"].iter().map(|c| find(&[c])).collect();
+        self.ell = e.map(|v| std::array::from_fn(|k| v[k]));
+        self.pcol = self.ell.and(find(&["p", "exponent"]));
+        let size = find(&["radius"]).or_else(|| find(&["diameter"])).or(self.ell.map(|e| e[0]));
+        match (find(&["id"]), find(&["x", "xu"]), find(&["y", "yu"]), find(&["z", "zu"]), size) {
+            (Some(i), Some(x), Some(y), Some(z), Some(r)) => {
+                self.cols = [i, x, y, z, r];
+                self.diameter = self.ell.is_none() && find(&["radius"]).is_none();
+            }
+            _ => bail!(
+                "{}:{}: the header names columns `{}`, but id, x, y, z and radius (or diameter), or id, x, y, z, \
+                 a, b, c, qw, qx, qy, qz are needed",
+                path.display(),
+                ln + 1,
+                names.join(" ")
+            ),
+        }
+        Ok(())
+    }
+
+    /// The particle of a [`LineKind::Row`] or [`LineKind::Skip`] line (number `ln`, from 0), if it is one;
+    /// `f` is scratch space for its fields.
+    fn row<'a>(&self, line: &'a str, ln: usize, f: &mut Vec<&'a str>, path: &Path) -> Result<Option<PackingRow>> {
+        let t = line.trim_start();
+        if self.other_item || t.starts_with('#') || t.trim_end().is_empty() {
+            return Ok(None);
+        }
+        split_fields(line, f);
         // Headerless: eleven numbers are an ellipsoid row.
         // Headerless: twelve numbers are a superellipsoid row.
-        let (row_ell, row_p) = match ell {
-            Some(e) => (Some(e), pcol),
-            None if !headed && (f.len() == 11 || f.len() == 12) && f.iter().all(|t| t.parse::<f64>().is_ok()) => {
+        let (row_ell, row_p) = match self.ell {
+            Some(e) => (Some(e), self.pcol),
+            None if !self.headed && (f.len() == 11 || f.len() == 12) && f.iter().all(|t| t.parse::<f64>().is_ok()) => {
                 (Some([4, 5, 6, 7, 8, 9, 10]), (f.len() == 12).then_some(11))
             }
             None => (None, None),
         };
-        let need = cols.iter().chain(row_ell.iter().flatten()).chain(row_p.iter()).copied().max().unwrap_or(4) + 1;
+        let need = self.cols.iter().chain(row_ell.iter().flatten()).chain(row_p.iter()).copied().max().unwrap_or(4) + 1;
         let shown = || {
             let t = line.trim();
             if t.chars().count() > 60 {
@@ -380,7 +445,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
                 shown()
             );
         }
-        let nums: Option<Vec<f64>> = cols.iter().map(|&c| f[c].parse::<f64>().ok()).collect();
+        let nums: Option<Vec<f64>> = self.cols.iter().map(|&c| f[c].parse::<f64>().ok()).collect();
         let Some(mut v) = nums else {
             bail!(
                 "{}:{}: not a particle row (`{expected}`, numbers) nor a header or comment (`# ...`): `{}`",
@@ -392,7 +457,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         if !v.iter().all(|x| x.is_finite()) {
             bail!("{}:{}: non-finite value in packing row", path.display(), ln + 1);
         }
-        if diameter {
+        if self.diameter {
             v[4] *= 0.5;
         }
         let mut ellipsoid = None;
@@ -435,13 +500,80 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         if v[4] <= 0.0 {
             bail!("{}:{}: radius must be positive, got {}", path.display(), ln + 1, v[4]);
         }
-        rows.push(PackingRow {
+        Ok(Some(PackingRow {
             id: v[0] as i64,
             position: DVec3::new(v[1], v[2], v[3]),
             radius: v[4],
             ellipsoid,
             exponent,
-        });
+        }))
+    }
+}
+
+/// Read a packing table: spheres `id x y z radius`, ellipsoids `id x y z a b c qw qx qy qz`
+/// (semi-axes [m] and the body-to-world unit quaternion), superellipsoids the same with their
+/// exponent `p` last, whitespace or commas. Without a header, rows of 12 numbers are
+/// superellipsoids, rows of 11 ellipsoids and rows of 5 spheres; other lines are skipped (LIGGGHTS/LAMMPS
+/// dump items), and so are `#` comments. A header naming the columns — `ITEM: ATOMS id type x y z
+/// radius` in a dump, or a line like `id,x,y,z,radius` or `id x y z a b c qw qx qy qz` — sets which
+/// columns are read (`diameter` is accepted in place of `radius`). A file with several snapshots, a
+/// repeated id, a bad size or a quaternion far from unit length is an error.
+pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read packing file {}", path.display()))?;
+    let lines: Vec<&str> = text.lines().collect();
+    // The lines that change how the following rows are read (headers, `ITEM:` lines) are found in
+    // parallel and applied in order; the rows between two of them are then parsed in parallel
+    // with the reading state the first one left. An error is the first one in file order.
+    let structural: Vec<usize> = lines
+        .par_iter()
+        .enumerate()
+        .with_min_len(4096)
+        .filter(|(_, l)| line_kind(l) == LineKind::Structural)
+        .map(|(ln, _)| ln)
+        .collect();
+    let mut state = ReadState::default();
+    let mut states: Vec<ReadState> = Vec::with_capacity(structural.len());
+    let mut timesteps = 0;
+    let mut structural_error: Option<(usize, anyhow::Error)> = None;
+    for &ln in &structural {
+        match state.apply(lines[ln], ln, &mut timesteps, path) {
+            Ok(()) => states.push(state),
+            Err(e) => {
+                structural_error = Some((ln, e));
+                break;
+            }
+        }
+    }
+    let end = structural_error.as_ref().map_or(lines.len(), |e| e.0);
+    let chunks: Vec<Result<Vec<PackingRow>>> = (0..end)
+        .collect::<Vec<usize>>()
+        .par_chunks(8192)
+        .map(|lns| {
+            let mut out = Vec::with_capacity(lns.len());
+            let mut f: Vec<&str> = Vec::new();
+            // The reading state of the first line: the one the last structural line before it left.
+            let mut seg = structural.partition_point(|&s| s < lns[0]);
+            for &ln in lns {
+                while seg < structural.len() && structural[seg] < ln {
+                    seg += 1;
+                }
+                if seg < structural.len() && structural[seg] == ln {
+                    continue;
+                }
+                let st = if seg == 0 { ReadState::default() } else { states[seg - 1] };
+                if let Some(row) = st.row(lines[ln], ln, &mut f, path)? {
+                    out.push(row);
+                }
+            }
+            Ok(out)
+        })
+        .collect();
+    let mut rows = Vec::with_capacity(lines.len());
+    for c in chunks {
+        rows.extend(c?);
+    }
+    if let Some((_, e)) = structural_error {
+        return Err(e);
     }
     if rows.is_empty() {
         bail!("{}: no particle rows found (expected lines `id x y z radius`)", path.display());
@@ -473,9 +605,11 @@ pub fn import_packing(
         ((p.z / cell).floor() as i64, (p.y / cell).floor() as i64, (p.x / cell).floor() as i64)
     };
     let mut order: Vec<&PackingRow> = rows.iter().collect();
-    order.sort_by_cached_key(|r| key(r));
-    // Cells of the largest radius: twice the largest distance the check looks for.
-    check_no_deep_overlap(&order, &domain, 0.25 * cell, file)?;
+    order.par_sort_by_cached_key(|r| key(r));
+    // Cells of the largest diameter: four times the largest distance the check looks for (about
+    // one particle per cell).
+    check_no_deep_overlap(&order, &domain, 0.5 * cell, file)?;
+    let mut new = Vec::with_capacity(order.len());
     for r in order {
         for w in &domain.walls {
             if w.distance(r.position) < 0.0 {
@@ -487,19 +621,19 @@ pub fn import_packing(
                 );
             }
         }
-        spawn_particle(
-            world,
-            r.shape(),
-            Pose {
+        new.push(NewParticle {
+            shape: r.shape(),
+            pose: Pose {
                 position: domain.wrap(r.position),
                 orientation: r.ellipsoid.map(|e| e.1).unwrap_or(DQuat::IDENTITY),
             },
-            Velocity::default(),
+            velocity: Velocity::default(),
             material,
             density,
             temperature,
-        );
+        });
     }
+    spawn_particles(world, &new);
     Ok(())
 }
 
@@ -577,6 +711,50 @@ fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file:
             &by_cell[a..b]
         }
     };
+    let neighbours = |c: (i64, i64, i64), d: (i64, i64, i64)| {
+        let mut c = (c.0 + d.0, c.1 + d.1, c.2 + d.2);
+        if domain.periodic[0] {
+            c.0 = c.0.rem_euclid(nx);
+        }
+        if domain.periodic[1] {
+            c.1 = c.1.rem_euclid(ny);
+        }
+        c
+    };
+    // Whether any pair is too close, cell by cell in memory order (the neighbouring cells of
+    // consecutive cells share cache lines); only then the search below for the pair to report.
+    if dense {
+        let (d1, d2) = (dims[1] as usize, dims[2] as usize);
+        // Positions and radii in cell order: a cell's particles are one stretch.
+        let (sp, sr): (Vec<DVec3>, Vec<f64>) = by_cell.par_iter().map(|&k| (pos[k], rows[k].radius)).unzip();
+        let clean = (0..cells as usize).into_par_iter().with_min_len(4096).all(|ci| {
+            let (a0, a1) = (start[ci], start[ci + 1]);
+            if a0 == a1 {
+                return true;
+            }
+            let c = ((ci / (d1 * d2)) as i64 + lo.0, ((ci / d2) % d1) as i64 + lo.1, (ci % d2) as i64 + lo.2);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let Some(n) = cell_index(neighbours(c, (dx, dy, dz))) else { continue };
+                        for a in a0..a1 {
+                            for b in start[n]..start[n + 1] {
+                                let r_small = sr[a].min(sr[b]);
+                                if a != b && domain.min_image(sp[b] - sp[a]).length_squared() < 0.25 * r_small * r_small
+                                {
+                                    return false;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            true
+        });
+        if clean {
+            return Ok(());
+        }
+    }
     // In parallel over the particles; the first offending pair in particle order is reported, as a
     // sequential scan would. Squared distances: the square root only for the message.
     let first = (0..pos.len()).into_par_iter().find_map_first(|k| {

@@ -470,6 +470,8 @@ pub fn run_thermal_with(
         );
     }
     let fixed = lay.fixed_temperatures(&bodies, hot, cold);
+    // The snapshot's copy is not needed past here (a bed's worth of memory during the solve).
+    drop(bodies);
     // Initial state: the layers at their temperatures, the rest at the cold temperature (as the
     // LAMMPS protocol); the steady solve does not depend on it.
     let initial: Vec<f64> = fixed.iter().map(|f| f.unwrap_or(cold)).collect();
@@ -502,20 +504,32 @@ pub fn run_thermal_with(
     let (mut iterations, mut outer, mut residual, mut steps, mut dt_th) = (0usize, 0usize, 0.0, 0u64, 0.0);
     match method {
         ThermalMethod::Steady => {
+            // Links that do not depend on temperature are built once: the frozen bed's contact
+            // records are then not read while the network is solved (the measurement records them
+            // again), and their memory serves the solver.
+            if !gas_t_dependent {
+                drop(std::mem::take(&mut sim.world.resource_mut::<thermobed_systems::contacts::ContactList>().chunks));
+            }
             let solver_tolerance = s.heat.as_ref().map_or(1e-12, |h| h.solver_tolerance);
             let mut t_prev: Option<Vec<f64>> = None;
             for picard in 0..20 {
-                let links = sim.world.resource::<HeatLinks>().clone();
-                let source = links.total_source(n);
-                let p = SteadyProblem {
-                    n,
-                    linear: &links.sets,
-                    radiation: links.radiation.as_ref(),
-                    fixed: &fixed,
-                    source: (!links.sources.is_empty()).then_some(&source[..]),
+                let sol = {
+                    let links = sim.world.resource::<HeatLinks>();
+                    let source = links.total_source(n);
+                    let p = SteadyProblem {
+                        n,
+                        linear: &links.sets,
+                        radiation: links.radiation.as_ref(),
+                        fixed: &fixed,
+                        source: (!links.sources.is_empty()).then_some(&source[..]),
+                    };
+                    let opts =
+                        SolverOptions { initial: t_prev.take(), tolerance: solver_tolerance, ..Default::default() };
+                    let sol =
+                        solve_steady(&p, &opts).map_err(|e| anyhow::anyhow!("Thermal: steady solve failed: {e}"))?;
+                    t_prev = opts.initial;
+                    sol
                 };
-                let opts = SolverOptions { initial: t_prev.clone(), tolerance: solver_tolerance, ..Default::default() };
-                let sol = solve_steady(&p, &opts).map_err(|e| anyhow::anyhow!("Thermal: steady solve failed: {e}"))?;
                 iterations += sol.iterations;
                 outer += sol.outer_iterations.max(1);
                 residual = sol.residual;
@@ -658,28 +672,47 @@ fn measure(
     layers_d: f64,
     profile: Option<&Path>,
 ) -> Result<Measurement> {
-    // Measurement at the final temperatures.
+    // Measurement at the final temperatures, on the world's snapshot itself (taken out and put
+    // back: a copy would be a bed's worth of memory) with the poses in index order.
     crate::sim::refresh_contacts(&mut sim.world);
-    let b = thermobed_systems::bodies::with_poses(&sim.world);
-    let links = sim.world.resource::<HeatLinks>().clone();
+    let mut b = std::mem::take(&mut *sim.world.resource_mut::<Bodies>());
+    let kept = std::mem::replace(&mut b.poses, thermobed_systems::bodies::poses_of(&sim.world).into_owned());
+    let m = measure_bed(&b, &sim.world, lay, fixed, hot, cold, layers_d, profile);
+    b.poses = kept;
+    *sim.world.resource_mut::<Bodies>() = b;
+    m
+}
+
+#[allow(clippy::too_many_arguments)]
+fn measure_bed(
+    b: &Bodies,
+    world: &World,
+    lay: &Layers,
+    fixed: &[Option<f64>],
+    hot: f64,
+    cold: f64,
+    layers_d: f64,
+    profile: Option<&Path>,
+) -> Result<Measurement> {
+    let links = world.resource::<HeatLinks>();
     let t = &b.temperature;
     let names = set_names(&links);
     let z_mid = 0.5 * (lay.z_hot + lay.z_cold);
-    let mid = plane_flows(&b, &links, t, z_mid);
+    let mid = plane_flows(b, &links, t, z_mid);
     let q_mid: f64 = mid.iter().sum();
     let mut path_fractions = serde_json::Map::new();
     for (name, q) in names.iter().zip(&mid) {
         path_fractions.insert(name.clone(), serde_json::json!(if q_mid != 0.0 { q / q_mid } else { 0.0 }));
     }
     let zs: Vec<f64> = (0..=20).map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0).collect();
-    let planes: Vec<f64> = plane_flows_at(&b, &links, t, &zs).iter().map(|f| f.iter().sum()).collect();
+    let planes: Vec<f64> = plane_flows_at(b, &links, t, &zs).iter().map(|f| f.iter().sum()).collect();
     let (qmin, qmax) = planes.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &q| (a.min(q), c.max(q)));
     let qmean = planes.iter().sum::<f64>() / planes.len() as f64;
     let energy_imbalance = if qmean != 0.0 { (qmax - qmin) / qmean.abs() } else { 0.0 };
     // Heat out of the hot layer / into the cold layer: flows across the layer boundaries (links
     // between a fixed and a free or other-layer particle).
     let (out_hot, into_cold) = layer_flows(&links, t, &fixed, hot, cold);
-    let domain = sim.world.resource::<Domain>().clone();
+    let domain = world.resource::<Domain>().clone();
     let area = domain.size.x * domain.size.y;
     let h_span = lay.z_max - lay.z_min - 2.0 * layers_d * lay.diameter;
     let etc = q_mid * h_span / (area * (hot - cold));
@@ -703,7 +736,7 @@ fn measure(
         );
         f64::NAN
     };
-    let kf = sim.world.resource::<ThermalTable>().gas.at(0.5 * (hot + cold));
+    let kf = world.resource::<ThermalTable>().gas.at(0.5 * (hot + cold));
     let mut link_info = serde_json::Map::new();
     let mut link_g = serde_json::Map::new();
     for s in links.sets.iter().chain(links.radiation.iter()) {
@@ -718,7 +751,7 @@ fn measure(
         link_g.insert(s.name.clone(), serde_json::json!(g));
     }
     if let Some(path) = profile {
-        write_profile(path, &b, &links, fixed, lay)?;
+        write_profile(path, b, &links, fixed, lay)?;
     }
     Ok(Measurement {
         etc,

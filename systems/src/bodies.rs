@@ -156,6 +156,51 @@ pub fn spawn_particle(
         .id()
 }
 
+/// What [`spawn_particles`] spawns of one particle (the arguments of [`spawn_particle`]).
+#[derive(Clone, Copy, Debug)]
+pub struct NewParticle {
+    pub shape: Shape,
+    pub pose: Pose,
+    pub velocity: Velocity,
+    pub material: u16,
+    /// [kg/m³]
+    pub density: f64,
+    /// [K]
+    pub temperature: f64,
+}
+
+/// Spawn `particles` in their order, as [`spawn_particle`] one by one would (the same indices and
+/// components), with the mass properties computed in parallel and the storage reserved once.
+pub fn spawn_particles(world: &mut World, particles: &[NewParticle]) {
+    use rayon::prelude::*;
+    let domain = world.get_resource::<crate::walls::Domain>().cloned();
+    reserve_particles(world, particles.len());
+    // In chunks, so that the bundles waiting to be spawned stay small beside the table.
+    for chunk in particles.chunks(1 << 16) {
+        let first = world.get_resource_or_insert_with(ParticleCount::default).0;
+        let bundles: Vec<ParticleBundle> = chunk
+            .par_iter()
+            .enumerate()
+            .with_min_len(4096)
+            .map(|(k, p)| ParticleBundle {
+                shape: p.shape,
+                pose: match &domain {
+                    Some(d) => Pose { position: d.wrap(p.pose.position), ..p.pose },
+                    None => p.pose,
+                },
+                velocity: p.velocity,
+                temperature: Temperature(p.temperature),
+                material: MaterialId(p.material),
+                mass: MassProps::of(&p.shape, p.density),
+                accumulators: Accumulators::default(),
+                index: ParticleIndex(first + k as u32),
+            })
+            .collect();
+        world.resource_mut::<ParticleCount>().0 += chunk.len() as u32;
+        world.spawn_batch(bundles).for_each(drop);
+    }
+}
+
 /// Particles per parallel task of the snapshot.
 const SNAPSHOT_CHUNK: usize = 1024;
 

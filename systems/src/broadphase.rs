@@ -273,10 +273,10 @@ pub fn build(bodies: &Bodies, poses: &[Pose], domain: &Domain, list: &mut Neighb
     }
     // Neighbour cell offsets along each axis (wrapped on periodic axes, deduplicated when the grid
     // has fewer than three cells).
-    let axis_neighbours = |axis: usize, c: usize| -> Vec<usize> {
+    let axis_neighbours = |axis: usize, c: usize| -> CellRow {
         let d = dims[axis] as i64;
         let periodic = axis < 2 && domain.periodic[axis];
-        let mut v: Vec<usize> = Vec::with_capacity(3);
+        let mut v = CellRow::default();
         for o in -1i64..=1 {
             let k = c as i64 + o;
             let k = if periodic {
@@ -305,9 +305,10 @@ pub fn build(bodies: &Bodies, poses: &[Pose], domain: &Domain, list: &mut Neighb
                 let pi = pos(i);
                 let c = cell_of(pi);
                 mine.clear();
-                for &cz in &axis_neighbours(2, c[2]) {
-                    for &cy in &axis_neighbours(1, c[1]) {
-                        for &cx in &axis_neighbours(0, c[0]) {
+                let (nz, ny, nx) = (axis_neighbours(2, c[2]), axis_neighbours(1, c[1]), axis_neighbours(0, c[0]));
+                for &cz in nz.as_slice() {
+                    for &cy in ny.as_slice() {
+                        for &cx in nx.as_slice() {
                             let f = flat([cx, cy, cz]);
                             for &j in &sorted[start[f] as usize..start[f + 1] as usize] {
                                 if (j as usize) <= i {
@@ -421,6 +422,28 @@ pub fn build(bodies: &Bodies, poses: &[Pose], domain: &Domain, list: &mut Neighb
     }
     list.warm.clear();
     list.slots = old;
+}
+
+/// The distinct neighbouring cells of a cell along one axis (at most three).
+#[derive(Default)]
+struct CellRow {
+    cells: [usize; 3],
+    len: usize,
+}
+
+impl CellRow {
+    fn contains(&self, c: &usize) -> bool {
+        self.as_slice().contains(c)
+    }
+
+    fn push(&mut self, c: usize) {
+        self.cells[self.len] = c;
+        self.len += 1;
+    }
+
+    fn as_slice(&self) -> &[usize] {
+        &self.cells[..self.len]
+    }
 }
 
 /// Carry the tangential history of `live` slots into `slots` (both sorted by (i, j)).

@@ -378,7 +378,11 @@ impl<'a> Network<'a> {
                 }
             }
         }
-        entries.sort_unstable();
+        if entries.len() >= PARALLEL_ROWS {
+            entries.par_sort_unstable();
+        } else {
+            entries.sort_unstable();
+        }
         entries.dedup();
         let mut row_ptr = vec![0usize; nf + 1];
         for &(r, _) in &entries {
@@ -394,6 +398,8 @@ impl<'a> Network<'a> {
         }
         let positions = |set: &LinkSet| -> Vec<(u32, u32)> {
             (0..set.len())
+                .into_par_iter()
+                .with_min_len(4096)
                 .map(|k| {
                     let (a, b) = (index[set.i[k] as usize], index[set.j[k] as usize]);
                     if a != NONE && b != NONE {

@@ -189,9 +189,25 @@ pub(super) fn pcg(
             return (it, false);
         }
         let alpha = rz / pq;
-        for k in 0..n {
-            x[k] += alpha * p[k];
-            r[k] -= alpha * q[k];
+        if n >= PARALLEL_ROWS {
+            (
+                x.par_chunks_mut(DOT_CHUNK),
+                r.par_chunks_mut(DOT_CHUNK),
+                p.par_chunks(DOT_CHUNK),
+                q.par_chunks(DOT_CHUNK),
+            )
+                .into_par_iter()
+                .for_each(|(x, r, p, q)| {
+                    for k in 0..x.len() {
+                        x[k] += alpha * p[k];
+                        r[k] -= alpha * q[k];
+                    }
+                });
+        } else {
+            for k in 0..n {
+                x[k] += alpha * p[k];
+                r[k] -= alpha * q[k];
+            }
         }
         if norm(&r) <= target {
             return (it, true);
@@ -200,8 +216,16 @@ pub(super) fn pcg(
         let rz_new = dot(&r, &z);
         let beta = rz_new / rz;
         rz = rz_new;
-        for k in 0..n {
-            p[k] = z[k] + beta * p[k];
+        if n >= PARALLEL_ROWS {
+            p.par_chunks_mut(DOT_CHUNK).zip(z.par_chunks(DOT_CHUNK)).for_each(|(p, z)| {
+                for k in 0..p.len() {
+                    p[k] = z[k] + beta * p[k];
+                }
+            });
+        } else {
+            for k in 0..n {
+                p[k] = z[k] + beta * p[k];
+            }
         }
     }
     (max_it, false)
