@@ -611,3 +611,55 @@ fn a_lammps_dump_imports_its_atoms_section() {
     assert_eq!(rows[1].position.z, 0.0015);
     assert!(rows.iter().all(|r| r.radius == 0.001));
 }
+
+/// A packing file longer than the reader's parallel stretches: the rows after a header in the
+/// middle are read by its columns, comments and blank lines anywhere are skipped, and an error is
+/// the first in the file (a bad row before a bad header, a bad header before a bad row).
+#[test]
+fn a_long_packing_file_is_read_in_order_with_its_headers() {
+    let dir = std::env::temp_dir().join(format!("thermobed_long_packing_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let row = |k: usize, size: f64| format!("{k} {} {} {} {size}\n", k as f64 * 1e-3, 2.0 * k as f64 * 1e-3, 3e-3);
+    let mut text = String::from("# a long file\n");
+    for k in 1..=20_000 {
+        text += &row(k, 1e-3);
+        if k % 7_000 == 0 {
+            text += "\n# a comment between the rows\n";
+        }
+    }
+    text += "id x y z diameter\n";
+    for k in 20_001..=30_000 {
+        text += &row(k, 4e-3);
+    }
+    let path = dir.join("long.txt");
+    std::fs::write(&path, &text).unwrap();
+    let rows = thermobed::packing::read_packing(&path).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(rows.len(), 30_000);
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.id, k as i64 + 1);
+        assert_eq!(r.position.x, (k + 1) as f64 * 1e-3);
+        assert_eq!(r.radius, if k < 20_000 { 1e-3 } else { 2e-3 }, "row {}", k + 1);
+    }
+    // The line numbers of the file written above: line 1 the comment, then the rows with two lines
+    // after rows 7,000 and 14,000, the header at line 20,006.
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[20_005], "id x y z diameter");
+    let with = |changes: &[(usize, &str)]| {
+        let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+        for (at, s) in changes {
+            l[at - 1] = s.to_string();
+        }
+        let p = dir.join("bad.txt");
+        std::fs::write(&p, l.join("\n")).unwrap();
+        format!("{:#}", thermobed::packing::read_packing(&p).unwrap_err())
+    };
+    let bad_row = "17 0.1 0.2";
+    let bad_header = "id x y z";
+    let e = with(&[(15_000, bad_row), (25_000, bad_header)]);
+    assert!(e.contains(":15000:") && e.contains("columns"), "{e}");
+    let e = with(&[(15_000, bad_header), (25_000, bad_row)]);
+    assert!(e.contains(":15000:") && e.contains("header"), "{e}");
+    let e = with(&[(9_000, bad_row), (25_000, bad_row)]);
+    assert!(e.contains(":9000:"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
