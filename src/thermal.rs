@@ -448,9 +448,7 @@ pub fn run_thermal_with(
     if grew {
         crate::sim::refresh_contacts(&mut sim.world);
     }
-    let bodies = thermobed_systems::bodies::with_poses(&sim.world);
-    let n = bodies.len();
-    let lay = layers(&bodies, layers_d);
+    let (n, lay) = with_snapshot(&mut sim.world, |b, _| (b.len(), layers(b, layers_d)));
     if lay.z_cold <= lay.z_hot {
         bail!(
             "Thermal: the bed ({:.4e} m high) is too shallow for two layers of {layers_d} diameters ({:.4e} m each)",
@@ -469,9 +467,7 @@ pub fn run_thermal_with(
             (lay.z_max - lay.z_min) / lay.diameter
         );
     }
-    let fixed = lay.fixed_temperatures(&bodies, hot, cold);
-    // The snapshot's copy is not needed past here (a bed's worth of memory during the solve).
-    drop(bodies);
+    let fixed = with_snapshot(&mut sim.world, |b, _| lay.fixed_temperatures(b, hot, cold));
     // Initial state: the layers at their temperatures, the rest at the cold temperature (as the
     // LAMMPS protocol); the steady solve does not depend on it.
     let initial: Vec<f64> = fixed.iter().map(|f| f.unwrap_or(cold)).collect();
@@ -672,15 +668,20 @@ fn measure(
     layers_d: f64,
     profile: Option<&Path>,
 ) -> Result<Measurement> {
-    // Measurement at the final temperatures, on the world's snapshot itself (taken out and put
-    // back: a copy would be a bed's worth of memory) with the poses in index order.
+    // Measurement at the final temperatures.
     crate::sim::refresh_contacts(&mut sim.world);
-    let mut b = std::mem::take(&mut *sim.world.resource_mut::<Bodies>());
-    let kept = std::mem::replace(&mut b.poses, thermobed_systems::bodies::poses_of(&sim.world).into_owned());
-    let m = measure_bed(&b, &sim.world, lay, fixed, hot, cold, layers_d, profile);
+    with_snapshot(&mut sim.world, |b, world| measure_bed(b, world, lay, fixed, hot, cold, layers_d, profile))
+}
+
+/// `f` of the world's snapshot [`Bodies`] with its poses filled in index order, and of the world:
+/// the snapshot is taken out and put back (a copy would be a bed's worth of memory).
+fn with_snapshot<R>(world: &mut World, f: impl FnOnce(&Bodies, &World) -> R) -> R {
+    let mut b = std::mem::take(&mut *world.resource_mut::<Bodies>());
+    let kept = std::mem::replace(&mut b.poses, thermobed_systems::bodies::poses_of(world).into_owned());
+    let r = f(&b, world);
     b.poses = kept;
-    *sim.world.resource_mut::<Bodies>() = b;
-    m
+    *world.resource_mut::<Bodies>() = b;
+    r
 }
 
 #[allow(clippy::too_many_arguments)]
