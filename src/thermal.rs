@@ -699,14 +699,25 @@ fn measure_bed(
     let t = &b.temperature;
     let names = set_names(&links);
     let z_mid = 0.5 * (lay.z_hot + lay.z_cold);
-    let mid = plane_flows(b, &links, t, z_mid);
+    // Every plane the measurement and the profile need, in one pass over the links.
+    let zs: Vec<f64> = (0..=20).map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0).collect();
+    let centres = profile.map(|_| profile_centres(lay)).unwrap_or_default();
+    let mut all: Vec<(f64, usize)> =
+        std::iter::once(z_mid).chain(zs.iter().copied()).chain(centres.iter().copied()).zip(0..).collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let sorted: Vec<f64> = all.iter().map(|p| p.0).collect();
+    let mut flows = vec![Vec::new(); all.len()];
+    for (f, (_, k)) in plane_flows_at(b, links, t, &sorted).into_iter().zip(&all) {
+        flows[*k] = f;
+    }
+    let centre_flows = flows.split_off(1 + zs.len());
+    let mid = flows[0].clone();
     let q_mid: f64 = mid.iter().sum();
     let mut path_fractions = serde_json::Map::new();
     for (name, q) in names.iter().zip(&mid) {
         path_fractions.insert(name.clone(), serde_json::json!(if q_mid != 0.0 { q / q_mid } else { 0.0 }));
     }
-    let zs: Vec<f64> = (0..=20).map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0).collect();
-    let planes: Vec<f64> = plane_flows_at(b, &links, t, &zs).iter().map(|f| f.iter().sum()).collect();
+    let planes: Vec<f64> = flows[1..].iter().map(|f| f.iter().sum()).collect();
     let (qmin, qmax) = planes.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, c), &q| (a.min(q), c.max(q)));
     let qmean = planes.iter().sum::<f64>() / planes.len() as f64;
     let energy_imbalance = if qmean != 0.0 { (qmax - qmin) / qmean.abs() } else { 0.0 };
@@ -752,7 +763,7 @@ fn measure_bed(
         link_g.insert(s.name.clone(), serde_json::json!(g));
     }
     if let Some(path) = profile {
-        write_profile(path, b, &links, fixed, lay)?;
+        write_profile(path, b, &links, fixed, lay, &centre_flows)?;
     }
     Ok(Measurement {
         etc,
@@ -890,9 +901,30 @@ pub fn set_temperatures(world: &mut World, t: &[f64]) {
 
 /// `profile.csv`: by height bins of half a diameter, the mean temperature of the particles with
 /// centres in the bin and the heat flow through the bin's mid-plane, per path and in total.
-fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64>], lay: &Layers) -> Result<()> {
+/// The centres of the profile's bins (half a diameter each, from the bottom of the bed).
+fn profile_centres(lay: &Layers) -> Vec<f64> {
+    let (dz, nb) = profile_bins(lay);
+    (0..nb).map(|k| 0.5 * ((lay.z_min + k as f64 * dz) + (lay.z_min + (k + 1) as f64 * dz))).collect()
+}
+
+/// Width [m] and number of the profile's bins.
+fn profile_bins(lay: &Layers) -> (f64, usize) {
     let dz = 0.5 * lay.diameter;
-    let nb = (((lay.z_max - lay.z_min) / dz).ceil() as usize).max(1);
+    (dz, (((lay.z_max - lay.z_min) / dz).ceil() as usize).max(1))
+}
+
+/// `profile.csv`: per bin, its particles, the fixed ones, their mean temperature and the heat flow
+/// through the bin's centre per path (`all_flows`, as [`plane_flows_at`] gives at
+/// [`profile_centres`]).
+fn write_profile(
+    path: &Path,
+    b: &Bodies,
+    links: &HeatLinks,
+    fixed: &[Option<f64>],
+    lay: &Layers,
+    all_flows: &[Vec<f64>],
+) -> Result<()> {
+    let (dz, nb) = profile_bins(lay);
     let names = set_names(links);
     let mut out = String::new();
     write!(out, "z_m,particles,fixed,mean_temperature_k,heat_flow_w").ok();
@@ -920,8 +952,7 @@ fn write_profile(path: &Path, b: &Bodies, links: &HeatLinks, fixed: &[Option<f64
             }
         }
     }
-    let centres: Vec<f64> = (0..nb).map(|k| 0.5 * (bounds(k).0 + bounds(k).1)).collect();
-    let all_flows = plane_flows_at(b, links, &b.temperature, &centres);
+    let centres = profile_centres(lay);
     for k in 0..nb {
         let zc = centres[k];
         let idx = &bins[k];

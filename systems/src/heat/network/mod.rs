@@ -368,30 +368,80 @@ impl<'a> Network<'a> {
             }
         }
         let nf = free.len();
-        let mut entries: Vec<(u32, u32)> = (0..nf as u32).map(|r| (r, r)).collect();
-        for set in p.linear.iter().chain(p.radiation) {
-            for k in 0..set.len() {
+        // The pattern row by row: the diagonal and both ends of every link between free nodes
+        // (counted, placed, then each row sorted and its repeats dropped, in parallel stretches of
+        // rows), the same rows a sort of all the entries would give.
+        let both_free = |set: &'a LinkSet| {
+            let index = &index;
+            (0..set.len()).filter_map(move |k| {
                 let (a, b) = (index[set.i[k] as usize], index[set.j[k] as usize]);
-                if a != NONE && b != NONE {
-                    entries.push((a, b));
-                    entries.push((b, a));
-                }
+                (a != NONE && b != NONE).then_some((a, b))
+            })
+        };
+        let mut ptr = vec![0usize; nf + 1];
+        for r in 0..nf {
+            ptr[r + 1] = 1;
+        }
+        for set in p.linear.iter().chain(p.radiation) {
+            for (a, b) in both_free(set) {
+                ptr[a as usize + 1] += 1;
+                ptr[b as usize + 1] += 1;
             }
         }
-        if entries.len() >= PARALLEL_ROWS {
-            entries.par_sort_unstable();
-        } else {
-            entries.sort_unstable();
-        }
-        entries.dedup();
-        let mut row_ptr = vec![0usize; nf + 1];
-        for &(r, _) in &entries {
-            row_ptr[r as usize + 1] += 1;
-        }
         for r in 0..nf {
-            row_ptr[r + 1] += row_ptr[r];
+            ptr[r + 1] += ptr[r];
         }
-        let col: Vec<u32> = entries.iter().map(|e| e.1).collect();
+        let mut raw = vec![0u32; ptr[nf]];
+        let mut fill: Vec<usize> = ptr[..nf].to_vec();
+        for r in 0..nf {
+            raw[fill[r]] = r as u32;
+            fill[r] += 1;
+        }
+        for set in p.linear.iter().chain(p.radiation) {
+            for (a, b) in both_free(set) {
+                raw[fill[a as usize]] = b;
+                fill[a as usize] += 1;
+                raw[fill[b as usize]] = a;
+                fill[b as usize] += 1;
+            }
+        }
+        drop(fill);
+        // Stretches of rows, each a slice of `raw`; a row's distinct columns, sorted, at its front.
+        const ROWS: usize = 4096;
+        let mut stretches: Vec<(usize, &mut [u32])> = Vec::with_capacity(nf.div_ceil(ROWS));
+        let mut rest: &mut [u32] = &mut raw;
+        for r0 in (0..nf).step_by(ROWS) {
+            let r1 = (r0 + ROWS).min(nf);
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(ptr[r1] - ptr[r0]);
+            stretches.push((r0, head));
+            rest = tail;
+        }
+        let mut unique = vec![0u32; nf];
+        stretches.par_iter_mut().zip(unique.par_chunks_mut(ROWS)).for_each(|((r0, cols), unique)| {
+            let base = ptr[*r0];
+            for (o, u) in unique.iter_mut().enumerate() {
+                let row = &mut cols[ptr[*r0 + o] - base..ptr[*r0 + o + 1] - base];
+                row.sort_unstable();
+                let mut m = 0;
+                for k in 0..row.len() {
+                    if k == 0 || row[k] != row[m - 1] {
+                        row[m] = row[k];
+                        m += 1;
+                    }
+                }
+                *u = m as u32;
+            }
+        });
+        drop(stretches);
+        let mut row_ptr = vec![0usize; nf + 1];
+        for r in 0..nf {
+            row_ptr[r + 1] = row_ptr[r] + unique[r] as usize;
+        }
+        let mut col = Vec::with_capacity(row_ptr[nf]);
+        for r in 0..nf {
+            col.extend_from_slice(&raw[ptr[r]..ptr[r] + unique[r] as usize]);
+        }
+        drop(raw);
         let mut pat = Pattern { row_ptr, col, diag: vec![0; nf] };
         for r in 0..nf {
             pat.diag[r] = pat.find(r, r as u32);
