@@ -75,12 +75,41 @@ impl CountingAlloc {
     }
 }
 
-// SAFETY: every call is forwarded to the system allocator unchanged; only counters are updated.
+/// Allocations from this size on ask for transparent huge pages.
+const HUGE_FROM: usize = 4 << 20;
+
+/// Ask the kernel to back the whole 2 MiB pages inside a large allocation with huge pages
+/// (Linux `madvise(MADV_HUGEPAGE)`; where transparent huge pages are enabled for such requests,
+/// the default). A bed of a million particles touches about a gigabyte for the first time: in 4 KiB
+/// pages that is a quarter of a million page faults, a large part of an imported bed's steady ETC.
+/// A no-op elsewhere and for smaller allocations.
+#[inline]
+fn advise_huge(p: *mut u8, size: usize) {
+    #[cfg(target_os = "linux")]
+    if size >= HUGE_FROM {
+        const PAGE: usize = 2 << 20;
+        let start = (p as usize).div_ceil(PAGE) * PAGE;
+        let end = (p as usize + size) / PAGE * PAGE;
+        if end > start {
+            // SAFETY: the range lies inside the allocation just made; the advice changes how its
+            // pages are backed, not their contents.
+            unsafe {
+                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = (p, size);
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; only counters are updated
+// (and large blocks advised to use huge pages, which does not change their contents).
 unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
         let p = unsafe { std::alloc::System.alloc(l) };
         if !p.is_null() {
             Self::grew(l.size());
+            advise_huge(p, l.size());
         }
         p
     }
@@ -88,6 +117,7 @@ unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
         let p = unsafe { std::alloc::System.alloc_zeroed(l) };
         if !p.is_null() {
             Self::grew(l.size());
+            advise_huge(p, l.size());
         }
         p
     }
@@ -100,6 +130,7 @@ unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
         if !q.is_null() {
             if new >= l.size() {
                 Self::grew(new - l.size());
+                advise_huge(q, new);
             } else {
                 HEAP_LIVE.fetch_sub(l.size() - new, std::sync::atomic::Ordering::Relaxed);
             }
