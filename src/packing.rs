@@ -579,7 +579,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         bail!("{}: no particle rows found (expected lines `id x y z radius`)", path.display());
     }
     let mut ids: Vec<i64> = rows.iter().map(|r| r.id).collect();
-    ids.sort_unstable();
+    ids.par_sort_unstable();
     if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
         bail!("{}: particle id {} appears twice (several snapshots, or a merged file?)", path.display(), w[0]);
     }
@@ -609,19 +609,18 @@ pub fn import_packing(
     // Cells of the largest diameter: four times the largest distance the check looks for (about
     // one particle per cell).
     check_no_deep_overlap(&order, &domain, 0.5 * cell, file)?;
-    let mut new = Vec::with_capacity(order.len());
-    for r in order {
-        for w in &domain.walls {
-            if w.distance(r.position) < 0.0 {
-                bail!(
-                    "{}: particle {} at {:?} lies outside the box (behind a wall)",
-                    file.display(),
-                    r.id,
-                    r.position.to_array()
-                );
-            }
-        }
-        new.push(NewParticle {
+    // The first particle behind a wall, in spawning order.
+    if let Some(r) = order.par_iter().find_first(|r| domain.walls.iter().any(|w| w.distance(r.position) < 0.0)) {
+        bail!(
+            "{}: particle {} at {:?} lies outside the box (behind a wall)",
+            file.display(),
+            r.id,
+            r.position.to_array()
+        );
+    }
+    let new: Vec<NewParticle> = order
+        .par_iter()
+        .map(|r| NewParticle {
             shape: r.shape(),
             pose: Pose {
                 position: domain.wrap(r.position),
@@ -631,8 +630,9 @@ pub fn import_packing(
             material,
             density,
             temperature,
-        });
-    }
+        })
+        .collect();
+    drop(order);
     spawn_particles(world, &new);
     Ok(())
 }
@@ -661,11 +661,11 @@ fn check_no_deep_overlap(rows: &[&PackingRow], domain: &Domain, cell: f64, file:
         }
         (i, j, (p.z / cell).floor() as i64)
     };
-    let pos: Vec<DVec3> = rows.iter().map(|r| domain.wrap(r.position)).collect();
+    let pos: Vec<DVec3> = rows.par_iter().map(|r| domain.wrap(r.position)).collect();
     // The particles by cell, on a dense grid over the cells the bed occupies (compressed rows:
     // `start[c]..start[c + 1]` of `members`); a bed too sparse for one (far-flung rows) is checked
     // pair by pair within sorted runs instead.
-    let keys: Vec<(i64, i64, i64)> = pos.iter().map(|p| key(*p)).collect();
+    let keys: Vec<(i64, i64, i64)> = pos.par_iter().map(|p| key(*p)).collect();
     let lo = keys.iter().fold((i64::MAX, i64::MAX, i64::MAX), |a, k| (a.0.min(k.0), a.1.min(k.1), a.2.min(k.2)));
     let hi = keys.iter().fold((i64::MIN, i64::MIN, i64::MIN), |a, k| (a.0.max(k.0), a.1.max(k.1), a.2.max(k.2)));
     // (Far-flung rows saturate the cell keys at the ends of i64: the extents are taken in i128.)
