@@ -642,6 +642,34 @@ fn results_do_not_depend_on_thread_count() {
     assert_eq!(run(1), run(2));
 }
 
+/// A network of at least 65,536 free nodes is renumbered as two halves and the nodes joining
+/// them, and IC(0)'s triangular solves run the halves side by side: the same temperatures with
+/// one thread and with two, and on a uniform lattice the exact linear profile.
+#[test]
+fn a_large_network_solved_in_two_halves() {
+    let (n, m) = (40, 43);
+    let l = lattice(n, m, 1.0, 400.0, 300.0);
+    let sets = [l.vertical, l.lateral];
+    let free = l.fixed.iter().filter(|f| f.is_none()).count();
+    assert!(free >= 65_536, "{free} free nodes: too few for the split");
+    let p = SteadyProblem { n: n * n * m, linear: &sets, radiation: None, fixed: &l.fixed, source: None };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| solve_steady(&p, &SolverOptions::default()).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.method, "pcg-ic0");
+    assert_eq!(one.temperature, two.temperature);
+    let worst = (0..n * n * m)
+        .map(|k| {
+            let z = (k / (n * n)) as f64;
+            (one.temperature[k] - (400.0 - 100.0 * z / (m - 1) as f64)).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-8, "largest departure from the linear profile {worst:e} K");
+    println!("{} iterations, largest departure from the linear profile {worst:.2e} K", one.iterations);
+}
+
 #[test]
 #[ignore]
 fn bench_solver() {

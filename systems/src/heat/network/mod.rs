@@ -253,6 +253,35 @@ struct Network<'a> {
     rad_pos: Vec<(u32, u32)>,
 }
 
+/// Renumber the free nodes of a large network as two halves that no link joins, then the nodes
+/// that join them: the free nodes in their order are cut in the middle; those of the first half
+/// with a link into the second are moved to the end (the separator). The IC(0) triangular solves
+/// then run the halves side by side (the factor of a half has no entry in the other), the
+/// separator before or after them; the numbering, and so every result, does not depend on the
+/// number of threads. Returns where the second half and the separator start.
+fn split_in_two(p: &SteadyProblem, index: &mut [u32], free: &mut Vec<u32>) -> (usize, usize) {
+    let nf = free.len();
+    let half = (nf / 2) as u32;
+    let mut separator = vec![false; nf];
+    for set in p.linear.iter().chain(p.radiation) {
+        for k in 0..set.len() {
+            let (a, b) = (index[set.i[k] as usize], index[set.j[k] as usize]);
+            if a != NONE && b != NONE && (a < half) != (b < half) {
+                separator[a.min(b) as usize] = true;
+            }
+        }
+    }
+    let first: Vec<u32> = (0..half).filter(|&f| !separator[f as usize]).collect();
+    let order: Vec<u32> =
+        first.iter().copied().chain(half..nf as u32).chain((0..half).filter(|&f| separator[f as usize])).collect();
+    let renumbered: Vec<u32> = order.iter().map(|&f| free[f as usize]).collect();
+    for (f, &node) in renumbered.iter().enumerate() {
+        index[node as usize] = f as u32;
+    }
+    *free = renumbered;
+    (first.len(), first.len() + (nf - half as usize))
+}
+
 fn validate_set(set: &LinkSet, n: usize) -> Result<(), SolveError> {
     if set.i.len() != set.g.len() || set.j.len() != set.g.len() {
         return Err(SolveError::InvalidInput(format!(
@@ -368,6 +397,7 @@ impl<'a> Network<'a> {
             }
         }
         let nf = free.len();
+        let split = if nf >= PARALLEL_ROWS { Some(split_in_two(p, &mut index, &mut free)) } else { None };
         // The pattern row by row: the diagonal and both ends of every link between free nodes
         // (counted, placed, then each row sorted and its repeats dropped, in parallel stretches of
         // rows), the same rows a sort of all the entries would give.
@@ -442,7 +472,7 @@ impl<'a> Network<'a> {
             col.extend_from_slice(&raw[ptr[r]..ptr[r] + unique[r] as usize]);
         }
         drop(raw);
-        let mut pat = Pattern { row_ptr, col, diag: vec![0; nf] };
+        let mut pat = Pattern { row_ptr, col, diag: vec![0; nf], split };
         for r in 0..nf {
             pat.diag[r] = pat.find(r, r as u32);
         }

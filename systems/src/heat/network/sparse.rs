@@ -11,6 +11,9 @@ pub(super) struct Pattern {
     pub(super) row_ptr: Vec<usize>,
     pub(super) col: Vec<u32>,
     pub(super) diag: Vec<usize>,
+    /// Rows `0..a` and `a..b` share no entry (two halves), rows `b..` join them (see
+    /// `split_in_two`); `None` for a network solved in one piece.
+    pub(super) split: Option<(usize, usize)>,
 }
 
 impl Pattern {
@@ -65,6 +68,8 @@ pub(super) enum Precond {
         row_ptr: Vec<usize>,
         col: Vec<u32>,
         val: Vec<f64>,
+        /// The pattern's two halves (solved side by side) and separator.
+        split: Option<(usize, usize)>,
     },
 }
 
@@ -92,24 +97,46 @@ impl Precond {
                     *zi = ri * di;
                 }
             }
-            Precond::Ic0 { row_ptr, col, val } => {
+            Precond::Ic0 { row_ptr, col, val, split } => {
                 let n = z.len();
-                // L y = r
-                for i in 0..n {
-                    let (s, e) = (row_ptr[i], row_ptr[i + 1]);
-                    let mut acc = r[i];
-                    for k in s..e - 1 {
-                        acc -= val[k] * z[col[k] as usize];
+                // L y = r over rows `rows`; `z` holds rows and columns from `offset` on.
+                let forward = |rows: std::ops::Range<usize>, z: &mut [f64], offset: usize| {
+                    for i in rows {
+                        let (s, e) = (row_ptr[i], row_ptr[i + 1]);
+                        let mut acc = r[i];
+                        for k in s..e - 1 {
+                            acc -= val[k] * z[col[k] as usize - offset];
+                        }
+                        z[i - offset] = acc / val[e - 1];
                     }
-                    z[i] = acc / val[e - 1];
-                }
-                // Lᵀ z = y, column by column from the last row.
-                for i in (0..n).rev() {
-                    let (s, e) = (row_ptr[i], row_ptr[i + 1]);
-                    let zi = z[i] / val[e - 1];
-                    z[i] = zi;
-                    for k in s..e - 1 {
-                        z[col[k] as usize] -= val[k] * zi;
+                };
+                // Lᵀ z = y, column by column from the last of `rows`.
+                let backward = |rows: std::ops::Range<usize>, z: &mut [f64], offset: usize| {
+                    for i in rows.rev() {
+                        let (s, e) = (row_ptr[i], row_ptr[i + 1]);
+                        let zi = z[i - offset] / val[e - 1];
+                        z[i - offset] = zi;
+                        for k in s..e - 1 {
+                            z[col[k] as usize - offset] -= val[k] * zi;
+                        }
+                    }
+                };
+                match *split {
+                    // The halves side by side, the separator after them (forward) and before
+                    // them (backward): the same operations in the same order as one sweep.
+                    Some((a, b)) => {
+                        {
+                            let (za, zb) = z[..b].split_at_mut(a);
+                            rayon::join(|| forward(0..a, za, 0), || forward(a..b, zb, a));
+                        }
+                        forward(b..n, z, 0);
+                        backward(b..n, z, 0);
+                        let (za, zb) = z[..b].split_at_mut(a);
+                        rayon::join(|| backward(0..a, za, 0), || backward(a..b, zb, a));
+                    }
+                    None => {
+                        forward(0..n, z, 0);
+                        backward(0..n, z, 0);
                     }
                 }
             }
@@ -158,7 +185,7 @@ pub(super) fn ic0(pat: &Pattern, val: &[f64], shift: f64) -> Option<Precond> {
         }
         lv[ei - 1] = d.sqrt();
     }
-    Some(Precond::Ic0 { row_ptr, col, val: lv })
+    Some(Precond::Ic0 { row_ptr, col, val: lv, split: pat.split })
 }
 
 /// Preconditioned CG on the symmetric positive definite `val`; stops when the recursive residual
