@@ -445,15 +445,19 @@ impl ReadState {
                 shown()
             );
         }
-        let nums: Option<Vec<f64>> = self.cols.iter().map(|&c| f[c].parse::<f64>().ok()).collect();
-        let Some(mut v) = nums else {
+        // (In arrays: a row allocates nothing.)
+        let numbers = |cols: &[usize], out: &mut [f64]| {
+            cols.iter().zip(out.iter_mut()).all(|(&c, x)| f[c].parse::<f64>().map(|p| *x = p).is_ok())
+        };
+        let mut v = [0.0; 5];
+        if !numbers(&self.cols, &mut v) {
             bail!(
                 "{}:{}: not a particle row (`{expected}`, numbers) nor a header or comment (`# ...`): `{}`",
                 path.display(),
                 ln + 1,
                 shown()
             );
-        };
+        }
         if !v.iter().all(|x| x.is_finite()) {
             bail!("{}:{}: non-finite value in packing row", path.display(), ln + 1);
         }
@@ -475,10 +479,10 @@ impl ReadState {
             }
         }
         if let Some(e) = row_ell {
-            let w: Option<Vec<f64>> = e.iter().map(|&c| f[c].parse::<f64>().ok().filter(|x| x.is_finite())).collect();
-            let Some(w) = w else {
+            let mut w = [0.0; 7];
+            if !numbers(&e, &mut w) || !w.iter().all(|x| x.is_finite()) {
                 bail!("{}:{}: an ellipsoid row needs finite numbers for a b c qw qx qy qz", path.display(), ln + 1);
-            };
+            }
             let axes = DVec3::new(w[0], w[1], w[2]);
             if axes.min_element() <= 0.0 {
                 bail!("{}:{}: semi-axes must be positive, got {:?}", path.display(), ln + 1, axes.to_array());
