@@ -122,7 +122,9 @@ pub struct SteadyProblem<'a> {
 pub enum Preconditioner {
     /// Diagonal scaling.
     Jacobi,
-    /// Incomplete Cholesky with zero fill (the pattern of the matrix), in the given node order.
+    /// Incomplete Cholesky with zero fill (the pattern of the matrix), in the given node order; a
+    /// network of 65,536 free nodes or more is first renumbered as two halves and the nodes joining
+    /// them, whose triangular solves run side by side.
     #[default]
     Ic0,
 }
