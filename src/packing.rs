@@ -549,15 +549,17 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
         }
     }
     let end = structural_error.as_ref().map_or(lines.len(), |e| e.0);
-    let chunks: Vec<Result<Vec<PackingRow>>> = (0..end)
-        .collect::<Vec<usize>>()
-        .par_chunks(8192)
-        .map(|lns| {
-            let mut out = Vec::with_capacity(lns.len());
+    const STRETCH: usize = 8192;
+    let chunks: Vec<Result<Vec<PackingRow>>> = lines[..end]
+        .par_chunks(STRETCH)
+        .enumerate()
+        .map(|(c, stretch)| {
+            let first = c * STRETCH;
+            let mut out = Vec::with_capacity(stretch.len());
             let mut f: Vec<&str> = Vec::new();
             // The reading state of the first line: the one the last structural line before it left.
-            let mut seg = structural.partition_point(|&s| s < lns[0]);
-            for &ln in lns {
+            let mut seg = structural.partition_point(|&s| s < first);
+            for (ln, line) in (first..).zip(stretch) {
                 while seg < structural.len() && structural[seg] < ln {
                     seg += 1;
                 }
@@ -565,7 +567,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackingRow>> {
                     continue;
                 }
                 let st = if seg == 0 { ReadState::default() } else { states[seg - 1] };
-                if let Some(row) = st.row(lines[ln], ln, &mut f, path)? {
+                if let Some(row) = st.row(line, ln, &mut f, path)? {
                     out.push(row);
                 }
             }

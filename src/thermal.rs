@@ -448,7 +448,13 @@ pub fn run_thermal_with(
     if grew {
         crate::sim::refresh_contacts(&mut sim.world);
     }
-    let (n, lay) = with_snapshot(&mut sim.world, |b, _| (b.len(), layers(b, layers_d)));
+    // The layers and the particles they hold fixed, from one look at the snapshot (the fixed
+    // temperatures are read only once the layers are known to be sound).
+    let (n, lay, fixed) = with_snapshot(&mut sim.world, |b, _| {
+        let lay = layers(b, layers_d);
+        let fixed = lay.fixed_temperatures(b, hot, cold);
+        (b.len(), lay, fixed)
+    });
     if lay.z_cold <= lay.z_hot {
         bail!(
             "Thermal: the bed ({:.4e} m high) is too shallow for two layers of {layers_d} diameters ({:.4e} m each)",
@@ -467,7 +473,6 @@ pub fn run_thermal_with(
             (lay.z_max - lay.z_min) / lay.diameter
         );
     }
-    let fixed = with_snapshot(&mut sim.world, |b, _| lay.fixed_temperatures(b, hot, cold));
     // Initial state: the layers at their temperatures, the rest at the cold temperature (as the
     // LAMMPS protocol); the steady solve does not depend on it.
     let initial: Vec<f64> = fixed.iter().map(|f| f.unwrap_or(cold)).collect();
@@ -598,7 +603,10 @@ pub fn run_thermal_with(
         }
     }
     let solve_time = start.elapsed().as_secs_f64();
-    let mut m = measure(sim, &lay, &fixed, hot, cold, layers_d, profile)?;
+    // Measurement at the final temperatures.
+    crate::sim::refresh_contacts(&mut sim.world);
+    let mut m =
+        with_snapshot(&mut sim.world, |b, world| measure(b, world, &lay, &fixed, hot, cold, layers_d, profile))?;
     // Every registered path has a share, 0 where the scene does not have it.
     for p in registry.paths() {
         m.path_fractions.entry(p).or_insert(serde_json::json!(0.0));
@@ -657,22 +665,6 @@ struct Measurement {
     link_g: serde_json::Map<String, serde_json::Value>,
 }
 
-/// The ETC (mid-plane, bulk gradient, hot layer), the path shares, the balance across planes and
-/// the links of the bed at its final temperatures; writes `profile.csv` when asked.
-fn measure(
-    sim: &mut Simulation,
-    lay: &Layers,
-    fixed: &[Option<f64>],
-    hot: f64,
-    cold: f64,
-    layers_d: f64,
-    profile: Option<&Path>,
-) -> Result<Measurement> {
-    // Measurement at the final temperatures.
-    crate::sim::refresh_contacts(&mut sim.world);
-    with_snapshot(&mut sim.world, |b, world| measure_bed(b, world, lay, fixed, hot, cold, layers_d, profile))
-}
-
 /// `f` of the world's snapshot [`Bodies`] with its poses filled in index order, and of the world:
 /// the snapshot is taken out and put back (a copy would be a bed's worth of memory).
 fn with_snapshot<R>(world: &mut World, f: impl FnOnce(&Bodies, &World) -> R) -> R {
@@ -684,8 +676,11 @@ fn with_snapshot<R>(world: &mut World, f: impl FnOnce(&Bodies, &World) -> R) -> 
     r
 }
 
+/// The ETC (mid-plane, bulk gradient, hot layer), the path shares, the balance across planes and
+/// the links of the bed `b` (with its poses) at its final temperatures; writes `profile.csv` when
+/// asked.
 #[allow(clippy::too_many_arguments)]
-fn measure_bed(
+fn measure(
     b: &Bodies,
     world: &World,
     lay: &Layers,
@@ -697,7 +692,7 @@ fn measure_bed(
 ) -> Result<Measurement> {
     let links = world.resource::<HeatLinks>();
     let t = &b.temperature;
-    let names = set_names(&links);
+    let names = set_names(links);
     let z_mid = 0.5 * (lay.z_hot + lay.z_cold);
     // Every plane the measurement and the profile need, in one pass over the links.
     let zs: Vec<f64> = (0..=20).map(|k| lay.z_hot + (lay.z_cold - lay.z_hot) * k as f64 / 20.0).collect();
@@ -711,10 +706,10 @@ fn measure_bed(
         flows[*k] = f;
     }
     let centre_flows = flows.split_off(1 + zs.len());
-    let mid = flows[0].clone();
+    let mid = &flows[0];
     let q_mid: f64 = mid.iter().sum();
     let mut path_fractions = serde_json::Map::new();
-    for (name, q) in names.iter().zip(&mid) {
+    for (name, q) in names.iter().zip(mid) {
         path_fractions.insert(name.clone(), serde_json::json!(if q_mid != 0.0 { q / q_mid } else { 0.0 }));
     }
     let planes: Vec<f64> = flows[1..].iter().map(|f| f.iter().sum()).collect();
@@ -723,7 +718,7 @@ fn measure_bed(
     let energy_imbalance = if qmean != 0.0 { (qmax - qmin) / qmean.abs() } else { 0.0 };
     // Heat out of the hot layer / into the cold layer: flows across the layer boundaries (links
     // between a fixed and a free or other-layer particle).
-    let (out_hot, into_cold) = layer_flows(&links, t, &fixed, hot, cold);
+    let (out_hot, into_cold) = layer_flows(links, t, fixed, hot, cold);
     let domain = world.resource::<Domain>().clone();
     let area = domain.size.x * domain.size.y;
     let h_span = lay.z_max - lay.z_min - 2.0 * layers_d * lay.diameter;
@@ -763,7 +758,7 @@ fn measure_bed(
         link_g.insert(s.name.clone(), serde_json::json!(g));
     }
     if let Some(path) = profile {
-        write_profile(path, b, &links, fixed, lay, &centre_flows)?;
+        write_profile(path, b, links, fixed, lay, &centre_flows)?;
     }
     Ok(Measurement {
         etc,
