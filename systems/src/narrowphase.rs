@@ -12,6 +12,13 @@
 //!    result does not depend on how long the neighbour skin has kept the pair as a candidate), with
 //!    its multi-start / Perram–Wertheim fallback (counted in [`NarrowphaseStats`]).
 //!
+//! Pairs of prolate spheroids with a warm normal take stage 2 and the first two evaluations of
+//! stage 3 in batches ([`ProlateBatch`]: the bound, the stopping test at the warm normal, one
+//! Newton step and the test there, the curvatures), giving the bits of the scalar path; a pair the
+//! batch does not decide (a second Newton step, a shift, a certificate other than the midpoint)
+//! is solved by the scalar path. The chunk's slots are taken in two passes for that: the skip, the
+//! bounding spheres and the batch's inputs first, then the outcomes and contacts in slot order.
+//!
 //! **Hertz radius held per contact.** The effective radius R* of a touching pair is taken from the
 //! curvatures when the contact forms and held (in [`SlotMemory`], or in the wall contact) while the
 //! contact point stays within the contact diameter 2a = 2√(R* δ) of where it was taken, on both
@@ -49,8 +56,9 @@ use crate::broadphase::{NeighborList, SlotMemory, NEAR_NOT_TOUCHING};
 use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::geometry::convex::{convex_contact_with, convex_plane_contact, Placed};
+use crate::geometry::ellipsoid::{LaneStatus, ProlateBatch, PROLATE_BATCH};
 use crate::geometry::{
-    ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, ShapeMatrices, SupportSeed,
+    ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, LeanContact, ShapeMatrices, SupportSeed,
 };
 use crate::shape::Shape;
 use crate::walls::{Domain, Wall};
@@ -414,6 +422,20 @@ fn pair_outcome(
     // The iteration starts from the support values of the bound.
     let c =
         ellipsoid_pair_lean_seeded(&ei, &bi.matrices, &ej, &bj.matrices, branch, warm, Some(&seed), normal_tolerance);
+    lean_outcome(&c, bi.r_eq, bj.r_eq, near, cap, stats)
+}
+
+/// The outcome of an ellipsoid pair from its solved contact record (and the solve's counts);
+/// `r_eq_i`, `r_eq_j`: the equivalent radii (the cap).
+#[inline(always)]
+fn lean_outcome(
+    c: &LeanContact,
+    r_eq_i: f64,
+    r_eq_j: f64,
+    near: f64,
+    cap: f64,
+    stats: &mut NarrowphaseStats,
+) -> PairOutcome {
     stats.solves += 1;
     stats.iterations += c.iterations as u64;
     stats.fallbacks += c.fallback as u64;
@@ -423,7 +445,7 @@ fn pair_outcome(
     if !c.touching && gap >= near {
         return PairOutcome::Far(c.normal);
     }
-    let r_eff = LazyReff { product: c.relative_curvature[0] * c.relative_curvature[1], cap, ri: bi.r_eq, rj: bj.r_eq };
+    let r_eff = LazyReff { product: c.relative_curvature[0] * c.relative_curvature[1], cap, ri: r_eq_i, rj: r_eq_j };
     if r_eff.capped() {
         stats.capped += 1;
     }
@@ -662,6 +684,56 @@ fn f32_below(x: f64) -> f32 {
     }
 }
 
+/// A candidate pair left for the exact geometry by the narrowphase's first pass.
+struct Pending {
+    k: u32,
+    /// Its lane in the chunk's batched results, or [`NO_LANE`].
+    lane: u32,
+    branch: DVec3,
+    w: Option<DVec3>,
+    was_near: bool,
+}
+
+const NO_LANE: u32 = u32::MAX;
+
+/// Buffers of the narrowphase's two passes over a chunk of slots.
+#[derive(Default)]
+struct Scratch {
+    pending: Vec<Pending>,
+    lanes: Vec<LaneResult>,
+    batch: Box<ProlateBatch>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::Cell<Option<Scratch>> = const { std::cell::Cell::new(None) };
+}
+
+/// One lane's results of a [`ProlateBatch`].
+struct LaneResult {
+    status: LaneStatus,
+    bound: f64,
+    scale: f64,
+    normal: DVec3,
+    lever: DVec3,
+    rel: [f64; 2],
+    surf: [f64; 2],
+}
+
+impl LaneResult {
+    #[inline]
+    fn of(b: &ProlateBatch, l: usize) -> Self {
+        LaneResult {
+            status: b.status(l),
+            bound: b.bound[l],
+            scale: b.scale[l],
+            normal: DVec3::new(b.solved_normal[0][l], b.solved_normal[1][l], b.solved_normal[2][l]),
+            lever: DVec3::new(b.lever[0][l], b.lever[1][l], b.lever[2][l]),
+            rel: [b.rel[0][l], b.rel[1][l]],
+            surf: [b.surf[0][l], b.surf[1][l]],
+        }
+    }
+}
+
 /// Compute the contact list from the neighbour list.
 #[allow(clippy::too_many_arguments)]
 pub fn narrowphase(
@@ -801,6 +873,16 @@ pub fn narrowphase(
     let chunk = |c: usize, out: &mut Vec<Contact>, mut warm: Option<&mut [SlotMemory]>| -> NarrowphaseStats {
         let mut st = NarrowphaseStats::default();
         out.clear();
+        // First pass: the skip, the bounding spheres and the slot memory of each candidate; the
+        // pairs left for the exact geometry in `pending`, in slot order. Pairs of prolate
+        // spheroids with a warm normal go through the batch (their results in `lanes`).
+        // (Scratch kept per thread across steps: fresh buffers of this size would be mapped and
+        // faulted in anew every step.)
+        let mut scratch = SCRATCH.with(|s| s.take()).unwrap_or_default();
+        let Scratch { pending, lanes, batch } = &mut scratch;
+        pending.clear();
+        lanes.clear();
+        let mut filled = 0;
         for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
             let s = &slots[k];
             let (i, j) = (s.i as usize, s.j as usize);
@@ -834,13 +916,36 @@ pub fn narrowphase(
                 let m = &w[k - c * SLOT_CHUNK];
                 (from_f32(m.normal), m.hertz_radius != 0.0)
             });
-            // Sphere pairs: the closed form, inline (the general dispatch is a call).
-            // `lazy`: the effective radius of a non-spherical pair, taken only where used.
-            let (g, lazy) = if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (&shape[i], &shape[j])
+            let mut lane = NO_LANE;
+            if let (Some(n), true, Shape::Ellipsoid { semi_axes: ai }, Shape::Ellipsoid { semi_axes: aj }) =
+                (w, was_near, &shape[i], &shape[j])
             {
-                (sphere_sphere(*ri, *rj, branch), None)
-            } else {
-                match pair_outcome(
+                if let (Some(xi), Some(xj)) = (&body(i).matrices.axial, &body(j).matrices.axial) {
+                    let min_axis = ai.min_element().min(aj.min_element());
+                    batch.set(filled, n, branch, xi, xj, ai.max_element(), aj.max_element(), min_axis);
+                    filled += 1;
+                    lane = (lanes.len() + filled - 1) as u32;
+                    if filled == PROLATE_BATCH {
+                        batch.run(near, normal_tolerance);
+                        lanes.extend((0..filled).map(|l| LaneResult::of(batch, l)));
+                        filled = 0;
+                    }
+                }
+            }
+            pending.push(Pending { k: k as u32, lane, branch, w, was_near });
+        }
+        if filled > 0 {
+            batch.run(near, normal_tolerance);
+            lanes.extend((0..filled).map(|l| LaneResult::of(batch, l)));
+        }
+        // Second pass, in slot order: the outcome of each pending pair, its contact and memory.
+        for p in pending.iter() {
+            let k = p.k as usize;
+            let s = &slots[k];
+            let (i, j) = (s.i as usize, s.j as usize);
+            let (branch, w, was_near) = (p.branch, p.w, p.was_near);
+            let scalar = |st: &mut NarrowphaseStats| {
+                pair_outcome(
                     &shape[i],
                     &shape[j],
                     orient[i],
@@ -853,34 +958,66 @@ pub fn narrowphase(
                     near,
                     cap,
                     normal_tolerance,
-                    &mut st,
-                ) {
-                    PairOutcome::Near { geometry, r_eff } => (geometry, r_eff),
-                    PairOutcome::Rejected { normal, margin, scale } => {
-                        if let Some(wv) = warm.as_deref_mut() {
-                            let m = &mut wv[k - c * SLOT_CHUNK];
-                            m.hertz_radius = 0.0;
-                            if w.is_some() {
-                                if skip_on {
-                                    m.clear_until = proof(i, j, margin, branch.length(), scale);
-                                }
-                            } else {
-                                // The centre line proved it: keep it as the pair's normal, so that
-                                // later bounds are along a fixed direction (and can stand as proofs;
-                                // one that moves with the bodies proves nothing for later steps).
-                                m.normal = to_f32(normal);
+                    st,
+                )
+            };
+            // Sphere pairs: the closed form, inline (the general dispatch is a call).
+            // `lazy`: the effective radius of a non-spherical pair, taken only where used.
+            let outcome = if p.lane != NO_LANE {
+                let r = &lanes[p.lane as usize];
+                let n = w.expect("a batched pair has a warm normal");
+                match r.status {
+                    LaneStatus::Rejected => {
+                        st.rejected += 1;
+                        PairOutcome::Rejected { normal: n, margin: r.bound - near.max(0.0), scale: r.scale }
+                    }
+                    LaneStatus::Solved | LaneStatus::Stepped => {
+                        let c = LeanContact {
+                            touching: r.bound <= 0.0,
+                            gap: r.bound,
+                            normal: r.normal,
+                            lever_i: r.lever,
+                            relative_curvature: r.rel,
+                            surface_curvature: r.surf,
+                            iterations: (r.status == LaneStatus::Stepped) as u32,
+                            fallback: false,
+                            converged: true,
+                        };
+                        lean_outcome(&c, body(i).r_eq, body(j).r_eq, near, cap, &mut st)
+                    }
+                    LaneStatus::Scalar => scalar(&mut st),
+                }
+            } else if let (Shape::Sphere { radius: ri }, Shape::Sphere { radius: rj }) = (&shape[i], &shape[j]) {
+                PairOutcome::Near { geometry: sphere_sphere(*ri, *rj, branch), r_eff: None }
+            } else {
+                scalar(&mut st)
+            };
+            let (g, lazy) = match outcome {
+                PairOutcome::Near { geometry, r_eff } => (geometry, r_eff),
+                PairOutcome::Rejected { normal, margin, scale } => {
+                    if let Some(wv) = warm.as_deref_mut() {
+                        let m = &mut wv[k - c * SLOT_CHUNK];
+                        m.hertz_radius = 0.0;
+                        if w.is_some() {
+                            if skip_on {
+                                m.clear_until = proof(i, j, margin, branch.length(), scale);
                             }
+                        } else {
+                            // The centre line proved it: keep it as the pair's normal, so that
+                            // later bounds are along a fixed direction (and can stand as proofs;
+                            // one that moves with the bodies proves nothing for later steps).
+                            m.normal = to_f32(normal);
                         }
-                        continue;
                     }
-                    PairOutcome::Far(n) => {
-                        if let Some(wv) = warm.as_deref_mut() {
-                            let m = &mut wv[k - c * SLOT_CHUNK];
-                            m.hertz_radius = 0.0;
-                            m.normal = to_f32(n);
-                        }
-                        continue;
+                    continue;
+                }
+                PairOutcome::Far(n) => {
+                    if let Some(wv) = warm.as_deref_mut() {
+                        let m = &mut wv[k - c * SLOT_CHUNK];
+                        m.hertz_radius = 0.0;
+                        m.normal = to_f32(n);
                     }
+                    continue;
                 }
             };
             let fresh = || lazy.map_or(g.r_eff, |l| l.value());
@@ -925,6 +1062,7 @@ pub fn narrowphase(
                 normal_force: 0.0,
             });
         }
+        SCRATCH.with(|s| s.set(Some(scratch)));
         st
     };
     // A bed of spheres only: the candidate pairs in batches (the same results as `chunk`).

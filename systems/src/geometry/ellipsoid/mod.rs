@@ -37,7 +37,9 @@ use glam::{DMat3, DQuat, DVec3};
 use crate::narrowphase::PairGeometry;
 use crate::walls::Wall;
 
+pub mod batch;
 mod pair;
+pub use batch::{LaneStatus, ProlateBatch, PROLATE_BATCH};
 pub use pair::*;
 
 /// An ellipsoid: centre, body→world orientation and semi-axes (a, b, c) along the body x, y, z.

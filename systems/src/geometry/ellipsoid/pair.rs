@@ -55,7 +55,7 @@ impl Axial {
     }
     /// (h(n)², Q n).
     #[inline(always)]
-    fn support_squared(&self, n: DVec3) -> (f64, DVec3) {
+    pub(super) fn support_squared(&self, n: DVec3) -> (f64, DVec3) {
         let un = self.u.dot(n);
         let w = self.q_ax * un;
         (self.q_iso + w * un, self.q_iso * n + w * self.u)
