@@ -56,7 +56,7 @@ use crate::broadphase::{NeighborList, SlotMemory, NEAR_NOT_TOUCHING};
 use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::geometry::convex::{convex_contact_with, convex_plane_contact, Placed};
-use crate::geometry::ellipsoid::{LaneStatus, ProlateBatch, PROLATE_BATCH};
+use crate::geometry::ellipsoid::{Axial, LaneStatus, ProlateBatch, PROLATE_BATCH};
 use crate::geometry::{
     ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, LeanContact, ShapeMatrices, SupportSeed,
 };
@@ -696,6 +696,26 @@ struct Pending {
 
 const NO_LANE: u32 = u32::MAX;
 
+/// What the batch reads of a prolate spheroid, per body and step: 88 bytes, against the 240 of
+/// [`BodyShape`] (whose general matrices a spheroid does not use) and the [`Shape`], for the random
+/// reads of the pair loop; `a_max` = 0 for any other shape.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneBody {
+    pub axial: Axial,
+    /// The largest and the smallest semi-axis [m].
+    pub a_max: f64,
+    pub a_min: f64,
+    /// The equivalent radius [m].
+    pub r_eq: f64,
+}
+
+impl Default for LaneBody {
+    fn default() -> Self {
+        let axial = Axial { u: DVec3::X, axis: 0, q_iso: 0.0, q_ax: 0.0, m_iso: 0.0, m_ax: 0.0 };
+        LaneBody { axial, a_max: 0.0, a_min: 0.0, r_eq: 0.0 }
+    }
+}
+
 /// Buffers of the narrowphase's two passes over a chunk of slots.
 #[derive(Default)]
 struct Scratch {
@@ -746,6 +766,7 @@ pub fn narrowphase(
     mut contacts: ResMut<ContactList>,
     mut wall_contacts: ResMut<WallContactList>,
     mut cache: Local<Vec<BodyShape>>,
+    mut lane_bodies: Local<Vec<LaneBody>>,
     skip: Option<Res<FarPairSkip>>,
     mut ledger: Local<MotionLedger>,
 ) {
@@ -779,7 +800,8 @@ pub fn narrowphase(
                 shape.iter().map(|s| BodyShape { matrices: sphere_stub.matrices, r_eq: s.equivalent_radius() }),
             );
         }
-        cache.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, b)| {
+        lane_bodies.resize(bodies.len(), LaneBody::default());
+        cache.par_iter_mut().zip(lane_bodies.par_iter_mut()).enumerate().with_min_len(256).for_each(|(i, (b, lb))| {
             match shape[i] {
                 Shape::Sphere { radius } => {
                     b.matrices = ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices };
@@ -793,10 +815,21 @@ pub fn narrowphase(
                     None => b.matrices = sphere_stub.matrices,
                 },
             }
+            *lb = match (&b.matrices.axial, &shape[i]) {
+                (Some(axial), Shape::Ellipsoid { semi_axes }) => LaneBody {
+                    axial: *axial,
+                    a_max: semi_axes.max_element(),
+                    a_min: semi_axes.min_element(),
+                    r_eq: b.r_eq,
+                },
+                _ => LaneBody::default(),
+            };
         });
     } else {
         cache.clear();
+        lane_bodies.clear();
     }
+    let lane_bodies = &*lane_bodies;
     let cache = &*cache;
     let body = |i: usize| cache.get(i).unwrap_or(&sphere_stub);
     // Far-pair skip: advance the motion bounds; a reset voids every standing proof.
@@ -917,12 +950,11 @@ pub fn narrowphase(
                 (from_f32(m.normal), m.hertz_radius != 0.0)
             });
             let mut lane = NO_LANE;
-            if let (Some(n), true, Shape::Ellipsoid { semi_axes: ai }, Shape::Ellipsoid { semi_axes: aj }) =
-                (w, was_near, &shape[i], &shape[j])
-            {
-                if let (Some(xi), Some(xj)) = (&body(i).matrices.axial, &body(j).matrices.axial) {
-                    let min_axis = ai.min_element().min(aj.min_element());
-                    batch.set(filled, n, branch, xi, xj, ai.max_element(), aj.max_element(), min_axis);
+            if let (Some(n), true) = (w, was_near) {
+                let (bi, bj) = (&lane_bodies[i], &lane_bodies[j]);
+                if bi.a_max > 0.0 && bj.a_max > 0.0 {
+                    let min_axis = bi.a_min.min(bj.a_min);
+                    batch.set(filled, n, branch, &bi.axial, &bj.axial, bi.a_max, bj.a_max, min_axis);
                     filled += 1;
                     lane = (lanes.len() + filled - 1) as u32;
                     if filled == PROLATE_BATCH {
@@ -983,7 +1015,7 @@ pub fn narrowphase(
                             fallback: false,
                             converged: true,
                         };
-                        lean_outcome(&c, body(i).r_eq, body(j).r_eq, near, cap, &mut st)
+                        lean_outcome(&c, lane_bodies[i].r_eq, lane_bodies[j].r_eq, near, cap, &mut st)
                     }
                     LaneStatus::Scalar => scalar(&mut st),
                 }
