@@ -686,7 +686,10 @@ fn f32_below(x: f64) -> f32 {
 
 /// A candidate pair left for the exact geometry by the narrowphase's first pass.
 struct Pending {
+    /// The slot and its bodies.
     k: u32,
+    i: u32,
+    j: u32,
     /// Its lane in the chunk's batched results, or [`NO_LANE`].
     lane: u32,
     branch: DVec3,
@@ -735,6 +738,8 @@ struct LaneResult {
     scale: f64,
     normal: DVec3,
     lever: DVec3,
+    anchor_i: DVec3,
+    anchor_j: DVec3,
     rel: [f64; 2],
     surf: [f64; 2],
 }
@@ -748,6 +753,8 @@ impl LaneResult {
             scale: b.scale[l],
             normal: DVec3::new(b.solved_normal[0][l], b.solved_normal[1][l], b.solved_normal[2][l]),
             lever: DVec3::new(b.lever[0][l], b.lever[1][l], b.lever[2][l]),
+            anchor_i: DVec3::new(b.anchor_i[0][l], b.anchor_i[1][l], b.anchor_i[2][l]),
+            anchor_j: DVec3::new(b.anchor_j[0][l], b.anchor_j[1][l], b.anchor_j[2][l]),
             rel: [b.rel[0][l], b.rel[1][l]],
             surf: [b.surf[0][l], b.surf[1][l]],
         }
@@ -954,7 +961,8 @@ pub fn narrowphase(
                 let (bi, bj) = (&lane_bodies[i], &lane_bodies[j]);
                 if bi.a_max > 0.0 && bj.a_max > 0.0 {
                     let min_axis = bi.a_min.min(bj.a_min);
-                    batch.set(filled, n, branch, &bi.axial, &bj.axial, bi.a_max, bj.a_max, min_axis);
+                    let (ai, aj) = ((&bi.axial, orient[i]), (&bj.axial, orient[j]));
+                    batch.set(filled, n, branch, ai, aj, bi.a_max, bj.a_max, min_axis);
                     filled += 1;
                     lane = (lanes.len() + filled - 1) as u32;
                     if filled == PROLATE_BATCH {
@@ -964,7 +972,7 @@ pub fn narrowphase(
                     }
                 }
             }
-            pending.push(Pending { k: k as u32, lane, branch, w, was_near });
+            pending.push(Pending { k: k as u32, i: s.i, j: s.j, lane, branch, w, was_near });
         }
         if filled > 0 {
             batch.run(near, normal_tolerance);
@@ -973,8 +981,7 @@ pub fn narrowphase(
         // Second pass, in slot order: the outcome of each pending pair, its contact and memory.
         for p in pending.iter() {
             let k = p.k as usize;
-            let s = &slots[k];
-            let (i, j) = (s.i as usize, s.j as usize);
+            let (i, j) = (p.i as usize, p.j as usize);
             let (branch, w, was_near) = (p.branch, p.w, p.was_near);
             let scalar = |st: &mut NarrowphaseStats| {
                 pair_outcome(
@@ -995,6 +1002,8 @@ pub fn narrowphase(
             };
             // Sphere pairs: the closed form, inline (the general dispatch is a call).
             // `lazy`: the effective radius of a non-spherical pair, taken only where used.
+            // The contact point in the two body frames, where the batch has it.
+            let mut anchors = None;
             let outcome = if p.lane != NO_LANE {
                 let r = &lanes[p.lane as usize];
                 let n = w.expect("a batched pair has a warm normal");
@@ -1004,6 +1013,7 @@ pub fn narrowphase(
                         PairOutcome::Rejected { normal: n, margin: r.bound - near.max(0.0), scale: r.scale }
                     }
                     LaneStatus::Solved | LaneStatus::Stepped => {
+                        anchors = Some((r.anchor_i, r.anchor_j));
                         let c = LeanContact {
                             touching: r.bound <= 0.0,
                             gap: r.bound,
@@ -1060,8 +1070,9 @@ pub fn narrowphase(
                 if g.gap < 0.0 {
                     // Contact point in each body frame; hold R* while it stays within the contact
                     // diameter of where R* was taken (see the module documentation).
-                    let ai = orient[i].inverse() * g.lever_i;
-                    let aj = orient[j].inverse() * (g.lever_i - branch);
+                    let (ai, aj) = anchors.unwrap_or_else(|| {
+                        (orient[i].inverse() * g.lever_i, orient[j].inverse() * (g.lever_i - branch))
+                    });
                     let a2 = 4.0 * m.hertz_radius * -g.gap;
                     if m.hertz_radius > 0.0
                         && (ai - vec_of(m.anchor_i)).length_squared() <= a2
@@ -1082,8 +1093,8 @@ pub fn narrowphase(
                 r_eff = fresh();
             }
             out.push(Contact {
-                i: s.i,
-                j: s.j,
+                i: p.i,
+                j: p.j,
                 slot: k as u32, // < u32::MAX: the broadphase refuses larger lists
                 normal: g.normal,
                 gap: g.gap,

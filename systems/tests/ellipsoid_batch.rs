@@ -67,7 +67,8 @@ fn batched_prolate_pairs_match_the_scalar_solve_bit_for_bit() {
         for (l, (c, (mi, mj))) in cases.iter().zip(&mats).enumerate() {
             let (ai, aj) = (mi.axial.expect("prolate"), mj.axial.expect("prolate"));
             let min_axis = c.ei.semi_axes.min_element().min(c.ej.semi_axes.min_element());
-            batch.set(l, c.warm, c.d, &ai, &aj, c.ei.bounding_radius(), c.ej.bounding_radius(), min_axis);
+            let (bi, bj) = ((&ai, c.ei.orientation), (&aj, c.ej.orientation));
+            batch.set(l, c.warm, c.d, bi, bj, c.ei.bounding_radius(), c.ej.bounding_radius(), min_axis);
         }
         batch.run(near, tolerance);
         for (l, (c, (mi, mj))) in cases.iter().zip(&mats).enumerate() {
@@ -94,6 +95,10 @@ fn batched_prolate_pairs_match_the_scalar_solve_bit_for_bit() {
                     assert_eq!(s.touching, s.gap <= 0.0);
                     assert_eq!(bits(v(&batch.solved_normal)), bits(s.normal), "lane {l}: normal");
                     assert_eq!(bits(v(&batch.lever)), bits(s.lever_i), "lane {l}: lever");
+                    let anchor_i = c.ei.orientation.inverse() * s.lever_i;
+                    let anchor_j = c.ej.orientation.inverse() * (s.lever_i - c.d);
+                    assert_eq!(bits(v(&batch.anchor_i)), bits(anchor_i), "lane {l}: anchor in i");
+                    assert_eq!(bits(v(&batch.anchor_j)), bits(anchor_j), "lane {l}: anchor in j");
                     for k in 0..2 {
                         assert_eq!(batch.rel[k][l].to_bits(), s.relative_curvature[k].to_bits(), "lane {l}: curvature");
                         assert_eq!(batch.surf[k][l].to_bits(), s.surface_curvature[k].to_bits(), "lane {l}: surface");

@@ -12,7 +12,7 @@
 //! part (a Newton step to take, a Levenberg shift, a midpoint outside either body, a deep overlap)
 //! reports [`LaneStatus::Scalar`] and the caller solves that pair by the scalar path.
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 
 use super::{clearly_negative_definite, normalize_near_unit, sym2_values, tangent_form_axial, Axial};
 
@@ -58,6 +58,9 @@ pub struct ProlateBatch {
     pub rj: Lanes,
     /// In: the smallest semi-axis of the two bodies.
     pub min_axis: Lanes,
+    /// In: the orientations of i and j (x, y, z, w of the unit quaternions).
+    pub orient_i: [Lanes; 4],
+    pub orient_j: [Lanes; 4],
     /// Out: the support-distance bound n·d − h_i − h_j along the warm normal (the gap g where solved).
     pub bound: Lanes,
     /// Out (solved): the common normal.
@@ -66,6 +69,10 @@ pub struct ProlateBatch {
     pub scale: Lanes,
     /// Out (solved): the lever of the contact point from c_i, x_i + g n / 2.
     pub lever: [Lanes; 3],
+    /// Out (solved): the contact point in the body frames of i and of j, q_i⁻¹ lever and
+    /// q_j⁻¹ (lever − d).
+    pub anchor_i: [Lanes; 3],
+    pub anchor_j: [Lanes; 3],
     /// Out (solved): the principal relative curvatures of the gap, ascending [1/m].
     pub rel: [Lanes; 2],
     /// Out (solved): √(Gaussian curvature) of surface i and of surface j [1/m].
@@ -91,6 +98,10 @@ impl Default for ProlateBatch {
             ri: [2.0; PROLATE_BATCH],
             rj: [2.0; PROLATE_BATCH],
             min_axis: one,
+            orient_i: [z, z, z, one],
+            orient_j: [z, z, z, one],
+            anchor_i: [z; 3],
+            anchor_j: [z; 3],
             bound: z,
             scale: z,
             solved_normal: [z; 3],
@@ -104,7 +115,7 @@ impl Default for ProlateBatch {
 
 impl ProlateBatch {
     /// Set lane `l`'s inputs: the pair's warm unit normal, branch vector, the two bodies' axial
-    /// forms and their largest and smallest semi-axes.
+    /// forms, their largest and smallest semi-axes and their orientations.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn set(
@@ -112,12 +123,16 @@ impl ProlateBatch {
         l: usize,
         normal: DVec3,
         branch: DVec3,
-        ai: &Axial,
-        aj: &Axial,
+        (ai, qi): (&Axial, DQuat),
+        (aj, qj): (&Axial, DQuat),
         ri: f64,
         rj: f64,
         min_axis: f64,
     ) {
+        for (a, (x, y)) in qi.to_array().into_iter().zip(qj.to_array()).enumerate() {
+            self.orient_i[a][l] = x;
+            self.orient_j[a][l] = y;
+        }
         for a in 0..3 {
             self.normal[a][l] = normal[a];
             self.branch[a][l] = branch[a];
@@ -217,11 +232,16 @@ impl ProlateBatch {
             let (id_i, id_j) = (det_j * p, det_i * p);
             let rel = sym2_values(ci.2 * id_i + cj.2 * id_j, -ci.1 * id_i + -cj.1 * id_j, ci.0 * id_i + cj.0 * id_j);
             let lever = e.xi + 0.5 * g * e.n;
+            let quat = |a: &[Lanes; 4]| DQuat::from_xyzw(a[0][l], a[1][l], a[2][l], a[3][l]);
+            let anchor_i = quat(&self.orient_i).inverse() * lever;
+            let anchor_j = quat(&self.orient_j).inverse() * (lever - d);
             // The bound along the warm normal (the gap where solved).
             self.bound[l] = if rejected { p0.g } else { g };
             self.scale[l] = dl + p0.hi + p0.hj;
             for a in 0..3 {
                 self.lever[a][l] = lever[a];
+                self.anchor_i[a][l] = anchor_i[a];
+                self.anchor_j[a][l] = anchor_j[a];
                 self.solved_normal[a][l] = e.n[a];
             }
             self.rel[0][l] = rel[0];
