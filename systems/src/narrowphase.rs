@@ -56,7 +56,7 @@ use crate::broadphase::{NeighborList, SlotMemory, NEAR_NOT_TOUCHING};
 use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::geometry::convex::{convex_contact_with, convex_plane_contact, Placed};
-use crate::geometry::ellipsoid::{Axial, LaneStatus, ProlateBatch, PROLATE_BATCH};
+use crate::geometry::ellipsoid::{Axial, EllipsoidBatch, LaneForm, LaneStatus, Matrices, PROLATE_BATCH};
 use crate::geometry::{
     ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, LeanContact, ShapeMatrices, SupportSeed,
 };
@@ -690,7 +690,8 @@ struct Pending {
     k: u32,
     i: u32,
     j: u32,
-    /// Its lane in the chunk's batched results, or [`NO_LANE`].
+    /// Its lane in the chunk's batched results (of the general batch with [`GENERAL_LANE`] added),
+    /// or [`NO_LANE`].
     lane: u32,
     branch: DVec3,
     w: Option<DVec3>,
@@ -698,13 +699,14 @@ struct Pending {
 }
 
 const NO_LANE: u32 = u32::MAX;
+const GENERAL_LANE: u32 = 1 << 31;
 
-/// What the batch reads of a prolate spheroid, per body and step: 88 bytes, against the 240 of
-/// [`BodyShape`] (whose general matrices a spheroid does not use) and the [`Shape`], for the random
-/// reads of the pair loop; `a_max` = 0 for any other shape.
+/// What the batch reads of an ellipsoid, per body and step, in its form: for a prolate spheroid
+/// 96 bytes, against the 240 of [`BodyShape`] (whose general matrices a spheroid does not use) and
+/// the [`Shape`], for the random reads of the pair loop.
 #[derive(Clone, Copy, Debug)]
-pub struct LaneBody {
-    pub axial: Axial,
+pub struct LaneBody<F> {
+    pub form: F,
     /// The largest and the smallest semi-axis [m].
     pub a_max: f64,
     pub a_min: f64,
@@ -712,10 +714,90 @@ pub struct LaneBody {
     pub r_eq: f64,
 }
 
-impl Default for LaneBody {
+/// The lane records of the bodies of one form (`None` for a body of another form); empty if the bed
+/// has no body of that form.
+pub type LaneBodies<F> = Vec<Option<LaneBody<F>>>;
+
+/// Fill `out` with the lane records of the bodies whose form `form` gives, in parallel (empty if none
+/// has that form).
+fn lane_bodies<F: LaneForm + Send + Sync>(
+    out: &mut LaneBodies<F>,
+    cache: &[BodyShape],
+    shape: &[Shape],
+    form: impl Fn(&ShapeMatrices) -> Option<F> + Sync,
+) {
+    let any = cache.par_iter().with_min_len(1024).any(|b| form(&b.matrices).is_some());
+    out.clear();
+    if !any {
+        return;
+    }
+    out.resize(cache.len(), None);
+    out.par_iter_mut().zip(cache.par_iter()).zip(shape.par_iter()).with_min_len(256).for_each(|((o, b), s)| {
+        *o = match (form(&b.matrices), s) {
+            (Some(form), Shape::Ellipsoid { semi_axes }) => {
+                Some(LaneBody { form, a_max: semi_axes.max_element(), a_min: semi_axes.min_element(), r_eq: b.r_eq })
+            }
+            _ => None,
+        };
+    });
+}
+
+/// The lane records of bodies i and j if both have the form of `v`.
+#[inline(always)]
+fn both<F>(v: &[Option<LaneBody<F>>], i: usize, j: usize) -> Option<(&LaneBody<F>, &LaneBody<F>)> {
+    match (v.get(i), v.get(j)) {
+        (Some(Some(a)), Some(Some(b))) => Some((a, b)),
+        _ => None,
+    }
+}
+
+/// One form's batch of a chunk: the batch being filled and the results of the lanes run so far,
+/// in the order the pairs were added.
+struct Batcher<F: LaneForm> {
+    batch: Box<EllipsoidBatch<F>>,
+    filled: usize,
+    results: Vec<LaneResult>,
+}
+
+impl<F: LaneForm> Default for Batcher<F> {
     fn default() -> Self {
-        let axial = Axial { u: DVec3::X, axis: 0, q_iso: 0.0, q_ax: 0.0, m_iso: 0.0, m_ax: 0.0 };
-        LaneBody { axial, a_max: 0.0, a_min: 0.0, r_eq: 0.0 }
+        Batcher { batch: Box::default(), filled: 0, results: Vec::new() }
+    }
+}
+
+impl<F: LaneForm> Batcher<F> {
+    fn clear(&mut self) {
+        self.filled = 0;
+        self.results.clear();
+    }
+    /// Add a pair (see [`EllipsoidBatch::set`]); its index in `results` once run.
+    #[inline]
+    fn push(
+        &mut self,
+        n: DVec3,
+        branch: DVec3,
+        (bi, qi): (&LaneBody<F>, DQuat),
+        (bj, qj): (&LaneBody<F>, DQuat),
+        near: f64,
+        tol: f64,
+    ) -> u32 {
+        let min_axis = bi.a_min.min(bj.a_min);
+        self.batch.set(self.filled, n, branch, (&bi.form, qi), (&bj.form, qj), bi.a_max, bj.a_max, min_axis);
+        self.filled += 1;
+        let index = (self.results.len() + self.filled - 1) as u32;
+        if self.filled == PROLATE_BATCH {
+            self.flush(near, tol);
+        }
+        index
+    }
+    /// Run the lanes filled so far.
+    fn flush(&mut self, near: f64, tol: f64) {
+        if self.filled > 0 {
+            self.batch.run(near, tol);
+            let b = &*self.batch;
+            self.results.extend((0..self.filled).map(|l| LaneResult::of(b, l)));
+            self.filled = 0;
+        }
     }
 }
 
@@ -723,15 +805,15 @@ impl Default for LaneBody {
 #[derive(Default)]
 struct Scratch {
     pending: Vec<Pending>,
-    lanes: Vec<LaneResult>,
-    batch: Box<ProlateBatch>,
+    prolate: Batcher<Axial>,
+    general: Batcher<Matrices>,
 }
 
 thread_local! {
     static SCRATCH: std::cell::Cell<Option<Scratch>> = const { std::cell::Cell::new(None) };
 }
 
-/// One lane's results of a [`ProlateBatch`].
+/// One lane's results of an [`EllipsoidBatch`].
 struct LaneResult {
     status: LaneStatus,
     bound: f64,
@@ -746,7 +828,7 @@ struct LaneResult {
 
 impl LaneResult {
     #[inline]
-    fn of(b: &ProlateBatch, l: usize) -> Self {
+    fn of<F: LaneForm>(b: &EllipsoidBatch<F>, l: usize) -> Self {
         LaneResult {
             status: b.status(l),
             bound: b.bound[l],
@@ -773,7 +855,7 @@ pub fn narrowphase(
     mut contacts: ResMut<ContactList>,
     mut wall_contacts: ResMut<WallContactList>,
     mut cache: Local<Vec<BodyShape>>,
-    mut lane_bodies: Local<Vec<LaneBody>>,
+    mut lanes_of: Local<(LaneBodies<Axial>, LaneBodies<Matrices>)>,
     skip: Option<Res<FarPairSkip>>,
     mut ledger: Local<MotionLedger>,
 ) {
@@ -807,8 +889,7 @@ pub fn narrowphase(
                 shape.iter().map(|s| BodyShape { matrices: sphere_stub.matrices, r_eq: s.equivalent_radius() }),
             );
         }
-        lane_bodies.resize(bodies.len(), LaneBody::default());
-        cache.par_iter_mut().zip(lane_bodies.par_iter_mut()).enumerate().with_min_len(256).for_each(|(i, (b, lb))| {
+        cache.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, b)| {
             match shape[i] {
                 Shape::Sphere { radius } => {
                     b.matrices = ShapeMatrices { sphere: Some(radius), ..sphere_stub.matrices };
@@ -822,21 +903,18 @@ pub fn narrowphase(
                     None => b.matrices = sphere_stub.matrices,
                 },
             }
-            *lb = match (&b.matrices.axial, &shape[i]) {
-                (Some(axial), Shape::Ellipsoid { semi_axes }) => LaneBody {
-                    axial: *axial,
-                    a_max: semi_axes.max_element(),
-                    a_min: semi_axes.min_element(),
-                    r_eq: b.r_eq,
-                },
-                _ => LaneBody::default(),
-            };
+        });
+        let (prolate, general) = &mut *lanes_of;
+        lane_bodies(prolate, &cache, shape, |m| m.axial);
+        lane_bodies(general, &cache, shape, |m| {
+            (m.sphere.is_none() && m.axial.is_none()).then_some(Matrices { q: m.q, m: m.m })
         });
     } else {
         cache.clear();
-        lane_bodies.clear();
+        lanes_of.0.clear();
+        lanes_of.1.clear();
     }
-    let lane_bodies = &*lane_bodies;
+    let (prolate, general) = (&lanes_of.0, &lanes_of.1);
     let cache = &*cache;
     let body = |i: usize| cache.get(i).unwrap_or(&sphere_stub);
     // Far-pair skip: advance the motion bounds; a reset voids every standing proof.
@@ -919,10 +997,10 @@ pub fn narrowphase(
         // (Scratch kept per thread across steps: fresh buffers of this size would be mapped and
         // faulted in anew every step.)
         let mut scratch = SCRATCH.with(|s| s.take()).unwrap_or_default();
-        let Scratch { pending, lanes, batch } = &mut scratch;
+        let Scratch { pending, prolate: batch_p, general: batch_g } = &mut scratch;
         pending.clear();
-        lanes.clear();
-        let mut filled = 0;
+        batch_p.clear();
+        batch_g.clear();
         for k in c * SLOT_CHUNK..((c + 1) * SLOT_CHUNK).min(slots.len()) {
             let s = &slots[k];
             let (i, j) = (s.i as usize, s.j as usize);
@@ -958,26 +1036,18 @@ pub fn narrowphase(
             });
             let mut lane = NO_LANE;
             if let (Some(n), true) = (w, was_near) {
-                let (bi, bj) = (&lane_bodies[i], &lane_bodies[j]);
-                if bi.a_max > 0.0 && bj.a_max > 0.0 {
-                    let min_axis = bi.a_min.min(bj.a_min);
-                    let (ai, aj) = ((&bi.axial, orient[i]), (&bj.axial, orient[j]));
-                    batch.set(filled, n, branch, ai, aj, bi.a_max, bj.a_max, min_axis);
-                    filled += 1;
-                    lane = (lanes.len() + filled - 1) as u32;
-                    if filled == PROLATE_BATCH {
-                        batch.run(near, normal_tolerance);
-                        lanes.extend((0..filled).map(|l| LaneResult::of(batch, l)));
-                        filled = 0;
-                    }
+                // Both bodies of one form: prolate spheroids, or general matrices.
+                if let Some((bi, bj)) = both(prolate, i, j) {
+                    lane = batch_p.push(n, branch, (bi, orient[i]), (bj, orient[j]), near, normal_tolerance);
+                } else if let Some((bi, bj)) = both(general, i, j) {
+                    let k = batch_g.push(n, branch, (bi, orient[i]), (bj, orient[j]), near, normal_tolerance);
+                    lane = GENERAL_LANE + k;
                 }
             }
             pending.push(Pending { k: k as u32, i: s.i, j: s.j, lane, branch, w, was_near });
         }
-        if filled > 0 {
-            batch.run(near, normal_tolerance);
-            lanes.extend((0..filled).map(|l| LaneResult::of(batch, l)));
-        }
+        batch_p.flush(near, normal_tolerance);
+        batch_g.flush(near, normal_tolerance);
         // Second pass, in slot order: the outcome of each pending pair, its contact and memory.
         for p in pending.iter() {
             let k = p.k as usize;
@@ -1005,7 +1075,13 @@ pub fn narrowphase(
             // The contact point in the two body frames, where the batch has it.
             let mut anchors = None;
             let outcome = if p.lane != NO_LANE {
-                let r = &lanes[p.lane as usize];
+                let (r, r_eq) = if p.lane >= GENERAL_LANE {
+                    let r_eq = |k: usize| general[k].map_or(0.0, |b| b.r_eq);
+                    (&batch_g.results[(p.lane - GENERAL_LANE) as usize], (r_eq(i), r_eq(j)))
+                } else {
+                    let r_eq = |k: usize| prolate[k].map_or(0.0, |b| b.r_eq);
+                    (&batch_p.results[p.lane as usize], (r_eq(i), r_eq(j)))
+                };
                 let n = w.expect("a batched pair has a warm normal");
                 match r.status {
                     LaneStatus::Rejected => {
@@ -1025,7 +1101,7 @@ pub fn narrowphase(
                             fallback: false,
                             converged: true,
                         };
-                        lean_outcome(&c, lane_bodies[i].r_eq, lane_bodies[j].r_eq, near, cap, &mut st)
+                        lean_outcome(&c, r_eq.0, r_eq.1, near, cap, &mut st)
                     }
                     LaneStatus::Scalar => scalar(&mut st),
                 }

@@ -1,19 +1,20 @@
-//! The batched warm-started solve of prolate-spheroid pairs ([`ProlateBatch`]) against the scalar
-//! solve it stands in for (`ellipsoid_pair_lean_seeded` from the same warm normal, as the
+//! The batched warm-started solve of ellipsoid pairs (`ProlateBatch` for prolate spheroids,
+//! `GeneralBatch` for oblate spheroids and triaxial ellipsoids) against the scalar solve it
+//! stands in for (`ellipsoid_pair_lean_seeded` from the same warm normal, as the
 //! narrowphase calls it): every lane it decides must give the same bits, and it must decide the
 //! common cases (rejected, solved at the warm normal, solved after one Newton step).
 
 mod common;
 
 use common::Rng;
-use thermobed_systems::geometry::ellipsoid::{LaneStatus, ProlateBatch, PROLATE_BATCH};
+use thermobed_systems::geometry::ellipsoid::{Axial, EllipsoidBatch, LaneForm, LaneStatus, Matrices, PROLATE_BATCH};
 use thermobed_systems::geometry::{
     ellipsoid_pair_lean, ellipsoid_pair_lean_seeded, Ellipsoid, ShapeMatrices, SupportSeed,
 };
 use thermobed_systems::glam::{DQuat, DVec3};
 
-/// A random pair of prolate spheroids (aspect ratios 1.2–4, sizes within a factor 2) in the frame
-/// of centre i, from overlapping to a little beyond the recorded gap, with a warm normal turned away
+/// A random pair of ellipsoids of one kind (aspect ratios 1.2–4, sizes within a factor 2) in the
+/// frame of centre i, from overlapping to a little beyond the recorded gap, with a warm normal turned away
 /// from the common normal by 1e-10 to 1e-2 rad.
 struct Case {
     ei: Ellipsoid,
@@ -22,9 +23,24 @@ struct Case {
     warm: DVec3,
 }
 
-fn prolate(rng: &mut Rng) -> DVec3 {
+#[derive(Clone, Copy)]
+enum Kind {
+    Prolate,
+    Oblate,
+    Triaxial,
+}
+
+fn semi_axes(rng: &mut Rng, kind: Kind) -> DVec3 {
     let b = 0.5e-3 * (1.0 + rng.next());
-    let a = b * (1.2 + 2.8 * rng.next());
+    let ratio = 1.2 + 2.8 * rng.next();
+    let a = match kind {
+        Kind::Prolate => b * ratio,
+        Kind::Oblate => b / ratio,
+        Kind::Triaxial => {
+            let c = b * (1.0 + 0.8 * rng.next());
+            return DVec3::new(b / ratio, b, c);
+        }
+    };
     // The long axis along a random body axis (the axial form takes any).
     match (3.0 * rng.next()) as usize {
         0 => DVec3::new(a, b, b),
@@ -33,8 +49,8 @@ fn prolate(rng: &mut Rng) -> DVec3 {
     }
 }
 
-fn case(rng: &mut Rng) -> Case {
-    let (si, sj) = (prolate(rng), prolate(rng));
+fn case(rng: &mut Rng, kind: Kind) -> Case {
+    let (si, sj) = (semi_axes(rng, kind), semi_axes(rng, kind));
     let (qi, qj): (DQuat, DQuat) = (rng.quat(), rng.quat());
     let dir = rng.unit();
     // Centre distance between the smallest and the largest sum of semi-axes, and a bit beyond.
@@ -53,21 +69,23 @@ fn case(rng: &mut Rng) -> Case {
     Case { ei, ej, d, warm }
 }
 
-#[test]
-fn batched_prolate_pairs_match_the_scalar_solve_bit_for_bit() {
-    let mut rng = Rng(0x5eed_ba7c);
+/// Run `rounds` batches of random pairs of `kind` through the batch of form `F` (`form` takes it
+/// from the shape matrices) and check every lane against the scalar solve; the counts of the
+/// outcomes (rejected, solved, solved after one step, left to the scalar path).
+fn check<F: LaneForm>(kind: Kind, seed: u64, form: impl Fn(&ShapeMatrices) -> Option<F>) -> [usize; 4] {
+    let mut rng = Rng(seed);
     let tolerance = 1e-6;
     let near = 0.05e-3;
     let mut counts = [0usize; 4];
     for _ in 0..400 {
-        let cases: Vec<Case> = (0..PROLATE_BATCH).map(|_| case(&mut rng)).collect();
-        let mut batch = ProlateBatch::default();
+        let cases: Vec<Case> = (0..PROLATE_BATCH).map(|_| case(&mut rng, kind)).collect();
+        let mut batch = EllipsoidBatch::<F>::default();
         let mats: Vec<(ShapeMatrices, ShapeMatrices)> =
             cases.iter().map(|c| (ShapeMatrices::of(&c.ei), ShapeMatrices::of(&c.ej))).collect();
         for (l, (c, (mi, mj))) in cases.iter().zip(&mats).enumerate() {
-            let (ai, aj) = (mi.axial.expect("prolate"), mj.axial.expect("prolate"));
+            let (fi, fj) = (form(mi).expect("the batch's form"), form(mj).expect("the batch's form"));
             let min_axis = c.ei.semi_axes.min_element().min(c.ej.semi_axes.min_element());
-            let (bi, bj) = ((&ai, c.ei.orientation), (&aj, c.ej.orientation));
+            let (bi, bj) = ((&fi, c.ei.orientation), (&fj, c.ej.orientation));
             batch.set(l, c.warm, c.d, bi, bj, c.ei.bounding_radius(), c.ej.bounding_radius(), min_axis);
         }
         batch.run(near, tolerance);
@@ -111,12 +129,29 @@ fn batched_prolate_pairs_match_the_scalar_solve_bit_for_bit() {
             }
         }
     }
+    counts
+}
+
+/// Each outcome occurs often: the cases span them (a guard against a batch that decides nothing).
+fn assert_spread(what: &str, counts: [usize; 4]) {
     println!(
-        "rejected {}, solved {}, after one step {}, left to the scalar path {}",
+        "{what}: rejected {}, solved {}, after one step {}, left to the scalar path {}",
         counts[0], counts[1], counts[2], counts[3]
     );
-    // Each outcome occurs often: the cases span them (a guard against a batch that decides nothing).
-    for (k, what) in ["rejected", "solved", "solved after one step", "left to the scalar path"].iter().enumerate() {
-        assert!(counts[k] >= 100, "only {} lanes {what} of {}", counts[k], 400 * PROLATE_BATCH);
+    for (k, outcome) in ["rejected", "solved", "solved after one step", "left to the scalar path"].iter().enumerate() {
+        assert!(counts[k] >= 100, "{what}: only {} lanes {outcome} of {}", counts[k], 400 * PROLATE_BATCH);
     }
+}
+
+#[test]
+fn batched_prolate_pairs_match_the_scalar_solve_bit_for_bit() {
+    let counts = check::<Axial>(Kind::Prolate, 0x5eed_ba7c, |m| m.axial);
+    assert_spread("prolate", counts);
+}
+
+#[test]
+fn batched_oblate_and_triaxial_pairs_match_the_scalar_solve_bit_for_bit() {
+    let general = |m: &ShapeMatrices| (m.sphere.is_none() && m.axial.is_none()).then_some(Matrices { q: m.q, m: m.m });
+    assert_spread("oblate", check::<Matrices>(Kind::Oblate, 0x0b1a_7e5e, general));
+    assert_spread("triaxial", check::<Matrices>(Kind::Triaxial, 0x7a1a_c5a1, general));
 }

@@ -1,22 +1,27 @@
-//! Warm-started pairs of prolate spheroids in batches.
+//! Warm-started ellipsoid pairs in batches.
 //!
 //! In a slowly moving bed most ellipsoid pairs within the recorded gap start the common-normal
 //! solve of [`ellipsoid_pair_lean_seeded`](super::ellipsoid_pair_lean_seeded) from last step's
 //! normal and stop there: the support-distance bound along it, one Hessian, a Newton step short
-//! enough to stop at once, the midpoint test of overlap and the curvature tensors. [`ProlateBatch`]
-//! does exactly that straight-line part for [`PROLATE_BATCH`] pairs of prolate spheroids (the axial
-//! form [`Axial`]) at once, one array per quantity, in a branch-free lane loop that compiles to packed
+//! enough to stop at once, the midpoint test of overlap and the curvature tensors. [`EllipsoidBatch`]
+//! does exactly that straight-line part, and one Newton step where the warm normal is not close
+//! enough, for [`PROLATE_BATCH`] pairs at once, one array per quantity, in a branch-free lane loop that compiles to packed
 //! arithmetic (AVX2 where the processor has it, checked at run time). Each lane performs the
 //! operations of the scalar path in the same order (no fused multiply-adds; square roots and
 //! divisions are correctly rounded), so its results are the same bits. A lane that would leave that
 //! part (a Newton step to take, a Levenberg shift, a midpoint outside either body, a deep overlap)
 //! reports [`LaneStatus::Scalar`] and the caller solves that pair by the scalar path.
+//!
+//! The two bodies of a pair have the same form ([`LaneForm`]): both prolate spheroids in the axial
+//! form [`Axial`] ([`ProlateBatch`]), or both with general support and shape matrices
+//! ([`Matrices`]: oblate spheroids, triaxial ellipsoids; [`GeneralBatch`]), as the scalar path
+//! takes them.
 
-use glam::{DQuat, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 
-use super::{clearly_negative_definite, normalize_near_unit, sym2_values, tangent_form_axial, Axial};
+use super::{clearly_negative_definite, normalize_near_unit, sym2_values, tangent_form, tangent_form_axial, Axial};
 
-/// Pairs per [`ProlateBatch`].
+/// Pairs per [`EllipsoidBatch`].
 pub const PROLATE_BATCH: usize = 8;
 
 type Lanes = [f64; PROLATE_BATCH];
@@ -35,24 +40,145 @@ pub enum LaneStatus {
     Scalar,
 }
 
-/// Inputs and outputs of [`PROLATE_BATCH`] pairs of prolate spheroids i, j in the frame of centre i,
-/// each solved from its warm normal. Unused lanes hold harmless values (the default: two unit
-/// spheroids of aspect ratio 2 side by side).
+/// The support and shape matrices of a body, for [`LaneForm`] (see [`super::ShapeMatrices`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Matrices {
+    pub q: DMat3,
+    pub m: DMat3,
+}
+
+/// A form of the two bodies of a batched pair: the support function's square and Q n, the tangent
+/// form of Q and the interior test, by the operations of the scalar path for that form.
+pub trait LaneForm: Copy {
+    /// The forms of both bodies of every lane, one array per quantity.
+    type Lanes: Clone + std::fmt::Debug;
+    /// Lanes of two harmless bodies (for unused lanes): two spheroids of semi-axes 2, 1, 1 (or the
+    /// matrices of such a spheroid along x).
+    fn default_lanes() -> Self::Lanes;
+    fn put(lanes: &mut Self::Lanes, l: usize, i: &Self, j: &Self);
+    fn get(lanes: &Self::Lanes, l: usize) -> (Self, Self);
+    /// (h(n)², Q n) along the unit `n`.
+    fn support_squared(&self, n: DVec3) -> (f64, DVec3);
+    /// (t1ᵀQt1, t1ᵀQt2, t2ᵀQt2).
+    fn tangent_q(&self, t1: DVec3, t2: DVec3) -> (f64, f64, f64);
+    /// pᵀ M p < 1 (`p` from the body's centre).
+    fn inside(&self, p: DVec3) -> bool;
+}
+
+/// [`Axial`] forms of both bodies: axes, (b², a² − b²) and (b⁻², a⁻² − b⁻²).
+#[derive(Clone, Debug)]
+pub struct AxialLanes {
+    pub u: [[Lanes; 3]; 2],
+    pub q: [[Lanes; 2]; 2],
+    pub m: [[Lanes; 2]; 2],
+}
+
+impl LaneForm for Axial {
+    type Lanes = AxialLanes;
+    fn default_lanes() -> AxialLanes {
+        let (z, one) = ([0.0; PROLATE_BATCH], [1.0; PROLATE_BATCH]);
+        AxialLanes { u: [[one, z, z]; 2], q: [[one, [3.0; PROLATE_BATCH]]; 2], m: [[one, [-0.75; PROLATE_BATCH]]; 2] }
+    }
+    #[inline(always)]
+    fn put(lanes: &mut AxialLanes, l: usize, i: &Axial, j: &Axial) {
+        for (b, x) in [i, j].into_iter().enumerate() {
+            for a in 0..3 {
+                lanes.u[b][a][l] = x.u[a];
+            }
+            lanes.q[b][0][l] = x.q_iso;
+            lanes.q[b][1][l] = x.q_ax;
+            lanes.m[b][0][l] = x.m_iso;
+            lanes.m[b][1][l] = x.m_ax;
+        }
+    }
+    #[inline(always)]
+    fn get(lanes: &AxialLanes, l: usize) -> (Axial, Axial) {
+        let body = |b: usize| Axial {
+            u: DVec3::new(lanes.u[b][0][l], lanes.u[b][1][l], lanes.u[b][2][l]),
+            axis: 0,
+            q_iso: lanes.q[b][0][l],
+            q_ax: lanes.q[b][1][l],
+            m_iso: lanes.m[b][0][l],
+            m_ax: lanes.m[b][1][l],
+        };
+        (body(0), body(1))
+    }
+    #[inline(always)]
+    fn support_squared(&self, n: DVec3) -> (f64, DVec3) {
+        Axial::support_squared(self, n)
+    }
+    #[inline(always)]
+    fn tangent_q(&self, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+        tangent_form_axial(self.u, self.q_iso, self.q_ax, t1, t2)
+    }
+    #[inline(always)]
+    fn inside(&self, p: DVec3) -> bool {
+        let uv = self.u.dot(p);
+        self.m_iso * p.length_squared() + self.m_ax * uv * uv < 1.0
+    }
+}
+
+/// [`Matrices`] of both bodies, column-major.
+#[derive(Clone, Debug)]
+pub struct MatrixLanes {
+    pub q: [[Lanes; 9]; 2],
+    pub m: [[Lanes; 9]; 2],
+}
+
+impl LaneForm for Matrices {
+    type Lanes = MatrixLanes;
+    fn default_lanes() -> MatrixLanes {
+        let (z, one) = ([0.0; PROLATE_BATCH], [1.0; PROLATE_BATCH]);
+        let diag = |a: [f64; PROLATE_BATCH]| [a, z, z, z, one, z, z, z, one];
+        MatrixLanes { q: [diag([4.0; PROLATE_BATCH]); 2], m: [diag([0.25; PROLATE_BATCH]); 2] }
+    }
+    #[inline(always)]
+    fn put(lanes: &mut MatrixLanes, l: usize, i: &Matrices, j: &Matrices) {
+        for (b, x) in [i, j].into_iter().enumerate() {
+            for (k, (q, m)) in x.q.to_cols_array().into_iter().zip(x.m.to_cols_array()).enumerate() {
+                lanes.q[b][k][l] = q;
+                lanes.m[b][k][l] = m;
+            }
+        }
+    }
+    #[inline(always)]
+    fn get(lanes: &MatrixLanes, l: usize) -> (Matrices, Matrices) {
+        let mat = |a: &[Lanes; 9]| DMat3::from_cols_array(&std::array::from_fn(|k| a[k][l]));
+        let body = |b: usize| Matrices { q: mat(&lanes.q[b]), m: mat(&lanes.m[b]) };
+        (body(0), body(1))
+    }
+    #[inline(always)]
+    fn support_squared(&self, n: DVec3) -> (f64, DVec3) {
+        let qn = self.q * n;
+        (n.dot(qn), qn)
+    }
+    #[inline(always)]
+    fn tangent_q(&self, t1: DVec3, t2: DVec3) -> (f64, f64, f64) {
+        tangent_form(&self.q, t1, t2)
+    }
+    #[inline(always)]
+    fn inside(&self, p: DVec3) -> bool {
+        p.dot(self.m * p) < 1.0
+    }
+}
+
+/// Batches of prolate-spheroid pairs.
+pub type ProlateBatch = EllipsoidBatch<Axial>;
+/// Batches of pairs of ellipsoids with general matrices (oblate spheroids, triaxial ellipsoids).
+pub type GeneralBatch = EllipsoidBatch<Matrices>;
+
+/// Inputs and outputs of [`PROLATE_BATCH`] ellipsoid pairs i, j in the frame of centre i, each
+/// solved from its warm normal. Unused lanes hold harmless values (the default: two spheroids of
+/// semi-axes 2, 1, 1 side by side).
 #[derive(Clone, Debug)]
 #[repr(C, align(64))]
-pub struct ProlateBatch {
+pub struct EllipsoidBatch<F: LaneForm> {
     /// In: the warm unit normal from i to j.
     pub normal: [Lanes; 3],
     /// In: the branch vector c_j − c_i.
     pub branch: [Lanes; 3],
-    /// In: the axes u of i and j (unit, world frame).
-    pub ui: [Lanes; 3],
-    pub uj: [Lanes; 3],
-    /// In: (b², a² − b²) and (b⁻², a⁻² − b⁻²) of i and of j (see [`Axial`]).
-    pub qi: [Lanes; 2],
-    pub qj: [Lanes; 2],
-    pub mi: [Lanes; 2],
-    pub mj: [Lanes; 2],
+    /// In: the forms of i and of j.
+    pub forms: F::Lanes,
     /// In: the largest semi-axis of i and of j (the bounding radii).
     pub ri: Lanes,
     pub rj: Lanes,
@@ -82,19 +208,14 @@ pub struct ProlateBatch {
     code: [u64; PROLATE_BATCH],
 }
 
-impl Default for ProlateBatch {
+impl<F: LaneForm> Default for EllipsoidBatch<F> {
     fn default() -> Self {
         let z = [0.0; PROLATE_BATCH];
         let one = [1.0; PROLATE_BATCH];
-        ProlateBatch {
+        EllipsoidBatch {
             normal: [z, z, one],
             branch: [z, z, [4.0; PROLATE_BATCH]],
-            ui: [one, z, z],
-            uj: [one, z, z],
-            qi: [one, [3.0; PROLATE_BATCH]],
-            qj: [one, [3.0; PROLATE_BATCH]],
-            mi: [one, [-0.75; PROLATE_BATCH]],
-            mj: [one, [-0.75; PROLATE_BATCH]],
+            forms: F::default_lanes(),
             ri: [2.0; PROLATE_BATCH],
             rj: [2.0; PROLATE_BATCH],
             min_axis: one,
@@ -113,7 +234,7 @@ impl Default for ProlateBatch {
     }
 }
 
-impl ProlateBatch {
+impl<F: LaneForm> EllipsoidBatch<F> {
     /// Set lane `l`'s inputs: the pair's warm unit normal, branch vector, the two bodies' axial
     /// forms, their largest and smallest semi-axes and their orientations.
     #[allow(clippy::too_many_arguments)]
@@ -123,8 +244,8 @@ impl ProlateBatch {
         l: usize,
         normal: DVec3,
         branch: DVec3,
-        (ai, qi): (&Axial, DQuat),
-        (aj, qj): (&Axial, DQuat),
+        (fi, qi): (&F, DQuat),
+        (fj, qj): (&F, DQuat),
         ri: f64,
         rj: f64,
         min_axis: f64,
@@ -136,17 +257,8 @@ impl ProlateBatch {
         for a in 0..3 {
             self.normal[a][l] = normal[a];
             self.branch[a][l] = branch[a];
-            self.ui[a][l] = ai.u[a];
-            self.uj[a][l] = aj.u[a];
         }
-        self.qi[0][l] = ai.q_iso;
-        self.qi[1][l] = ai.q_ax;
-        self.qj[0][l] = aj.q_iso;
-        self.qj[1][l] = aj.q_ax;
-        self.mi[0][l] = ai.m_iso;
-        self.mi[1][l] = ai.m_ax;
-        self.mj[0][l] = aj.m_iso;
-        self.mj[1][l] = aj.m_ax;
+        F::put(&mut self.forms, l, fi, fj);
         self.ri[l] = ri;
         self.rj[l] = rj;
         self.min_axis[l] = min_axis;
@@ -187,16 +299,7 @@ impl ProlateBatch {
         for l in 0..PROLATE_BATCH {
             let v = |a: &[Lanes; 3]| DVec3::new(a[0][l], a[1][l], a[2][l]);
             let (n, d) = (v(&self.normal), v(&self.branch));
-            let axial = |u: DVec3, q: &[Lanes; 2], m: &[Lanes; 2]| Axial {
-                u,
-                axis: 0,
-                q_iso: q[0][l],
-                q_ax: q[1][l],
-                m_iso: m[0][l],
-                m_ax: m[1][l],
-            };
-            let ai = axial(v(&self.ui), &self.qi, &self.mi);
-            let aj = axial(v(&self.uj), &self.qj, &self.mj);
+            let (ai, aj) = F::get(&self.forms, l);
             let dl = d.length();
             let scale = dl + self.ri[l] + self.rj[l];
             let tol = 1e-12 * scale;
@@ -216,13 +319,9 @@ impl ProlateBatch {
             let e = if p0.done { p0 } else { p1 };
             // Overlap certified by a separating plane or the midpoint (the first two tests of
             // `ellipsoid_pair_lean_seeded`; a lane needing the others goes to the scalar path).
-            let inside = |a: &Axial, p: DVec3| {
-                let uv = a.u.dot(p);
-                a.m_iso * p.length_squared() + a.m_ax * uv * uv < 1.0
-            };
             let g = e.g;
             let mid = 0.5 * (e.xi + e.xj);
-            let certified = (g > 0.0) | (inside(&ai, mid - DVec3::ZERO) & inside(&aj, mid - d));
+            let certified = (g > 0.0) | (ai.inside(mid - DVec3::ZERO) & aj.inside(mid - d));
             let deep = g < -0.5 * self.min_axis[l];
             // The curvature tensors: the inverses of the two radii tensors.
             let (ci, cj) = (e.ci, e.cj);
@@ -268,8 +367,8 @@ impl ProlateBatch {
 /// g(n) and the support points (`SupportSeed::of`, `eval_with`), the tangent gradient, the support
 /// Hessians and the Newton step, with its stopping test (gradient `tol`, step `step_tol`).
 #[inline(always)]
-fn pass(ai: &Axial, aj: &Axial, d: DVec3, n: DVec3, tol: f64, step_tol: f64) -> Pass {
-    let support = |a: &Axial| {
+fn pass<F: LaneForm>(ai: &F, aj: &F, d: DVec3, n: DVec3, tol: f64, step_tol: f64) -> Pass {
+    let support = |a: &F| {
         let (h2, qn) = a.support_squared(n);
         let h = h2.sqrt();
         (h, qn, h * (1.0 / h2))
@@ -281,9 +380,9 @@ fn pass(ai: &Axial, aj: &Axial, d: DVec3, n: DVec3, tol: f64, step_tol: f64) -> 
     let (t1, t2) = n.any_orthonormal_pair();
     let r = xj - xi;
     let (g1, g2) = (r.dot(t1), r.dot(t2));
-    let hess = |a: &Axial, ih: f64, s: DVec3| {
+    let hess = |a: &F, ih: f64, s: DVec3| {
         let (s1, s2) = (s.dot(t1), s.dot(t2));
-        let (q11, q12, q22) = tangent_form_axial(a.u, a.q_iso, a.q_ax, t1, t2);
+        let (q11, q12, q22) = a.tangent_q(t1, t2);
         ((q11 - s1 * s1) * ih, (q12 - s1 * s2) * ih, (q22 - s2 * s2) * ih)
     };
     let ci = hess(ai, ihi, si);

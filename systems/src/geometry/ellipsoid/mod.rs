@@ -39,7 +39,7 @@ use crate::walls::Wall;
 
 pub mod batch;
 mod pair;
-pub use batch::{LaneStatus, ProlateBatch, PROLATE_BATCH};
+pub use batch::{EllipsoidBatch, GeneralBatch, LaneForm, LaneStatus, Matrices, ProlateBatch, PROLATE_BATCH};
 pub use pair::*;
 
 /// An ellipsoid: centre, body→world orientation and semi-axes (a, b, c) along the body x, y, z.
