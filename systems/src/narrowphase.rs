@@ -718,20 +718,25 @@ pub struct LaneBody<F> {
 /// has no body of that form.
 pub type LaneBodies<F> = Vec<Option<LaneBody<F>>>;
 
-/// Fill `out` with the lane records of the bodies whose form `form` gives, in parallel (empty if none
-/// has that form).
+/// Fill `out` with the lane records of the bodies whose form `form` gives, in parallel. `sized`: the
+/// bodies' shapes are those of the last call, so `out` is empty if and only if no body has that
+/// form; otherwise that is found out first.
 fn lane_bodies<F: LaneForm + Send + Sync>(
     out: &mut LaneBodies<F>,
+    sized: bool,
     cache: &[BodyShape],
     shape: &[Shape],
     form: impl Fn(&ShapeMatrices) -> Option<F> + Sync,
 ) {
-    let any = cache.par_iter().with_min_len(1024).any(|b| form(&b.matrices).is_some());
-    out.clear();
-    if !any {
+    if !sized {
+        out.clear();
+        if cache.par_iter().with_min_len(1024).any(|b| form(&b.matrices).is_some()) {
+            out.resize(cache.len(), None);
+        }
+    }
+    if out.is_empty() {
         return;
     }
-    out.resize(cache.len(), None);
     out.par_iter_mut().zip(cache.par_iter()).zip(shape.par_iter()).with_min_len(256).for_each(|((o, b), s)| {
         *o = match (form(&b.matrices), s) {
             (Some(form), Shape::Ellipsoid { semi_axes }) => {
@@ -905,8 +910,8 @@ pub fn narrowphase(
             }
         });
         let (prolate, general) = &mut *lanes_of;
-        lane_bodies(prolate, &cache, shape, |m| m.axial);
-        lane_bodies(general, &cache, shape, |m| {
+        lane_bodies(prolate, keep, &cache, shape, |m| m.axial);
+        lane_bodies(general, keep, &cache, shape, |m| {
             (m.sphere.is_none() && m.axial.is_none()).then_some(Matrices { q: m.q, m: m.m })
         });
     } else {
