@@ -45,6 +45,14 @@ const LANES: usize = 32;
 /// bits (no fused multiply-adds; square roots and divisions are correctly rounded).
 #[repr(C, align(64))]
 struct SphereLanes {
+    mo: Motion,
+    inertia: [f64; LANES],
+}
+
+/// The state and loads of [`LANES`] particles, one array per quantity (the part every batch of
+/// the integration has).
+#[repr(C, align(64))]
+struct Motion {
     position: [[f64; LANES]; 3],
     orientation: [[f64; LANES]; 4],
     linear: [[f64; LANES]; 3],
@@ -52,7 +60,52 @@ struct SphereLanes {
     force: [[f64; LANES]; 3],
     torque: [[f64; LANES]; 3],
     mass: [f64; LANES],
-    inertia: [f64; LANES],
+}
+
+impl Motion {
+    fn new() -> Self {
+        let z = [0.0; LANES];
+        Motion {
+            position: [z; 3],
+            orientation: [z; 4],
+            linear: [z; 3],
+            angular: [z; 3],
+            force: [z; 3],
+            torque: [z; 3],
+            mass: z,
+        }
+    }
+
+    /// Lane `k` from a particle.
+    #[inline]
+    fn load(&mut self, k: usize, pose: &Pose, vel: &Velocity, mp: &MassProps, acc: &Accumulators) {
+        for d in 0..3 {
+            self.position[d][k] = pose.position[d];
+            self.linear[d][k] = vel.linear[d];
+            self.angular[d][k] = vel.angular[d];
+            self.force[d][k] = acc.force[d];
+            self.torque[d][k] = acc.torque[d];
+        }
+        let q = pose.orientation;
+        [self.orientation[0][k], self.orientation[1][k], self.orientation[2][k], self.orientation[3][k]] =
+            [q.x, q.y, q.z, q.w];
+        self.mass[k] = mp.mass;
+    }
+
+    /// Lane `k` back into the particle, its position wrapped into the periodic box.
+    #[inline]
+    fn store(&self, k: usize, pose: &mut Pose, vel: &mut Velocity, domain: &Domain) {
+        let v3 = |a: &[[f64; LANES]; 3]| DVec3::new(a[0][k], a[1][k], a[2][k]);
+        vel.linear = v3(&self.linear);
+        vel.angular = v3(&self.angular);
+        pose.orientation = DQuat::from_xyzw(
+            self.orientation[0][k],
+            self.orientation[1][k],
+            self.orientation[2][k],
+            self.orientation[3][k],
+        );
+        pose.position = domain.wrap(v3(&self.position));
+    }
 }
 
 impl SphereLanes {
@@ -76,28 +129,28 @@ impl SphereLanes {
     fn lanes(&mut self, dt: f64) {
         let v3 = |a: &[[f64; LANES]; 3], k: usize| DVec3::new(a[0][k], a[1][k], a[2][k]);
         for k in 0..LANES {
-            let force = v3(&self.force, k);
-            let torque = v3(&self.torque, k);
-            let linear = v3(&self.linear, k) + force * ((1.0 / self.mass[k]) * dt);
-            let position = v3(&self.position, k) + linear * dt;
-            let angular = v3(&self.angular, k) + torque * ((1.0 / self.inertia[k]) * dt);
+            let force = v3(&self.mo.force, k);
+            let torque = v3(&self.mo.torque, k);
+            let linear = v3(&self.mo.linear, k) + force * ((1.0 / self.mo.mass[k]) * dt);
+            let position = v3(&self.mo.position, k) + linear * dt;
+            let angular = v3(&self.mo.angular, k) + torque * ((1.0 / self.inertia[k]) * dt);
             let h = angular * (0.5 * dt);
             let q = DQuat::from_xyzw(
-                self.orientation[0][k],
-                self.orientation[1][k],
-                self.orientation[2][k],
-                self.orientation[3][k],
+                self.mo.orientation[0][k],
+                self.mo.orientation[1][k],
+                self.mo.orientation[2][k],
+                self.mo.orientation[3][k],
             );
             let q = (DQuat::from_xyzw(h.x, h.y, h.z, 1.0) * q).normalize();
             for a in 0..3 {
-                self.linear[a][k] = linear[a];
-                self.position[a][k] = position[a];
-                self.angular[a][k] = angular[a];
+                self.mo.linear[a][k] = linear[a];
+                self.mo.position[a][k] = position[a];
+                self.mo.angular[a][k] = angular[a];
             }
-            self.orientation[0][k] = q.x;
-            self.orientation[1][k] = q.y;
-            self.orientation[2][k] = q.z;
-            self.orientation[3][k] = q.w;
+            self.mo.orientation[0][k] = q.x;
+            self.mo.orientation[1][k] = q.y;
+            self.mo.orientation[2][k] = q.z;
+            self.mo.orientation[3][k] = q.w;
         }
     }
 }
@@ -109,13 +162,7 @@ impl SphereLanes {
 /// that has stopped keeps its values, so each takes the iterations the scalar path takes.
 #[repr(C, align(64))]
 struct AnisoLanes {
-    position: [[f64; LANES]; 3],
-    orientation: [[f64; LANES]; 4],
-    linear: [[f64; LANES]; 3],
-    angular: [[f64; LANES]; 3],
-    force: [[f64; LANES]; 3],
-    torque: [[f64; LANES]; 3],
-    mass: [f64; LANES],
+    mo: Motion,
     inertia: [[f64; LANES]; 3],
     /// The rotation's state: the Cayley vector w, the body-frame momentum before and after, the
     /// contraction bound c², and whether the iteration still runs.
@@ -130,13 +177,7 @@ impl AnisoLanes {
     fn new() -> Box<Self> {
         let z = [0.0; LANES];
         Box::new(AnisoLanes {
-            position: [z; 3],
-            orientation: [z; 4],
-            linear: [z; 3],
-            angular: [z; 3],
-            force: [z; 3],
-            torque: [z; 3],
-            mass: z,
+            mo: Motion::new(),
             inertia: [z; 3],
             w: [z; 3],
             lb: [z; 3],
@@ -172,24 +213,24 @@ impl AnisoLanes {
     fn start(&mut self, dt: f64) {
         let v3 = |a: &[[f64; LANES]; 3], k: usize| DVec3::new(a[0][k], a[1][k], a[2][k]);
         for k in 0..LANES {
-            let linear = v3(&self.linear, k) + v3(&self.force, k) * ((1.0 / self.mass[k]) * dt);
-            let position = v3(&self.position, k) + linear * dt;
+            let linear = v3(&self.mo.linear, k) + v3(&self.mo.force, k) * ((1.0 / self.mo.mass[k]) * dt);
+            let position = v3(&self.mo.position, k) + linear * dt;
             let q = DQuat::from_xyzw(
-                self.orientation[0][k],
-                self.orientation[1][k],
-                self.orientation[2][k],
-                self.orientation[3][k],
+                self.mo.orientation[0][k],
+                self.mo.orientation[1][k],
+                self.mo.orientation[2][k],
+                self.mo.orientation[3][k],
             );
             let inertia = v3(&self.inertia, k);
             let ii = DVec3::ONE / inertia;
             let qc = q.conjugate();
-            let lb = inertia * (qc * v3(&self.angular, k)) + qc * (v3(&self.torque, k) * dt);
+            let lb = inertia * (qc * v3(&self.mo.angular, k)) + qc * (v3(&self.mo.torque, k) * dt);
             let w0 = dt * ii * lb;
             let w = dt * ii * (lb - 0.5 * w0.cross(lb));
             self.c2[k] = (dt * ii.max_element()).powi(2) * lb.length_squared();
             for a in 0..3 {
-                self.linear[a][k] = linear[a];
-                self.position[a][k] = position[a];
+                self.mo.linear[a][k] = linear[a];
+                self.mo.position[a][k] = position[a];
                 self.w[a][k] = w[a];
                 self.lb[a][k] = lb[a];
                 self.lb_new[a][k] = lb[a];
@@ -233,22 +274,22 @@ impl AnisoLanes {
         for k in 0..LANES {
             let ii = DVec3::ONE / v3(&self.inertia, k);
             let q = DQuat::from_xyzw(
-                self.orientation[0][k],
-                self.orientation[1][k],
-                self.orientation[2][k],
-                self.orientation[3][k],
+                self.mo.orientation[0][k],
+                self.mo.orientation[1][k],
+                self.mo.orientation[2][k],
+                self.mo.orientation[3][k],
             );
             let h = 0.5 * v3(&self.w, k);
             let p = q * DQuat::from_xyzw(h.x, h.y, h.z, 1.0);
             let e = p.length_squared() - 1.0;
             let orientation = if e.abs() < 1e-6 { p * (1.0 - 0.5 * e + 0.375 * (e * e)) } else { p.normalize() };
             let angular = orientation * (ii * v3(&self.lb_new, k));
-            self.orientation[0][k] = orientation.x;
-            self.orientation[1][k] = orientation.y;
-            self.orientation[2][k] = orientation.z;
-            self.orientation[3][k] = orientation.w;
+            self.mo.orientation[0][k] = orientation.x;
+            self.mo.orientation[1][k] = orientation.y;
+            self.mo.orientation[2][k] = orientation.z;
+            self.mo.orientation[3][k] = orientation.w;
             for a in 0..3 {
-                self.angular[a][k] = angular[a];
+                self.mo.angular[a][k] = angular[a];
             }
         }
     }
@@ -271,78 +312,26 @@ fn step_stretch(p: &mut [Pose], v: &mut [Velocity], m: &[MassProps], a: &[Accumu
         let end = (start + LANES).min(p.len());
         let iso = |mp: &MassProps| mp.inertia.x == mp.inertia.y && mp.inertia.y == mp.inertia.z;
         if end - start == LANES && m[start..end].iter().all(iso) {
-            let b = lanes.get_or_insert_with(|| {
-                let z = [0.0; LANES];
-                Box::new(SphereLanes {
-                    position: [z; 3],
-                    orientation: [z; 4],
-                    linear: [z; 3],
-                    angular: [z; 3],
-                    force: [z; 3],
-                    torque: [z; 3],
-                    mass: z,
-                    inertia: z,
-                })
-            });
+            let b = lanes.get_or_insert_with(|| Box::new(SphereLanes { mo: Motion::new(), inertia: [0.0; LANES] }));
             for k in 0..LANES {
-                let (pose, vel, mp, acc) = (&p[start + k], &v[start + k], &m[start + k], &a[start + k]);
-                for d in 0..3 {
-                    b.position[d][k] = pose.position[d];
-                    b.linear[d][k] = vel.linear[d];
-                    b.angular[d][k] = vel.angular[d];
-                    b.force[d][k] = acc.force[d];
-                    b.torque[d][k] = acc.torque[d];
-                }
-                let q = pose.orientation;
-                [b.orientation[0][k], b.orientation[1][k], b.orientation[2][k], b.orientation[3][k]] =
-                    [q.x, q.y, q.z, q.w];
-                b.mass[k] = mp.mass;
-                b.inertia[k] = mp.inertia.x;
+                b.mo.load(k, &p[start + k], &v[start + k], &m[start + k], &a[start + k]);
+                b.inertia[k] = m[start + k].inertia.x;
             }
             b.run(dt);
             for k in 0..LANES {
-                let (pose, vel) = (&mut p[start + k], &mut v[start + k]);
-                let v3 = |a: &[[f64; LANES]; 3]| DVec3::new(a[0][k], a[1][k], a[2][k]);
-                vel.linear = v3(&b.linear);
-                vel.angular = v3(&b.angular);
-                pose.orientation = DQuat::from_xyzw(
-                    b.orientation[0][k],
-                    b.orientation[1][k],
-                    b.orientation[2][k],
-                    b.orientation[3][k],
-                );
-                pose.position = domain.wrap(v3(&b.position));
+                b.mo.store(k, &mut p[start + k], &mut v[start + k], domain);
             }
         } else if end - start == LANES && m[start..end].iter().all(|mp| !iso(mp) && !iso_inverse(mp)) {
             let b = aniso.get_or_insert_with(AnisoLanes::new);
             for k in 0..LANES {
-                let (pose, vel, mp, acc) = (&p[start + k], &v[start + k], &m[start + k], &a[start + k]);
+                b.mo.load(k, &p[start + k], &v[start + k], &m[start + k], &a[start + k]);
                 for d in 0..3 {
-                    b.position[d][k] = pose.position[d];
-                    b.linear[d][k] = vel.linear[d];
-                    b.angular[d][k] = vel.angular[d];
-                    b.force[d][k] = acc.force[d];
-                    b.torque[d][k] = acc.torque[d];
-                    b.inertia[d][k] = mp.inertia[d];
+                    b.inertia[d][k] = m[start + k].inertia[d];
                 }
-                let q = pose.orientation;
-                [b.orientation[0][k], b.orientation[1][k], b.orientation[2][k], b.orientation[3][k]] =
-                    [q.x, q.y, q.z, q.w];
-                b.mass[k] = mp.mass;
             }
             b.run(dt);
             for k in 0..LANES {
-                let (pose, vel) = (&mut p[start + k], &mut v[start + k]);
-                let v3 = |a: &[[f64; LANES]; 3]| DVec3::new(a[0][k], a[1][k], a[2][k]);
-                vel.linear = v3(&b.linear);
-                vel.angular = v3(&b.angular);
-                pose.orientation = DQuat::from_xyzw(
-                    b.orientation[0][k],
-                    b.orientation[1][k],
-                    b.orientation[2][k],
-                    b.orientation[3][k],
-                );
-                pose.position = domain.wrap(v3(&b.position));
+                b.mo.store(k, &mut p[start + k], &mut v[start + k], domain);
             }
         } else {
             for k in start..end {
