@@ -13,17 +13,10 @@ base=${1:?usage: benches/ellipsoids_vs.sh BASE [WORKDIR] [STEPS] [ROUNDS]}
 work_dir=${2:-out/bench_beds} steps=${3:-2000} rounds=${4:-3}
 scenario=${SCENARIO:-$work_dir/imp_ellipsoids.ron}
 [ -s "$scenario" ] || { echo "no $scenario: run benches/ellipsoids.sh $work_dir first" >&2; exit 1; }
-target=${CARGO_TARGET_DIR:-$PWD/target}
-base_target=${BASE_TARGET_DIR:-$target-base}
 tmp=$(mktemp -d)
 trap 'git worktree remove --force "$tmp/base" >/dev/null 2>&1 || true; rm -rf "$tmp"' EXIT
-git worktree add -q --detach "$tmp/base" "$base"
-echo "building $base ..."
-(cd "$tmp/base" && CARGO_TARGET_DIR=$base_target cargo build --release -q --bin thermobed)
-cp "$base_target/release/thermobed" "$tmp/thermobed-base"
-echo "building the working tree ..."
-CARGO_TARGET_DIR=$target cargo build --release -q --bin thermobed
-cp "$target/release/thermobed" "$tmp/thermobed-new"
+source benches/build_versions.sh
+build_versions "$base" "$tmp"
 rate() { "$1" bench "$scenario" --threads "$2" --steps "$steps" 2>/dev/null | tail -1 | sed 's/.*particle_steps_per_s=\([^ ]*\).*/\1/'; }
 lines=()
 for r in $(seq "$rounds"); do

@@ -14,20 +14,10 @@ shift
 scenarios=("$@")
 [ ${#scenarios[@]} -eq 0 ] && scenarios=(scenarios/quickstart.ron scenarios/example_oblate_nitrogen.ron)
 tol=${TOL:-1e-12} threads=${THREADS:-2}
-target=${CARGO_TARGET_DIR:-$PWD/target}
-# The base gets a target folder of its own: cargo names a workspace's artifacts alike whatever
-# folder the sources are in, so a build of the base in the shared folder can leave the working
-# tree's build looking fresh, and both binaries would then be the base.
-base_target=${BASE_TARGET_DIR:-$target-base}
 work=$(mktemp -d)
 trap 'git worktree remove --force "$work/base" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
-git worktree add -q --detach "$work/base" "$base"
-echo "building $base ..."
-(cd "$work/base" && CARGO_TARGET_DIR=$base_target cargo build --release -q --bin thermobed)
-cp "$base_target/release/thermobed" "$work/thermobed-base"
-echo "building the working tree ..."
-CARGO_TARGET_DIR=$target cargo build --release -q --bin thermobed
-cp "$target/release/thermobed" "$work/thermobed-new"
+source benches/build_versions.sh
+build_versions "$base" "$work"
 if cmp -s "$work/thermobed-base" "$work/thermobed-new" && ! git diff --quiet "$base" -- src systems record Cargo.toml Cargo.lock; then
   echo "the two builds are the same binary although the sources differ: not a comparison" >&2
   exit 2
