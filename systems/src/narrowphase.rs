@@ -57,23 +57,12 @@ use crate::components::Pose;
 use crate::contacts::{Contact, ContactList, WallContact, WallContactList, SLOT_CHUNK};
 use crate::geometry::convex::{convex_contact_with, convex_plane_contact, Placed};
 use crate::geometry::ellipsoid::{Axial, EllipsoidBatch, LaneForm, LaneStatus, Matrices, PROLATE_BATCH};
+pub use crate::geometry::PairGeometry;
 use crate::geometry::{
     ellipsoid_pair_lean_seeded, ellipsoid_wall, normalize_near_unit, Ellipsoid, LeanContact, ShapeMatrices, SupportSeed,
 };
 use crate::shape::Shape;
 use crate::walls::{Domain, Wall};
-
-/// Geometry of a pair of surfaces.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PairGeometry {
-    pub normal: DVec3,
-    pub gap: f64,
-    pub lever_i: DVec3,
-    pub r_eff: f64,
-    pub relative_curvature: [f64; 2],
-    /// √(Gaussian curvature) of surface i and of surface j (0 for a plane) [1/m].
-    pub surface_curvature: [f64; 2],
-}
 
 /// Narrowphase settings (resource).
 #[derive(Resource, Clone, Copy, Debug, PartialEq)]

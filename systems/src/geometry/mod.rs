@@ -8,6 +8,8 @@
 //! [`superellipsoid`]: the superellipsoid |x/a|ᵖ + |y/b|ᵖ + |z/c|ᵖ ≤ 1 through the convex-shape
 //! interface (support map, radii of curvature, mass properties, ray intersection).
 
+use glam::DVec3;
+
 pub mod convex;
 pub mod ellipsoid;
 pub mod superellipsoid;
@@ -18,3 +20,16 @@ pub use ellipsoid::{
     perram_wertheim, Ellipsoid, EllipsoidContact, LeanContact, PlaneContact, PrincipalCurvatures, ShapeMatrices,
     SupportSeed,
 };
+
+/// Geometry of a pair of surfaces: what every contact path (the narrowphase's records, the wall
+/// contacts, the heat paths) takes from the exact geometry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairGeometry {
+    pub normal: DVec3,
+    pub gap: f64,
+    pub lever_i: DVec3,
+    pub r_eff: f64,
+    pub relative_curvature: [f64; 2],
+    /// √(Gaussian curvature) of surface i and of surface j (0 for a plane) [1/m].
+    pub surface_curvature: [f64; 2],
+}

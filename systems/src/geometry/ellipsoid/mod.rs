@@ -34,7 +34,7 @@
 
 use glam::{DMat3, DQuat, DVec3};
 
-use crate::narrowphase::PairGeometry;
+use super::PairGeometry;
 use crate::walls::Wall;
 
 pub mod batch;
