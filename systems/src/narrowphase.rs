@@ -986,10 +986,10 @@ pub fn narrowphase(
         let mut st = NarrowphaseStats::default();
         out.clear();
         // First pass: the skip, the bounding spheres and the slot memory of each candidate; the
-        // pairs left for the exact geometry in `pending`, in slot order. Pairs of prolate
-        // spheroids with a warm normal go through the batch (their results in `lanes`).
-        // (Scratch kept per thread across steps: fresh buffers of this size would be mapped and
-        // faulted in anew every step.)
+        // pairs left for the exact geometry in `pending`, in slot order. Ellipsoid pairs with a
+        // warm normal whose two bodies have one form (prolate, or general matrices) go through
+        // that form's batch (their results in its `Batcher`). (Scratch kept per thread across
+        // steps: fresh buffers of this size would be mapped and faulted in anew every step.)
         let mut scratch = SCRATCH.with(|s| s.take()).unwrap_or_default();
         let Scratch { pending, prolate: batch_p, general: batch_g } = &mut scratch;
         pending.clear();
@@ -1064,9 +1064,10 @@ pub fn narrowphase(
                     st,
                 )
             };
-            // Sphere pairs: the closed form, inline (the general dispatch is a call).
-            // `lazy`: the effective radius of a non-spherical pair, taken only where used.
-            // The contact point in the two body frames, where the batch has it.
+            // The outcome: the batch's where it decided the pair; sphere pairs in closed form,
+            // inline (the general dispatch is a call); else the scalar solve. `lazy` (below): the
+            // effective radius of a non-spherical pair, taken only where used. `anchors`: the
+            // contact point in the two body frames, where the batch has it.
             let mut anchors = None;
             let outcome = if p.lane != NO_LANE {
                 let (r, r_eq) = if p.lane >= GENERAL_LANE {
