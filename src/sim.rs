@@ -499,3 +499,12 @@ pub fn refresh_contacts(world: &mut World) {
     s.add_systems((snapshot_bodies, broadphase, narrowphase).chain());
     s.run(world);
 }
+
+/// Refresh the particles' snapshot ([`Bodies`]: temperatures, and static data where it changed)
+/// without the contact list.
+pub fn refresh_snapshot(world: &mut World) {
+    let mut s = Schedule::default();
+    s.set_executor(SingleThreadedExecutor::new());
+    s.add_systems(snapshot_bodies);
+    s.run(world);
+}

@@ -450,10 +450,21 @@ pub fn run_thermal_with(
     }
     // The layers and the particles they hold fixed, from one look at the snapshot (the fixed
     // temperatures are read only once the layers are known to be sound).
-    let (n, lay, fixed) = with_snapshot(&mut sim.world, |b, _| {
+    let (n, lay, fixed, profile_guess) = with_snapshot(&mut sim.world, |b, _| {
         let lay = layers(b, layers_d);
         let fixed = lay.fixed_temperatures(b, hot, cold);
-        (b.len(), lay, fixed)
+        // The steady solve's first iterate: the straight profile between the layers' faces (a
+        // uniform bed's solution), which the bed's structure only perturbs.
+        let span = lay.z_cold - lay.z_hot;
+        let guess: Vec<f64> = (0..b.len())
+            .map(|i| {
+                fixed[i].unwrap_or_else(|| {
+                    let u = ((b.poses[i].position.z - lay.z_hot) / span).clamp(0.0, 1.0);
+                    hot + (cold - hot) * u
+                })
+            })
+            .collect();
+        (b.len(), lay, fixed, guess)
     });
     if lay.z_cold <= lay.z_hot {
         bail!(
@@ -512,7 +523,8 @@ pub fn run_thermal_with(
                 drop(std::mem::take(&mut sim.world.resource_mut::<thermobed_systems::contacts::ContactList>().chunks));
             }
             let solver_tolerance = s.heat.as_ref().map_or(1e-12, |h| h.solver_tolerance);
-            let mut t_prev: Option<Vec<f64>> = None;
+            let mut t_prev: Option<Vec<f64>> = Some(profile_guess);
+            let mut first = true;
             for picard in 0..20 {
                 let sol = {
                     let links = sim.world.resource::<HeatLinks>();
@@ -524,8 +536,13 @@ pub fn run_thermal_with(
                         fixed: &fixed,
                         source: (!links.sources.is_empty()).then_some(&source[..]),
                     };
-                    let opts =
-                        SolverOptions { initial: t_prev.take(), tolerance: solver_tolerance, ..Default::default() };
+                    // The straight profile starts a linear solve; with radiation, Newton's method
+                    // starts from its own linearised solve.
+                    let mut initial = t_prev.take();
+                    if first && p.radiation.is_some_and(|r| !r.is_empty()) {
+                        initial = None;
+                    }
+                    let opts = SolverOptions { initial, tolerance: solver_tolerance, ..Default::default() };
                     let sol =
                         solve_steady(&p, &opts).map_err(|e| anyhow::anyhow!("Thermal: steady solve failed: {e}"))?;
                     t_prev = opts.initial;
@@ -536,10 +553,13 @@ pub fn run_thermal_with(
                 residual = sol.residual;
                 res_solver = sol.method.to_string();
                 set_temperatures(&mut sim.world, &sol.temperature);
-                let change = t_prev
-                    .as_ref()
-                    .map(|tp| tp.iter().zip(&sol.temperature).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max))
-                    .unwrap_or(f64::INFINITY);
+                let change = match &t_prev {
+                    Some(tp) if !first => {
+                        tp.iter().zip(&sol.temperature).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+                    }
+                    _ => f64::INFINITY,
+                };
+                first = false;
                 t_prev = Some(sol.temperature);
                 if !gas_t_dependent || change < solver_tolerance.max(1e-9) * (hot - cold) {
                     break;
@@ -603,8 +623,10 @@ pub fn run_thermal_with(
         }
     }
     let solve_time = start.elapsed().as_secs_f64();
-    // Measurement at the final temperatures.
-    crate::sim::refresh_contacts(&mut sim.world);
+    // Measurement at the final temperatures (set into the snapshot by the solve, or by the last
+    // thermal step). It reads the links and the snapshot, not the contact list: that is recorded
+    // again by whatever reads it next (a run's closing statistics, the next phase).
+    crate::sim::refresh_snapshot(&mut sim.world);
     let mut m =
         with_snapshot(&mut sim.world, |b, world| measure(b, world, &lay, &fixed, hot, cold, layers_d, profile))?;
     // Every registered path has a share, 0 where the scene does not have it.

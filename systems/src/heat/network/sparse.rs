@@ -46,6 +46,61 @@ impl Pattern {
     }
 }
 
+impl Pattern {
+    /// `y = A x` as [`Pattern::spmv`], and `x · y` as [`dot`] gives it (the same chunks, each summed
+    /// in the same order), in one pass: each chunk's products are summed while it is in cache.
+    pub(super) fn spmv_dot(&self, val: &[f64], x: &[f64], y: &mut [f64]) -> f64 {
+        let chunk = |(c, y): (usize, &mut [f64])| -> f64 {
+            let first = c * DOT_CHUNK;
+            for (k, yr) in y.iter_mut().enumerate() {
+                let r = first + k;
+                let mut s = 0.0;
+                for e in self.row_ptr[r]..self.row_ptr[r + 1] {
+                    s += val[e] * x[self.col[e] as usize];
+                }
+                *yr = s;
+            }
+            x[first..first + y.len()].iter().zip(y.iter()).map(|(p, q)| p * q).sum::<f64>()
+        };
+        if y.len() >= PARALLEL_ROWS {
+            let parts: Vec<f64> = y.par_chunks_mut(DOT_CHUNK).enumerate().map(chunk).collect();
+            parts.iter().sum()
+        } else {
+            y.chunks_mut(DOT_CHUNK).enumerate().map(chunk).sum()
+        }
+    }
+}
+
+/// `x += α p`, `r −= α q`, and `‖r‖` as [`norm`] gives it, in one pass.
+fn update_norm(alpha: f64, x: &mut [f64], r: &mut [f64], p: &[f64], q: &[f64]) -> f64 {
+    let chunk = |(x, r, p, q): (&mut [f64], &mut [f64], &[f64], &[f64])| -> f64 {
+        for k in 0..x.len() {
+            x[k] += alpha * p[k];
+            r[k] -= alpha * q[k];
+        }
+        r.iter().map(|v| v * v).sum::<f64>()
+    };
+    let rr: f64 = if x.len() >= PARALLEL_ROWS {
+        let parts: Vec<f64> = (
+            x.par_chunks_mut(DOT_CHUNK),
+            r.par_chunks_mut(DOT_CHUNK),
+            p.par_chunks(DOT_CHUNK),
+            q.par_chunks(DOT_CHUNK),
+        )
+            .into_par_iter()
+            .map(chunk)
+            .collect();
+        parts.iter().sum()
+    } else {
+        x.chunks_mut(DOT_CHUNK)
+            .zip(r.chunks_mut(DOT_CHUNK))
+            .zip(p.chunks(DOT_CHUNK).zip(q.chunks(DOT_CHUNK)))
+            .map(|((x, r), (p, q))| chunk((x, r, p, q)))
+            .sum()
+    };
+    rr.sqrt()
+}
+
 pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let chunk = |(x, y): (&[f64], &[f64])| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
     if a.len() >= PARALLEL_ROWS {
@@ -149,8 +204,11 @@ pub(super) fn ic0(pat: &Pattern, val: &[f64], shift: f64) -> Option<Precond> {
     let n = pat.rows();
     let mut row_ptr = Vec::with_capacity(n + 1);
     row_ptr.push(0);
-    let mut col = Vec::new();
-    let mut lv = Vec::new();
+    // The lower triangle and the diagonal, sized once (grown by doubling, a large network's factor
+    // touched about twice its memory for the first time and copied it).
+    let entries: usize = (0..n).map(|r| pat.diag[r] + 1 - pat.row_ptr[r]).sum();
+    let mut col = Vec::with_capacity(entries);
+    let mut lv = Vec::with_capacity(entries);
     for r in 0..n {
         for k in pat.row_ptr[r]..=pat.diag[r] {
             col.push(pat.col[k]);
@@ -158,34 +216,49 @@ pub(super) fn ic0(pat: &Pattern, val: &[f64], shift: f64) -> Option<Precond> {
         }
         row_ptr.push(col.len());
     }
-    for i in 0..n {
-        let (si, ei) = (row_ptr[i], row_ptr[i + 1]);
-        for a in si..ei - 1 {
-            let k = col[a] as usize;
-            let (sk, ek) = (row_ptr[k], row_ptr[k + 1]);
-            // Σ_{m<k} L_im L_km over the common columns (both rows sorted).
-            let (mut p, mut q, mut s) = (si, sk, 0.0);
-            while p < a && q < ek - 1 {
-                match col[p].cmp(&col[q]) {
-                    std::cmp::Ordering::Less => p += 1,
-                    std::cmp::Ordering::Greater => q += 1,
-                    std::cmp::Ordering::Equal => {
-                        s += lv[p] * lv[q];
-                        p += 1;
-                        q += 1;
+    // The rows of `rows`, whose factor entries lie in `lv` from entry `offset` on; false on a
+    // non-positive pivot.
+    let factor = |rows: std::ops::Range<usize>, lv: &mut [f64], offset: usize| -> bool {
+        for i in rows {
+            let (si, ei) = (row_ptr[i], row_ptr[i + 1]);
+            for a in si..ei - 1 {
+                let k = col[a] as usize;
+                let (sk, ek) = (row_ptr[k], row_ptr[k + 1]);
+                // Σ_{m<k} L_im L_km over the common columns (both rows sorted).
+                let (mut p, mut q, mut s) = (si, sk, 0.0);
+                while p < a && q < ek - 1 {
+                    match col[p].cmp(&col[q]) {
+                        std::cmp::Ordering::Less => p += 1,
+                        std::cmp::Ordering::Greater => q += 1,
+                        std::cmp::Ordering::Equal => {
+                            s += lv[p - offset] * lv[q - offset];
+                            p += 1;
+                            q += 1;
+                        }
                     }
                 }
+                lv[a - offset] = (lv[a - offset] - s) / lv[ek - 1 - offset];
             }
-            lv[a] = (lv[a] - s) / lv[ek - 1];
+            let s: f64 = lv[si - offset..ei - 1 - offset].iter().map(|x| x * x).sum();
+            let d = lv[ei - 1 - offset] - s;
+            if !(d > 0.0 && d.is_finite()) {
+                return false;
+            }
+            lv[ei - 1 - offset] = d.sqrt();
         }
-        let s: f64 = lv[si..ei - 1].iter().map(|x| x * x).sum();
-        let d = lv[ei - 1] - s;
-        if !(d > 0.0 && d.is_finite()) {
-            return None;
+        true
+    };
+    let sound = match pat.split {
+        // The two halves reference only their own rows: factored side by side (the same
+        // operations on each row as in one sweep), then the separator.
+        Some((a, b)) => {
+            let (la, lb) = lv[..row_ptr[b]].split_at_mut(row_ptr[a]);
+            let (ok_a, ok_b) = rayon::join(|| factor(0..a, la, 0), || factor(a..b, lb, row_ptr[a]));
+            ok_a && ok_b && factor(b..n, &mut lv, 0)
         }
-        lv[ei - 1] = d.sqrt();
-    }
-    Some(Precond::Ic0 { row_ptr, col, val: lv, split: pat.split })
+        None => factor(0..n, &mut lv, 0),
+    };
+    sound.then(|| Precond::Ic0 { row_ptr, col, val: lv, split: pat.split })
 }
 
 /// Preconditioned CG on the symmetric positive definite `val`; stops when the recursive residual
@@ -210,33 +283,13 @@ pub(super) fn pcg(
     let mut q = vec![0.0; n];
     let mut rz = dot(&r, &z);
     for it in 1..=max_it {
-        pat.spmv(val, &p, &mut q);
-        let pq = dot(&p, &q);
+        // The product and its dot, the updates and the residual's norm: two passes, not four.
+        let pq = pat.spmv_dot(val, &p, &mut q);
         if !(pq > 0.0) {
             return (it, false);
         }
         let alpha = rz / pq;
-        if n >= PARALLEL_ROWS {
-            (
-                x.par_chunks_mut(DOT_CHUNK),
-                r.par_chunks_mut(DOT_CHUNK),
-                p.par_chunks(DOT_CHUNK),
-                q.par_chunks(DOT_CHUNK),
-            )
-                .into_par_iter()
-                .for_each(|(x, r, p, q)| {
-                    for k in 0..x.len() {
-                        x[k] += alpha * p[k];
-                        r[k] -= alpha * q[k];
-                    }
-                });
-        } else {
-            for k in 0..n {
-                x[k] += alpha * p[k];
-                r[k] -= alpha * q[k];
-            }
-        }
-        if norm(&r) <= target {
+        if update_norm(alpha, x, &mut r, &p, &q) <= target {
             return (it, true);
         }
         pre.apply(&r, &mut z);
