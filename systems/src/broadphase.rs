@@ -383,6 +383,39 @@ pub fn build(bodies: &Bodies, poses: &[Pose], domain: &Domain, list: &mut Neighb
         None => old.clear(),
     }
     let live = old.len();
+    if live == 0 {
+        // No history to carry (a bed's first list): each chunk's slots are written side by side
+        // into a list of exact size, its memory first touched by the worker that fills it.
+        drop(old);
+        let mut slots: Vec<PairSlot> = Vec::with_capacity(total);
+        {
+            let mut rest = &mut slots.spare_capacity_mut()[..total];
+            let mut parts = Vec::with_capacity(chunks.len());
+            for (c, (js, _)) in chunks.iter().enumerate() {
+                let (head, tail) = rest.split_at_mut(js.len());
+                parts.push((c, head));
+                rest = tail;
+            }
+            parts.into_par_iter().for_each(|(c, out)| {
+                let (js, counts) = &chunks[c];
+                let mut k = 0;
+                for (o, &m) in counts.iter().enumerate() {
+                    let i = (c * CHUNK + o) as u32;
+                    for _ in 0..m {
+                        out[k].write(PairSlot { i, j: js[k], history: DVec3::ZERO, stamp: u32::MAX });
+                        k += 1;
+                    }
+                }
+            });
+        }
+        // SAFETY: the chunks' parts cover the first `total` entries, and every entry of each part
+        // was written above (a chunk's counts sum to the length of its partner list).
+        unsafe { slots.set_len(total) };
+        drop(chunks);
+        list.warm.clear();
+        list.slots = slots;
+        return;
+    }
     let persisting = {
         let (mut r, mut p) = (0, 0);
         for key in new_pairs() {
