@@ -468,6 +468,8 @@ pub fn contact_conduction(
     mut links: ResMut<HeatLinks>,
 ) {
     let Some(set) = links.bypass_change_detection().rebuild(CONTACT) else { return };
+    // At most one link per recorded pair: sized once, not regrown by doubling.
+    set.reserve(contacts.chunks.iter().map(|c| c.len()).sum());
     for c in contacts.iter().filter(|c| c.touching()) {
         let (mi, mj) = (bodies.material[c.i as usize], bodies.material[c.j as usize]);
         let (e_sim, e_real) = table.e_star(mi, mj);

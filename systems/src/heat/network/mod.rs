@@ -69,6 +69,13 @@ impl LinkSet {
         self.g.push(g);
     }
 
+    /// Room for `additional` more links without regrowing.
+    pub fn reserve(&mut self, additional: usize) {
+        self.i.reserve(additional);
+        self.j.reserve(additional);
+        self.g.reserve(additional);
+    }
+
     /// Number of links.
     pub fn len(&self) -> usize {
         self.g.len()
