@@ -258,7 +258,7 @@ pub(super) fn ic0(pat: &Pattern, val: &[f64], shift: f64) -> Option<Precond> {
         }
         None => factor(0..n, &mut lv, 0),
     };
-    sound.then(|| Precond::Ic0 { row_ptr, col, val: lv, split: pat.split })
+    sound.then_some(Precond::Ic0 { row_ptr, col, val: lv, split: pat.split })
 }
 
 /// Preconditioned CG on the symmetric positive definite `val`; stops when the recursive residual
