@@ -384,10 +384,12 @@ pub fn build(bodies: &Bodies, poses: &[Pose], domain: &Domain, list: &mut Neighb
     }
     let live = old.len();
     if live == 0 {
-        // No history to carry (a bed's first list): each chunk's slots are written side by side
-        // into a list of exact size, its memory first touched by the worker that fills it.
-        drop(old);
-        let mut slots: Vec<PairSlot> = Vec::with_capacity(total);
+        // No history to carry (a bed's first list, a pour before its first contact): each chunk's
+        // slots are written side by side, into the old list's memory where it is large enough
+        // (fresh memory costs page faults; a new list's is first touched by the workers).
+        let mut slots = old;
+        slots.clear();
+        slots.reserve_exact(total);
         {
             let mut rest = &mut slots.spare_capacity_mut()[..total];
             let mut parts = Vec::with_capacity(chunks.len());

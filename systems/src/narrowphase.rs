@@ -985,9 +985,6 @@ pub fn narrowphase(
     let chunk = |c: usize, out: &mut Vec<Contact>, mut warm: Option<&mut [SlotMemory]>| -> NarrowphaseStats {
         let mut st = NarrowphaseStats::default();
         out.clear();
-        // At most one contact per slot: sized once (grown by doubling, a new list's chunks were
-        // copied on the way and touched about twice their memory).
-        out.reserve(((c + 1) * SLOT_CHUNK).min(slots.len()) - c * SLOT_CHUNK);
         // First pass: the skip, the bounding spheres and the slot memory of each candidate; the
         // pairs left for the exact geometry in `pending`, in slot order. Ellipsoid pairs with a
         // warm normal whose two bodies have one form (prolate, or general matrices) go through
@@ -1187,8 +1184,6 @@ pub fn narrowphase(
         out.clear();
         let mut g = Box::<SphereBatch>::default();
         let hi = ((c + 1) * SLOT_CHUNK).min(slots.len());
-        // At most one contact per slot: sized once (see `chunk`).
-        out.reserve(hi - c * SLOT_CHUNK);
         for start in (c * SLOT_CHUNK..hi).step_by(SPHERE_BATCH) {
             let stretch = &slots[start..(start + SPHERE_BATCH).min(hi)];
             for (l, s) in stretch.iter().enumerate() {
