@@ -524,7 +524,6 @@ pub fn run_thermal_with(
             }
             let solver_tolerance = s.heat.as_ref().map_or(1e-12, |h| h.solver_tolerance);
             let mut t_prev: Option<Vec<f64>> = Some(profile_guess);
-            let mut first = true;
             for picard in 0..20 {
                 let sol = {
                     let links = sim.world.resource::<HeatLinks>();
@@ -539,7 +538,7 @@ pub fn run_thermal_with(
                     // The straight profile starts a linear solve; with radiation, Newton's method
                     // starts from its own linearised solve.
                     let mut initial = t_prev.take();
-                    if first && p.radiation.is_some_and(|r| !r.is_empty()) {
+                    if picard == 0 && p.radiation.is_some_and(|r| !r.is_empty()) {
                         initial = None;
                     }
                     let opts = SolverOptions { initial, tolerance: solver_tolerance, ..Default::default() };
@@ -554,12 +553,11 @@ pub fn run_thermal_with(
                 res_solver = sol.method.to_string();
                 set_temperatures(&mut sim.world, &sol.temperature);
                 let change = match &t_prev {
-                    Some(tp) if !first => {
+                    Some(tp) if picard > 0 => {
                         tp.iter().zip(&sol.temperature).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
                     }
                     _ => f64::INFINITY,
                 };
-                first = false;
                 t_prev = Some(sol.temperature);
                 if !gas_t_dependent || change < solver_tolerance.max(1e-9) * (hot - cold) {
                     break;

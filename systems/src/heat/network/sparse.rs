@@ -27,38 +27,34 @@ impl Pattern {
         s + row.binary_search(&c).expect("entry in pattern")
     }
 
+    /// Row `r` of `A x`, summed in a fixed order.
+    #[inline]
+    fn row_times(&self, val: &[f64], x: &[f64], r: usize) -> f64 {
+        let mut s = 0.0;
+        for k in self.row_ptr[r]..self.row_ptr[r + 1] {
+            s += val[k] * x[self.col[k] as usize];
+        }
+        s
+    }
+
     /// `y = A x` with `A` given by `val` on this pattern; each row summed in a fixed order.
     pub(super) fn spmv(&self, val: &[f64], x: &[f64], y: &mut [f64]) {
-        let row = |r: usize| -> f64 {
-            let mut s = 0.0;
-            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
-                s += val[k] * x[self.col[k] as usize];
-            }
-            s
-        };
         if y.len() >= PARALLEL_ROWS {
-            y.par_iter_mut().enumerate().with_min_len(4096).for_each(|(r, yr)| *yr = row(r));
+            y.par_iter_mut().enumerate().with_min_len(4096).for_each(|(r, yr)| *yr = self.row_times(val, x, r));
         } else {
             for (r, yr) in y.iter_mut().enumerate() {
-                *yr = row(r);
+                *yr = self.row_times(val, x, r);
             }
         }
     }
-}
 
-impl Pattern {
     /// `y = A x` as [`Pattern::spmv`], and `x · y` as [`dot`] gives it (the same chunks, each summed
     /// in the same order), in one pass: each chunk's products are summed while it is in cache.
     pub(super) fn spmv_dot(&self, val: &[f64], x: &[f64], y: &mut [f64]) -> f64 {
         let chunk = |(c, y): (usize, &mut [f64])| -> f64 {
             let first = c * DOT_CHUNK;
             for (k, yr) in y.iter_mut().enumerate() {
-                let r = first + k;
-                let mut s = 0.0;
-                for e in self.row_ptr[r]..self.row_ptr[r + 1] {
-                    s += val[e] * x[self.col[e] as usize];
-                }
-                *yr = s;
+                *yr = self.row_times(val, x, first + k);
             }
             x[first..first + y.len()].iter().zip(y.iter()).map(|(p, q)| p * q).sum::<f64>()
         };
