@@ -118,10 +118,37 @@ pub fn free_disk_bytes(dir: &Path) -> Option<(f64, PathBuf)> {
     Some((st.f_bavail as f64 * st.f_frsize as f64, existing.to_path_buf()))
 }
 
+/// [`count_packing_lines`], counted once per file and version: `thermobed run` estimates before it
+/// touches the output folder and the run estimates again before it builds the bed (it is also the
+/// library's entry point), and a large packing's count is a second pass over the whole file (about
+/// 0.06 s for 87 MB). A file whose size or modification time has changed is counted again.
+fn packing_lines(path: &Path) -> Option<(u64, bool)> {
+    type Counted = (PathBuf, u64, std::time::SystemTime, (u64, bool));
+    static COUNTED: std::sync::Mutex<Vec<Counted>> = std::sync::Mutex::new(Vec::new());
+    let meta = std::fs::metadata(path).ok()?;
+    let (Ok(modified), Ok(full)) = (meta.modified(), std::fs::canonicalize(path)) else {
+        return count_packing_lines(path);
+    };
+    let len = meta.len();
+    let known = |c: &Counted| c.0 == full && c.1 == len && c.2 == modified;
+    if let Some(c) = COUNTED.lock().ok().and_then(|v| v.iter().find(|c| known(c)).map(|c| c.3)) {
+        return Some(c);
+    }
+    let counted = count_packing_lines(path)?;
+    if let Ok(mut v) = COUNTED.lock() {
+        v.retain(|c| c.0 != full);
+        if v.len() >= 16 {
+            v.remove(0);
+        }
+        v.push((full, len, modified, counted));
+    }
+    Some(counted)
+}
+
 /// Non-empty lines of a packing file that are not comments: at least its data rows. `None` if
 /// it cannot be read (the run reports that). Also whether a row has more than five columns
 /// (ellipsoids), from the first thousand rows.
-fn packing_lines(path: &Path) -> Option<(u64, bool)> {
+fn count_packing_lines(path: &Path) -> Option<(u64, bool)> {
     use std::io::Read;
     let mut f = std::fs::File::open(path).ok()?;
     let (mut n, mut wide) = (0u64, false);
@@ -378,4 +405,38 @@ pub fn check_recording(ls: &LoadedScenario, e: &Estimate, out_dir: &Path) -> Res
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A packing counted once is counted again after it changes, and a second count of an
+    /// unchanged file gives the same answer.
+    #[test]
+    fn a_changed_packing_file_is_counted_again() {
+        let dir = std::env::temp_dir().join(format!("thermobed-estimate-lines-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("packing.txt");
+        let rows = |n: usize, wide: bool| {
+            let mut t = String::from("# id x y z radius\n");
+            for k in 0..n {
+                if wide {
+                    t += &format!("{k} 0.1 0.2 0.3 0.002 0.001 0.001 1 0 0 0\n");
+                } else {
+                    t += &format!("{k} 0.1 0.2 0.3 0.001\n");
+                }
+            }
+            t
+        };
+        std::fs::write(&file, rows(3, false)).unwrap();
+        assert_eq!(packing_lines(&file), Some((3, false)));
+        assert_eq!(packing_lines(&file), Some((3, false)));
+        std::fs::write(&file, rows(5, true)).unwrap();
+        assert_eq!(packing_lines(&file), Some((5, true)));
+        assert_eq!(packing_lines(&file), count_packing_lines(&file));
+        std::fs::remove_file(&file).unwrap();
+        assert_eq!(packing_lines(&file), None);
+        std::fs::remove_dir(&dir).ok();
+    }
 }
