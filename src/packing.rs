@@ -16,6 +16,7 @@ use thermobed_systems::bodies::{spawn_particle, spawn_particles, Bodies, NewPart
 use thermobed_systems::components::*;
 use thermobed_systems::contacts::ContactList;
 use thermobed_systems::prelude::{DQuat, DVec3};
+use thermobed_systems::shape::Shape;
 use thermobed_systems::walls::Domain;
 
 use crate::scenario::{ParticleSet, Region, Scenario, ShapeSpec};
@@ -1062,6 +1063,86 @@ fn sphere_slab_volume(z: f64, r: f64, a: f64, b: f64) -> f64 {
     }
     let prim = |s: f64| r * r * s - s * s * s / 3.0;
     std::f64::consts::PI * (prim(hi) - prim(lo))
+}
+
+/// The last statistics of [`bed_statistics`] and the fingerprint of the bed they describe.
+#[derive(bevy_ecs::resource::Resource)]
+struct StatsMemo {
+    fingerprint: u64,
+    stats: PackingStats,
+}
+
+/// A fingerprint of everything [`packing_stats`] reads, its contact list included (the touching
+/// pairs are a function of the geometry): the box, and every particle's shape, bounding radius,
+/// position and orientation, bit for bit, in index order. Equal fingerprints: the same bed (up to a
+/// 64-bit hash collision).
+fn bed_fingerprint(world: &World) -> u64 {
+    // One round of a 64-bit multiply-xorshift mix per word, folded in order.
+    fn mix(h: u64, x: u64) -> u64 {
+        let v = (h ^ x).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        v ^ (v >> 29)
+    }
+    let bodies = world.resource::<Bodies>();
+    let poses = thermobed_systems::bodies::poses_of(world);
+    let domain = world.resource::<Domain>();
+    let n = bodies.len();
+    let mut h = mix(0x5eed, n as u64);
+    for x in domain.size.to_array() {
+        h = mix(h, x.to_bits());
+    }
+    h = mix(h, domain.periodic[0] as u64 | (domain.periodic[1] as u64) << 1);
+    for w in &domain.walls {
+        for x in w.point.to_array().into_iter().chain(w.normal.to_array()) {
+            h = mix(h, x.to_bits());
+        }
+    }
+    const CHUNK: usize = 8192;
+    let parts: Vec<u64> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut h = c as u64;
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let (kind, axes, p) = match bodies.shape[i] {
+                    Shape::Sphere { radius } => (0, DVec3::splat(radius), 0.0),
+                    Shape::Ellipsoid { semi_axes } => (1, semi_axes, 0.0),
+                    Shape::Superellipsoid { semi_axes, exponent } => (2, semi_axes, exponent as f64),
+                };
+                h = mix(h, kind);
+                let q = poses[i].orientation;
+                for x in axes
+                    .to_array()
+                    .into_iter()
+                    .chain([p, bodies.radius[i]])
+                    .chain(poses[i].position.to_array())
+                    .chain([q.x, q.y, q.z, q.w])
+                {
+                    h = mix(h, x.to_bits());
+                }
+            }
+            h
+        })
+        .collect();
+    parts.into_iter().fold(h, mix)
+}
+
+/// [`packing_stats`] of the bed as it is, with the contact list refreshed for them. A bed that has
+/// not changed since the last call (the same fingerprint: a frozen bed between the start and the end
+/// of a thermal phase) gets that call's statistics without the contact pass (at 965 k spheres, about
+/// 0.2 s and 200 MB of contact records); the contact list is then left as it is. Returns the
+/// statistics and whether the contact list was refreshed.
+pub fn bed_statistics(world: &mut World) -> (PackingStats, bool) {
+    // (The snapshot holds the shapes and radii the fingerprint reads: bring it up to date first.)
+    crate::sim::refresh_snapshot(world);
+    let fingerprint = bed_fingerprint(world);
+    if let Some(m) = world.get_resource::<StatsMemo>() {
+        if m.fingerprint == fingerprint {
+            return (m.stats.clone(), false);
+        }
+    }
+    crate::sim::refresh_contacts(world);
+    let stats = packing_stats(world);
+    world.insert_resource(StatsMemo { fingerprint, stats: stats.clone() });
+    (stats, true)
 }
 
 /// Packing fraction and coordination number away from the floor and the free surface. Needs the

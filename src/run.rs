@@ -9,7 +9,7 @@ use serde_json::{Map, Value};
 use thermobed_systems::broadphase::NeighborList;
 use thermobed_systems::timings::StageTimings;
 
-use crate::packing::{packing_stats, PackingStats};
+use crate::packing::PackingStats;
 use crate::scenario::LoadedScenario;
 use crate::sim::Simulation;
 
@@ -102,8 +102,13 @@ pub fn run_scenario_recorded(
             break;
         }
     }
-    refresh_contacts(&mut sim.world);
-    let stats = packing_stats(&mut sim.world);
+    // The statistics of the final bed: those of its last look if it has not moved since (a frozen
+    // bed after a thermal phase, whose steady solve has freed the contact list).
+    let (stats, refreshed) = crate::packing::bed_statistics(&mut sim.world);
+    if record && !refreshed {
+        // The final frame draws the contact network.
+        refresh_contacts(&mut sim.world);
+    }
     let wall = start.elapsed().as_secs_f64();
     let np = *sim.world.resource::<thermobed_systems::narrowphase::NarrowphaseStats>();
     let ellipsoid_contacts =

@@ -196,8 +196,7 @@ fn validate_one(ls: &LoadedScenario, o: &ValidateOptions, registry: &ModelRegist
         return Ok((Vec::new(), vec![format!("{} (its pour was interrupted)", s.name)]));
     }
     let mut sim = run.sim;
-    crate::run::refresh_contacts(&mut sim.world);
-    let porosity_sim = 1.0 - crate::packing::packing_stats(&mut sim.world).packing_fraction;
+    let porosity_sim = 1.0 - crate::packing::bed_statistics(&mut sim.world).0.packing_fraction;
     let layers = s
         .phases
         .iter()

@@ -6,9 +6,8 @@ use crate::results::{PhaseResult, ThermalEntry, ThermalEntryResults, ThermalSumm
 use anyhow::Result;
 
 use super::{Context, PhaseRun};
-use crate::packing::packing_stats;
 use crate::scenario::{HeatSpec, LoadedScenario, ThermalMethod};
-use crate::sim::{refresh_contacts, Simulation};
+use crate::sim::Simulation;
 
 /// Hold a hot and a cold layer and measure the ETC of the frozen bed between them.
 pub struct Thermal<'a> {
@@ -43,8 +42,7 @@ impl PhaseRun for Thermal<'_> {
     fn run(&self, sim: &mut Simulation, cx: &mut Context) -> Result<PhaseResult> {
         let s = &cx.ls.scenario;
         // Porosity of the frozen bed (central region) for the Voronoi cone.
-        refresh_contacts(&mut sim.world);
-        let st = packing_stats(&mut sim.world);
+        let (st, _) = crate::packing::bed_statistics(&mut sim.world);
         // A variant's heat settings, its own profile file.
         let variant = self.heat.as_ref().map(|h| {
             let mut v = s.clone();
