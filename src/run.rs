@@ -24,7 +24,10 @@ pub struct RunOptions {
     pub bed_only: bool,
 }
 
-/// What a run produced.
+/// What a run produced. `sim` holds the contact list of the run's last contact pass: after a
+/// steady thermal phase that ends an unrecorded run, whose solve frees the list and whose bed's
+/// closing statistics are those of its start, that list is empty (`refresh_contacts` gives the
+/// current one).
 pub struct RunOutcome {
     pub sim: Simulation,
     pub results: Map<String, Value>,
