@@ -120,8 +120,8 @@ pub fn free_disk_bytes(dir: &Path) -> Option<(f64, PathBuf)> {
 
 /// [`count_packing_lines`], counted once per file and version: `thermobed run` estimates before it
 /// touches the output folder and the run estimates again before it builds the bed (it is also the
-/// library's entry point), and a large packing's count is a second pass over the whole file (about
-/// 0.06 s for 87 MB). A file whose size or modification time has changed is counted again.
+/// library's entry point), and each count is a pass over the whole file. A file whose size or
+/// modification time has changed is counted again.
 fn packing_lines(path: &Path) -> Option<(u64, bool)> {
     type Counted = (PathBuf, u64, std::time::SystemTime, (u64, bool));
     static COUNTED: std::sync::Mutex<Vec<Counted>> = std::sync::Mutex::new(Vec::new());

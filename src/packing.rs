@@ -1127,9 +1127,9 @@ fn bed_fingerprint(world: &World) -> u64 {
 
 /// [`packing_stats`] of the bed as it is, with the contact list refreshed for them. A bed that has
 /// not changed since the last call (the same fingerprint: a frozen bed between the start and the end
-/// of a thermal phase) gets that call's statistics without the contact pass (at 965 k spheres, about
-/// 0.2 s and 200 MB of contact records); the contact list is then left as it is. Returns the
-/// statistics and whether the contact list was refreshed.
+/// of a thermal phase) gets that call's statistics without the contact pass (a narrowphase of the
+/// whole bed, into fresh memory once a steady solve has freed the list); the contact list is then
+/// left as it is. Returns the statistics and whether the contact list was refreshed.
 pub fn bed_statistics(world: &mut World) -> (PackingStats, bool) {
     // (The snapshot holds the shapes and radii the fingerprint reads: bring it up to date first.)
     crate::sim::refresh_snapshot(world);
